@@ -1,0 +1,1 @@
+"""Hand-written MJCF assets (installed as ``swarm_clean.assets``)."""

@@ -1,0 +1,322 @@
+"""Tile arenas: the spec a user writes, the layout it resolves to, and the MJCF it generates.
+
+Tiles are ``(ix, iy)`` with ix along +x (``cols`` of them) and iy along +y (``rows``), (0, 0) at the
+(-x, -y) corner; the floor is centred on the world origin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Sequence, Union
+
+import numpy as np
+from dm_control import mjcf
+
+from swarm_clean import epuck
+
+Tile = tuple[int, int]
+TileSpec = Union[str, int, float, Sequence[Sequence[int]]]
+
+OBSTACLE_HEIGHT = 0.04  # m, the reference's 0.2 x 0.2 x 0.04 m red boxes
+WALL_HEIGHT = 0.08  # m
+WALL_THICKNESS = 0.02  # m
+PHYSICS_TIMESTEP = 0.01  # s
+
+# The reference's fixed obstacle tiles (REFERENCE.md §1).
+_REFERENCE_OBSTACLES = {
+    (10, 10): [(2, 2), (7, 7)],
+    (20, 20): [(2, 2), (17, 17), (5, 14), (14, 5), (3, 10), (10, 3), (7, 17), (17, 7)],
+}
+_KEYWORDS = ("reference", "all", "none")
+ROBOT_COLORS = (
+    (0.20, 0.45, 0.90, 1), (0.95, 0.60, 0.10, 1), (0.20, 0.70, 0.30, 1), (0.60, 0.30, 0.80, 1),
+    (0.10, 0.75, 0.80, 1), (0.90, 0.40, 0.65, 1), (0.55, 0.45, 0.25, 1), (0.45, 0.60, 0.10, 1),
+    (0.30, 0.30, 0.60, 1), (0.80, 0.75, 0.15, 1),
+)
+
+
+def robot_color(i: int) -> tuple[float, float, float, float]:
+    """The colour of robot ``i`` (the same in every render)."""
+    return ROBOT_COLORS[i % len(ROBOT_COLORS)]
+
+
+@dataclass(frozen=True)
+class ArenaSpec:
+    """What a user asks for: a rows x cols floor of square tiles with dirt and obstacles.
+
+    ``dirt``: a list of tiles, a count (int), a fraction of the free tiles (float in [0, 1]),
+    ``"reference"`` (the reference rule: 32 dirty tiles on 10 x 10), ``"all"`` or ``"none"``.
+    ``obstacles``: a list of tiles, a count, ``"reference"`` or ``"none"``.
+    Random choices use ``seed`` (0 when None), so a spec always gives the same floor.
+    """
+
+    rows: int = 10
+    cols: int = 10
+    tile_size: float = 0.2
+    dirt: TileSpec = "reference"
+    obstacles: TileSpec = "reference"
+    seed: int | None = None
+
+    def __post_init__(self):
+        for name in ("rows", "cols"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+                raise ValueError(f"ArenaSpec.{name} must be a positive integer, got {value!r}")
+        if not isinstance(self.tile_size, (int, float)) or not self.tile_size > 0:
+            raise ValueError(f"ArenaSpec.tile_size must be a positive number of metres, got {self.tile_size!r}")
+        if self.tile_size < 2.2 * epuck.BODY_RADIUS:
+            raise ValueError(
+                f"ArenaSpec.tile_size={self.tile_size} m is smaller than an e-puck "
+                f"({2 * epuck.BODY_RADIUS:.3f} m across); use at least {2.2 * epuck.BODY_RADIUS:.3f}")
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))):
+            raise ValueError(f"ArenaSpec.seed must be an integer or None, got {self.seed!r}")
+        self.layout()  # validates dirt and obstacles
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> "ArenaSpec":
+        """Builds a spec from a config mapping; an unknown key is a ValueError naming it."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown arena key(s) {unknown}; valid keys are {sorted(known)}")
+        values = dict(values)
+        for key in ("dirt", "obstacles"):
+            if isinstance(values.get(key), list):
+                values[key] = [tuple(t) for t in values[key]]
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as plain data (YAML/JSON friendly)."""
+        out = dataclasses.asdict(self)
+        for key in ("dirt", "obstacles"):
+            if not isinstance(out[key], (str, int, float)):
+                out[key] = [list(map(int, t)) for t in out[key]]
+        return out
+
+    def layout(self) -> "ArenaLayout":
+        """Resolves the spec into concrete tiles (validated)."""
+        rng = np.random.RandomState(0 if self.seed is None else self.seed)
+        all_tiles = [(ix, iy) for ix in range(self.cols) for iy in range(self.rows)]
+        obstacles = self._resolve("obstacles", self.obstacles, all_tiles, rng, exclude=set())
+        free = [t for t in all_tiles if t not in obstacles]
+        dirt = self._resolve("dirt", self.dirt, free, rng, exclude=obstacles)
+        return ArenaLayout(self, frozenset(obstacles), frozenset(dirt))
+
+    def _resolve(self, name: str, value: TileSpec, candidates: list[Tile], rng, exclude: set[Tile]) -> set[Tile]:
+        n = len(candidates)
+        if isinstance(value, str):
+            if value == "none":
+                return set()
+            if value == "all":
+                if name == "obstacles":
+                    raise ValueError("ArenaSpec.obstacles='all' leaves no floor; give a count or a tile list")
+                return set(candidates)
+            if value == "reference":
+                if name == "obstacles":
+                    return set(self._reference_obstacles())
+                return {(x, y) for (x, y) in candidates
+                        if (x + y) % 3 == 0 and not (4 <= x <= 5 and 4 <= y <= 5)}
+            raise ValueError(f"ArenaSpec.{name}={value!r} is not a known keyword; use one of {list(_KEYWORDS)}, "
+                             "a count, a fraction or a list of (ix, iy) tiles")
+        if isinstance(value, bool):
+            raise ValueError(f"ArenaSpec.{name} must be a keyword, count, fraction or tile list, got {value!r}")
+        if isinstance(value, (int, np.integer)):
+            if value < 0:
+                raise ValueError(f"ArenaSpec.{name}={value} must not be negative")
+            if value > n:
+                raise ValueError(f"ArenaSpec.{name}={value} is more than the {n} tiles available "
+                                 f"on a {self.cols}x{self.rows} arena (after obstacles)")
+            if name == "obstacles" and value >= n:
+                raise ValueError(f"ArenaSpec.obstacles={value} leaves no free tile")
+            picks = rng.choice(n, size=int(value), replace=False)
+            return {candidates[i] for i in picks}
+        if isinstance(value, float):
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"ArenaSpec.{name}={value} as a fraction must lie in [0, 1]")
+            if name == "obstacles":
+                raise ValueError("ArenaSpec.obstacles takes a count or a tile list, not a fraction")
+            picks = rng.choice(n, size=int(round(value * n)), replace=False)
+            return {candidates[i] for i in picks}
+        try:
+            tiles = [(int(t[0]), int(t[1])) for t in value]
+            if any(len(t) != 2 for t in value):
+                raise TypeError
+        except (TypeError, IndexError, ValueError):
+            raise ValueError(f"ArenaSpec.{name} must be a keyword, count, fraction or list of (ix, iy) tiles, "
+                             f"got {value!r}") from None
+        for ix, iy in tiles:
+            if not (0 <= ix < self.cols and 0 <= iy < self.rows):
+                raise ValueError(f"ArenaSpec.{name} tile ({ix}, {iy}) lies outside the {self.cols}x{self.rows} grid "
+                                 f"(ix in 0..{self.cols - 1}, iy in 0..{self.rows - 1})")
+            if (ix, iy) in exclude:
+                raise ValueError(f"ArenaSpec.dirt tile ({ix}, {iy}) is an obstacle tile")
+        if name == "obstacles" and len(set(tiles)) >= self.rows * self.cols:
+            raise ValueError("ArenaSpec.obstacles cover every tile; leave some floor free")
+        return set(tiles)
+
+    def _reference_obstacles(self) -> list[Tile]:
+        if (self.cols, self.rows) in _REFERENCE_OBSTACLES:
+            return _REFERENCE_OBSTACLES[(self.cols, self.rows)]
+        # Other sizes: the 10 x 10 pattern's two tiles, mirrored from the corners, where they fit.
+        if self.cols >= 6 and self.rows >= 6:
+            return [(2, 2), (self.cols - 3, self.rows - 3)]
+        return []
+
+
+@dataclass(frozen=True)
+class ArenaLayout:
+    """A resolved arena: which tiles are obstacles and which start dirty, plus tile geometry."""
+
+    spec: ArenaSpec
+    obstacles: frozenset = field(default_factory=frozenset)
+    dirt: frozenset = field(default_factory=frozenset)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape as (cols, rows), the shape of arrays indexed [ix, iy]."""
+        return (self.spec.cols, self.spec.rows)
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """Floor size (x, y) in metres."""
+        return (self.spec.cols * self.spec.tile_size, self.spec.rows * self.spec.tile_size)
+
+    def free_tiles(self) -> list[Tile]:
+        """Tiles a robot may stand on, in (ix, iy) order."""
+        return [(ix, iy) for ix in range(self.spec.cols) for iy in range(self.spec.rows)
+                if (ix, iy) not in self.obstacles]
+
+    def obstacle_mask(self) -> np.ndarray:
+        """Bool array [ix, iy], True on obstacle tiles."""
+        mask = np.zeros(self.shape, dtype=bool)
+        for t in self.obstacles:
+            mask[t] = True
+        return mask
+
+    def dirt_mask(self) -> np.ndarray:
+        """Bool array [ix, iy], True on tiles dirty at the start of an episode."""
+        mask = np.zeros(self.shape, dtype=bool)
+        for t in self.dirt:
+            mask[t] = True
+        return mask
+
+    def tile_center(self, ix, iy) -> np.ndarray:
+        """World (x, y) of a tile's centre; works element-wise on arrays."""
+        ts = self.spec.tile_size
+        w, h = self.size
+        return np.stack([(np.asarray(ix) + 0.5) * ts - w / 2, (np.asarray(iy) + 0.5) * ts - h / 2], axis=-1)
+
+    def tile_of(self, xy: np.ndarray) -> np.ndarray:
+        """Integer tile (ix, iy) under world points (..., 2); may lie outside the grid."""
+        ts = self.spec.tile_size
+        w, h = self.size
+        xy = np.asarray(xy)
+        return np.floor((xy + np.array([w / 2, h / 2])) / ts).astype(int)
+
+    def in_grid(self, ix: int, iy: int) -> bool:
+        """True when (ix, iy) is a tile of this arena."""
+        return 0 <= ix < self.spec.cols and 0 <= iy < self.spec.rows
+
+
+def build_mjcf(layout: ArenaLayout, n_robots: int = 0, *, tile_geoms: bool = False) -> mjcf.RootElement:
+    """Generates the arena MJCF with ``n_robots`` e-pucks attached by free joints.
+
+    The floor is one plane with a checker texture marking the tiles; dirt is state, not geometry,
+    so the IR rays and the collision pass never test hundreds of tile geoms. ``tile_geoms=True``
+    adds flat visual-only tiles (dirty dark, clean light) for viewing the file in other tools.
+    """
+    spec = layout.spec
+    w, h = layout.size
+    ts = spec.tile_size
+    root = mjcf.RootElement(model=f"swarm_clean_{spec.cols}x{spec.rows}")
+    root.option.timestep = PHYSICS_TIMESTEP
+    root.option.integrator = "implicitfast"
+    root.visual.__getattr__("global").offwidth = 1280
+    root.visual.__getattr__("global").offheight = 960
+    root.visual.headlight.ambient = (0.45, 0.45, 0.45)
+    root.visual.headlight.diffuse = (0.6, 0.6, 0.6)
+    root.visual.quality.shadowsize = 0
+
+    root.asset.add("texture", name="tiles", type="2d", builtin="checker", width=64, height=64,
+                   rgb1=(0.93, 0.93, 0.93), rgb2=(0.86, 0.86, 0.86), mark="edge", markrgb=(0.7, 0.7, 0.7))
+    root.asset.add("material", name="floor", texture="tiles", texrepeat=(spec.cols / 2, spec.rows / 2))
+    root.asset.add("material", name="wall", rgba=(0.55, 0.55, 0.6, 1))
+    root.asset.add("material", name="obstacle", rgba=(0.85, 0.1, 0.1, 1))
+
+    wb = root.worldbody
+    wb.add("light", name="sun", pos=(0, 0, 3), dir=(0, 0, -1), directional=True, diffuse=(0.5, 0.5, 0.5))
+    wb.add("geom", name="floor", type="plane", size=(w / 2, h / 2, 0.05), material="floor",
+           contype=1, conaffinity=0, condim=3, friction=(1.0, 0.005, 0.0001))
+    half_t = WALL_THICKNESS / 2
+    for name, pos, size in (
+        ("wall_south", (0, -h / 2 - half_t, WALL_HEIGHT / 2), (w / 2 + WALL_THICKNESS, half_t, WALL_HEIGHT / 2)),
+        ("wall_north", (0, h / 2 + half_t, WALL_HEIGHT / 2), (w / 2 + WALL_THICKNESS, half_t, WALL_HEIGHT / 2)),
+        ("wall_west", (-w / 2 - half_t, 0, WALL_HEIGHT / 2), (half_t, h / 2, WALL_HEIGHT / 2)),
+        ("wall_east", (w / 2 + half_t, 0, WALL_HEIGHT / 2), (half_t, h / 2, WALL_HEIGHT / 2)),
+    ):
+        wb.add("geom", name=name, type="box", pos=pos, size=size, material="wall", contype=0, conaffinity=2)
+    for ix, iy in sorted(layout.obstacles):
+        x, y = layout.tile_center(ix, iy)
+        wb.add("geom", name=f"obstacle_{ix}_{iy}", type="box", pos=(x, y, OBSTACLE_HEIGHT / 2),
+               size=(ts / 2, ts / 2, OBSTACLE_HEIGHT / 2), material="obstacle", contype=0, conaffinity=2)
+    if tile_geoms:
+        dirt = layout.dirt_mask()
+        for ix in range(spec.cols):
+            for iy in range(spec.rows):
+                if (ix, iy) in layout.obstacles:
+                    continue
+                x, y = layout.tile_center(ix, iy)
+                rgba = (0.08, 0.08, 0.08, 1) if dirt[ix, iy] else (0.97, 0.97, 0.97, 1)
+                wb.add("geom", name=f"tile_{ix}_{iy}", type="box", pos=(x, y, 0.0005),
+                       size=(ts * 0.48, ts * 0.48, 0.0005), rgba=rgba, contype=0, conaffinity=0, group=2)
+
+    # A top-down camera that frames the whole floor (4:3 frames; fovy is vertical).
+    fovy = 45.0
+    half_extent = max(h / 2, (w / 2) * 3 / 4) * 1.08
+    wb.add("camera", name="top", pos=(0, 0, half_extent / np.tan(np.radians(fovy / 2))), fovy=fovy)
+
+    free = layout.free_tiles()
+    for i in range(n_robots):
+        robot = epuck.epuck_model(f"epuck_{i}", rgba=robot_color(i))
+        x, y = layout.tile_center(*free[i % len(free)])
+        frame = root.attach(robot)
+        frame.pos = (x, y, 0.0)
+        frame.add("freejoint", name="root")
+    return root
+
+
+def parse_tiles_arg(value: str, name: str) -> TileSpec:
+    """Parses a CLI value for --dirt/--obstacles: a keyword, count, fraction or 'ix,iy;ix,iy'."""
+    text = value.strip()
+    if text in _KEYWORDS:
+        return text
+    if ";" in text or "," in text:
+        tiles = []
+        for part in filter(None, (p.strip() for p in text.split(";"))):
+            try:
+                ix, iy = (int(v) for v in part.split(","))
+            except ValueError:
+                raise ValueError(f"--{name}: {part!r} is not a tile; write tiles as 'ix,iy;ix,iy'") from None
+            tiles.append((ix, iy))
+        return tiles
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--{name}={value!r}: use one of {list(_KEYWORDS)}, a count (8), a fraction (0.3) "
+                         "or tiles 'ix,iy;ix,iy'") from None
+
+
+def parse_grid_arg(value: str) -> tuple[int, int]:
+    """Parses --arena 'RxC' into (rows, cols)."""
+    try:
+        rows, cols = (int(v) for v in value.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--arena={value!r}: write the grid as ROWSxCOLS, e.g. 10x10") from None
+    if rows <= 0 or cols <= 0:
+        raise ValueError(f"--arena={value!r}: rows and cols must be positive")
+    return rows, cols

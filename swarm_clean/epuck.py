@@ -1,0 +1,88 @@
+"""The e-puck robot: its MJCF model, wheel limits and infra-red response.
+
+Numbers from the GCtronic specifications and the Webots E-puck PROTO (REFERENCE.md §2).
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from pathlib import Path
+
+import numpy as np
+from dm_control import mjcf
+
+BODY_RADIUS = 0.037  # m
+WHEEL_RADIUS = 0.0205  # m
+AXLE_LENGTH = 0.052  # m, distance between the wheels
+MASS = 0.15  # kg
+MAX_WHEEL_SPEED = 6.28  # rad/s
+MAX_LINEAR_SPEED = MAX_WHEEL_SPEED * WHEEL_RADIUS  # ≈ 0.129 m/s
+MAX_SPIN_RATE = 2 * MAX_LINEAR_SPEED / AXLE_LENGTH  # ≈ 4.95 rad/s
+ENCODER_RESOLUTION = 0.00628  # rad
+N_PROXIMITY = 8
+PROXIMITY_NAMES = tuple(f"ps{i}" for i in range(N_PROXIMITY))
+
+# The e-puck IR lookup table: distance from the sensor (m) -> raw reading, relative noise sigma.
+IR_DISTANCE = np.array([0.0, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07])
+IR_RAW = np.array([4095.0, 2133.33, 1465.73, 601.46, 383.84, 234.93, 158.03, 120.0, 104.09, 67.19])
+IR_SIGMA = np.array([0.002, 0.003, 0.007, 0.0406, 0.0147, 0.0241, 0.0287, 0.0423, 0.0307, 0.049])
+IR_RANGE = IR_DISTANCE[-1]
+IR_MAX_RAW = 4095.0
+
+
+def assets_dir() -> Path:
+    """Returns the folder holding the hand-written MJCF files, installed or in the source tree."""
+    try:
+        installed = Path(str(importlib.resources.files("swarm_clean.assets"))) / "mjcf"
+        if (installed / "epuck.xml").is_file():
+            return installed
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parent.parent / "assets" / "mjcf"
+
+
+def epuck_model(name: str = "epuck", rgba=None) -> mjcf.RootElement:
+    """Returns a fresh e-puck MJCF model, ready to attach to an arena."""
+    model = mjcf.from_path(str(assets_dir() / "epuck.xml"))
+    model.model = name
+    if rgba is not None:
+        model.find("geom", "shell").rgba = rgba
+    return model
+
+
+def ir_raw(distance: np.ndarray, rng: np.random.RandomState | None = None) -> np.ndarray:
+    """Raw IR readings (0..4095) for rangefinder distances in metres.
+
+    A negative distance (no surface hit) or one beyond range reads as the table's far end.
+    With ``rng``, each reading gets the table's relative Gaussian noise.
+    """
+    distance = np.asarray(distance, dtype=float)
+    d = np.where((distance < 0) | (distance > IR_RANGE), IR_RANGE, distance)
+    raw = np.interp(d, IR_DISTANCE, IR_RAW)
+    if rng is not None:
+        sigma = np.interp(d, IR_DISTANCE, IR_SIGMA)
+        raw = raw * (1.0 + sigma * rng.standard_normal(raw.shape))
+    return np.clip(raw, 0.0, IR_MAX_RAW)
+
+
+def ir_distance_for_raw(raw: float) -> float:
+    """The noiseless distance (m) at which a sensor reads ``raw``; the table is monotonic."""
+    if raw >= IR_MAX_RAW:
+        return 0.0
+    if raw <= IR_RAW[-1]:
+        return IR_RANGE
+    return float(np.interp(raw, IR_RAW[::-1], IR_DISTANCE[::-1]))
+
+
+def wheel_speeds(linear: np.ndarray, angular: np.ndarray) -> np.ndarray:
+    """Wheel angular velocities (n, 2) [left, right] in rad/s for body velocities (m/s, rad/s).
+
+    When a wheel would exceed the limit, both are scaled down together so the path's curvature stays.
+    """
+    half_axle = AXLE_LENGTH / 2
+    left = (linear - angular * half_axle) / WHEEL_RADIUS
+    right = (linear + angular * half_axle) / WHEEL_RADIUS
+    speeds = np.stack([left, right], axis=-1)
+    peak = np.max(np.abs(speeds), axis=-1, keepdims=True)
+    scale = np.where(peak > MAX_WHEEL_SPEED, MAX_WHEEL_SPEED / np.maximum(peak, 1e-12), 1.0)
+    return speeds * scale

@@ -1,0 +1,134 @@
+"""CleaningPhysics: named accessors over the MuJoCo state of an arena with e-pucks.
+
+Everything else in the package reads and writes the simulation through these methods; index
+arrays are resolved from names once, so the accessors stay cheap on the hot path.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+
+from swarm_clean import epuck
+from swarm_clean.arena import ArenaLayout, build_mjcf
+
+GEOM_OTHER, GEOM_WALL, GEOM_OBSTACLE = 0, 1, 2
+
+
+class CleaningPhysics(dm_mujoco.Physics):
+    """Physics of one arena with ``n_robots`` e-pucks."""
+
+    @classmethod
+    def from_layout(cls, layout: ArenaLayout, n_robots: int) -> "CleaningPhysics":
+        """Generates the arena MJCF, compiles it and binds the named accessors."""
+        model = build_mjcf(layout, n_robots)
+        physics = cls.from_xml_string(model.to_xml_string(), assets=model.get_assets())
+        physics.bind(layout, n_robots)
+        return physics
+
+    def bind(self, layout: ArenaLayout, n_robots: int) -> None:
+        """Resolves the per-robot index arrays used by the accessors."""
+        m = self.model.ptr
+        self.layout = layout
+        self.n_robots = n_robots
+        def ids(kind, name):
+            index = mujoco.mj_name2id(m, kind, name)
+            if index < 0:
+                raise KeyError(f"the compiled arena has no {kind.name[6:].lower()} named {name!r}")
+            return index
+
+        # dm_control names an attachment frame's free joint "<model>/<joint>/".
+        joints = [ids(mujoco.mjtObj.mjOBJ_JOINT, f"epuck_{i}/root/") for i in range(n_robots)]
+        self._qpos_adr = np.array([m.jnt_qposadr[j] for j in joints], dtype=int)
+        self._qvel_adr = np.array([m.jnt_dofadr[j] for j in joints], dtype=int)
+        self._xy_idx = self._qpos_adr[:, None] + np.arange(2)
+        self._quat_idx = self._qpos_adr[:, None] + np.arange(3, 7)
+        self._ctrl_idx = np.array([[ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"epuck_{i}/{side}_wheel")
+                                    for side in ("left", "right")] for i in range(n_robots)], dtype=int)
+        wheel_joints = [[ids(mujoco.mjtObj.mjOBJ_JOINT, f"epuck_{i}/{side}_wheel") for side in ("left", "right")]
+                        for i in range(n_robots)]
+        self._wheel_qvel_idx = np.array([[m.jnt_dofadr[j] for j in row] for row in wheel_joints], dtype=int)
+        sensor = lambda name: m.sensor_adr[ids(mujoco.mjtObj.mjOBJ_SENSOR, name)]  # noqa: E731
+        self._prox_idx = np.array([[sensor(f"epuck_{i}/{ps}") for ps in epuck.PROXIMITY_NAMES]
+                                   for i in range(n_robots)], dtype=int)
+        self._encoder_idx = np.array([[sensor(f"epuck_{i}/{side}_encoder") for side in ("left", "right")]
+                                      for i in range(n_robots)], dtype=int)
+        # Per geom: the robot whose shell it is (-1 otherwise) and whether it is a wall or an obstacle.
+        self._geom_robot = np.full(m.ngeom + 1, -1, dtype=int)
+        self._geom_kind = np.full(m.ngeom + 1, GEOM_OTHER, dtype=int)
+        for i in range(n_robots):
+            self._geom_robot[ids(mujoco.mjtObj.mjOBJ_GEOM, f"epuck_{i}/shell")] = i
+        for g in range(m.ngeom):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            if name.startswith("wall_"):
+                self._geom_kind[g] = GEOM_WALL
+            elif name.startswith("obstacle_"):
+                self._geom_kind[g] = GEOM_OBSTACLE
+
+    # --- robot state -------------------------------------------------------------------------
+    def robot_poses(self) -> np.ndarray:
+        """(n, 3) array of x (m), y (m), yaw (rad, 0 = +x) for every robot."""
+        xy = self.data.qpos[self._xy_idx]
+        q = self.data.qpos[self._quat_idx]
+        yaw = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        return np.column_stack([xy, yaw])
+
+    def robot_pose(self, i: int) -> np.ndarray:
+        """x (m), y (m), yaw (rad) of robot ``i``."""
+        return self.robot_poses()[i]
+
+    def robot_tiles(self) -> np.ndarray:
+        """(n, 2) integer tile (ix, iy) under each robot's centre."""
+        return self.layout.tile_of(self.data.qpos[self._xy_idx])
+
+    def tile_of(self, i: int) -> tuple[int, int]:
+        """The tile (ix, iy) under robot ``i``'s centre."""
+        ix, iy = self.robot_tiles()[i]
+        return int(ix), int(iy)
+
+    def place_robot(self, i: int, x: float, y: float, yaw: float) -> None:
+        """Puts robot ``i`` at rest on the floor at (x, y) facing ``yaw``."""
+        adr = self._qpos_adr[i]
+        self.data.qpos[adr:adr + 7] = (x, y, 0.0, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        self.data.qvel[self._qvel_adr[i]:self._qvel_adr[i] + 6] = 0.0
+
+    # --- wheels and sensors --------------------------------------------------------------------
+    def set_wheel_speeds(self, speeds: np.ndarray) -> None:
+        """Sets the wheel servo targets, (n, 2) [left, right] in rad/s (clipped to the e-puck's limit)."""
+        self.data.ctrl[self._ctrl_idx] = np.clip(speeds, -epuck.MAX_WHEEL_SPEED, epuck.MAX_WHEEL_SPEED)
+
+    def wheel_velocities(self) -> np.ndarray:
+        """(n, 2) measured wheel angular velocities [left, right] in rad/s."""
+        return self.data.qvel[self._wheel_qvel_idx]
+
+    def encoders(self) -> np.ndarray:
+        """(n, 2) wheel encoder angles in rad, quantised to the e-puck's 0.00628 rad resolution."""
+        raw = self.data.sensordata[self._encoder_idx]
+        return np.round(raw / epuck.ENCODER_RESOLUTION) * epuck.ENCODER_RESOLUTION
+
+    def proximity_distances(self) -> np.ndarray:
+        """(n, 8) distance (m) from each IR sensor ps0..ps7 to the nearest surface; -1 when none."""
+        return self.data.sensordata[self._prox_idx]
+
+    def robot_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bool arrays (n,) now touching a wall, an obstacle, another robot (from MuJoCo's contacts)."""
+        n = self.n_robots
+        wall, obstacle, robot = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
+        if self.data.ncon == 0:
+            return wall, obstacle, robot
+        geoms = self.data.contact.geom
+        owner = self._geom_robot[geoms]
+        kind = self._geom_kind[geoms]
+        for a, b in ((0, 1), (1, 0)):
+            mine = owner[:, a] >= 0
+            if not mine.any():
+                continue
+            wall[owner[mine & (kind[:, b] == GEOM_WALL), a]] = True
+            obstacle[owner[mine & (kind[:, b] == GEOM_OBSTACLE), a]] = True
+            robot[owner[mine & (owner[:, b] >= 0), a]] = True
+        return wall, obstacle, robot
+
+    def advance(self, nstep: int) -> None:
+        """Steps the physics ``nstep`` times in one call into MuJoCo."""
+        mujoco.mj_step(self.model.ptr, self.data.ptr, nstep=nstep)

@@ -1,0 +1,51 @@
+"""RewardConfig: the reference experiment's reward table, one named component each."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+COMPONENTS = ("step", "out_of_bounds", "collision", "cleaned", "new_tile", "stuck", "shared_tile", "proximity")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Per-robot rewards (REFERENCE.md §1, paper Table II); every component is reported apart.
+
+    ``collision`` is paid when a move is blocked by an obstacle or another robot (a real contact),
+    ``out_of_bounds`` when it is blocked by the outer wall. ``stuck`` is paid every step from the
+    ``stuck_steps``-th consecutive step on the same tile. ``proximity`` (0 = off) is paid in a
+    step where any IR reading rose above ``proximity_threshold`` raw units.
+    """
+
+    step: float = -0.1
+    out_of_bounds: float = -5.0
+    collision: float = -2.0
+    cleaned: float = 5.0
+    new_tile: float = 0.2
+    stuck: float = -0.5
+    stuck_steps: int = 5
+    shared_tile: float = -1.0
+    proximity: float = 0.0
+    proximity_threshold: float = 1500.0
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"RewardConfig.{f.name} must be a number, got {value!r}")
+        if self.stuck_steps < 1:
+            raise ValueError(f"RewardConfig.stuck_steps must be >= 1, got {self.stuck_steps}")
+        if not 0 < self.proximity_threshold <= 4095:
+            raise ValueError(f"RewardConfig.proximity_threshold must lie in (0, 4095] raw IR units, "
+                             f"got {self.proximity_threshold}")
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> "RewardConfig":
+        """Builds a config from a mapping; an unknown key is a ValueError naming it."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown reward key(s) {unknown}; valid keys are {sorted(known)}")
+        return cls(**values)
