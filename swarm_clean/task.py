@@ -56,6 +56,8 @@ class CleaningTask(control.Task):
         self._initial_dirt = layout.dirt_mask()
         self._proximity_distance = epuck.ir_distance_for_raw(reward.proximity_threshold)
         self._step_index = 0
+        # Called as on_tick(physics) after every control period of motion (renderers take frames here).
+        self.on_tick = None
 
     # --- lifecycle --------------------------------------------------------------------------
     def initialize_episode(self, physics: CleaningPhysics) -> None:
@@ -113,6 +115,8 @@ class CleaningTask(control.Task):
             for _ in range(periods):
                 physics.advance(nstep)
                 self._track(physics, physics.robot_poses())
+                if self.on_tick is not None:
+                    self.on_tick(physics)
             return
         controller = self._controller
         poses = physics.robot_poses()
@@ -123,6 +127,8 @@ class CleaningTask(control.Task):
             physics.advance(nstep)
             poses = physics.robot_poses()
             self._track(physics, poses)
+            if self.on_tick is not None:
+                self.on_tick(physics)
         physics.set_wheel_speeds(np.zeros((self.n_robots, 2)))
 
     def after_step(self, physics: CleaningPhysics) -> None:
@@ -172,6 +178,7 @@ class CleaningTask(control.Task):
             obs["heading"] = np.array([np.sin(poses[i, 2]), np.cos(poses[i, 2])])
             obs["proximity"] = proximity[i]
             obs["local_map"] = self.local_map(i)
+            obs["private_map"] = self.knowledge[i].copy()
             observations.append(obs)
         return observations
 
@@ -204,6 +211,8 @@ class CleaningTask(control.Task):
                 heading=specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="heading"),
                 proximity=specs.BoundedArray((8,), np.float64, 0.0, epuck.IR_MAX_RAW, name="proximity"),
                 local_map=specs.BoundedArray((side, side), np.int8, 0, int(TileState.OBSTACLE), name="local_map"),
+                private_map=specs.BoundedArray(self.layout.shape, np.int8, 0, int(TileState.OBSTACLE),
+                                               name="private_map"),
             )
         return [one] * self.n_robots
 
