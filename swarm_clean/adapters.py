@@ -1,8 +1,9 @@
 """Adapters: one robot as a Gymnasium env, the team as a PettingZoo ParallelEnv.
 
 Both wrap ``make_env`` unchanged. Observations are flattened to float32 vectors by
-``flatten_observation`` (the private map, which grows with the arena, is left out; the local
-patch carries what the robot knows around it).
+``flatten_observation``: position (m), heading, IR and the local map patch, scaled to about
+[-1, 1]. The integer tile repeats the position and the private map grows with the arena, so both
+are left out; the patch carries what the robot knows around it.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pettingzoo import ParallelEnv
 from swarm_clean import epuck
 from swarm_clean.environment import make_env
 
-FLAT_KEYS = ("grid_position", "tile", "position", "heading", "proximity", "local_map")
+FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map")
 _SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0}
 
 
