@@ -111,7 +111,9 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     if comm is not None:
         from swarm_clean.comm import make_channel
 
-        channel = make_channel(comm, n_robots, layout, np.random.RandomState(random.randint(2**31 - 1)))
+        # The radio draws from its own stream, so turning it on leaves start poses and sensor noise as they were.
+        radio_seed = np.random.SeedSequence(None if seed is None else [seed, 1])
+        channel = make_channel(comm, n_robots, layout, np.random.RandomState(np.random.MT19937(radio_seed)))
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),
