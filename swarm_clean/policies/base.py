@@ -19,14 +19,15 @@ class EnvSpec:
     max_steps: int
     observation_spec: Any  # one robot's OrderedDict of dm_env specs
     action_spec: Any  # the whole team's dm_env BoundedArray
+    seed: int | None = None  # the episode's seed, for policies that draw random numbers
 
     @classmethod
-    def from_env(cls, env) -> "EnvSpec":
-        """The spec of a ``make_env`` environment."""
+    def from_env(cls, env, seed: int | None = None) -> "EnvSpec":
+        """The spec of a ``make_env`` environment; ``seed`` seeds the policies' own randomness."""
         task = env.task
         return cls(n_robots=task.n_robots, action_mode=task.action_mode, observation=task.observation_mode,
                    layout=task.layout, max_steps=env.max_steps,
-                   observation_spec=env.observation_spec()[0], action_spec=env.action_spec())
+                   observation_spec=env.observation_spec()[0], action_spec=env.action_spec(), seed=seed)
 
 
 @runtime_checkable
@@ -37,6 +38,9 @@ class Policy(Protocol):
     to its action: an int in {0 FORWARD, 1 TURN_LEFT, 2 TURN_RIGHT} in discrete mode, or
     [left, right] wheel speeds in rad/s in wheels mode. Learners may also define
     ``update(observation, action, reward, next_observation, done)``.
+
+    A class may declare ``action_mode = "wheels"`` (default "discrete") and ``observation =
+    "paper"`` (default "local"); the evaluation harness builds the environment to match.
     """
 
     def reset(self, robot_id: int, env_spec: EnvSpec) -> None: ...

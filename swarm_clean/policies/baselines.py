@@ -1,0 +1,228 @@
+"""Classic controllers to compare learners against: random, Braitenberg, grassfire, boustrophedon.
+
+Grassfire and boustrophedon plan on what the robot itself knows: its tile, its heading and its
+private map (``observation["private_map"]``, filled by its own perception and, when a radio is on,
+by what it heard). Unknown tiles are assumed passable until seen.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+
+from swarm_clean import epuck
+from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
+from swarm_clean.policies.base import EnvSpec
+from swarm_clean.task import TileState
+
+# Cardinal directions by index: 0 = +x (heading 0), 1 = +y, 2 = -x, 3 = -y; TURN_LEFT adds one.
+DIRECTIONS = ((1, 0), (0, 1), (-1, 0), (0, -1))
+
+
+def heading_index(heading: np.ndarray) -> int:
+    """The cardinal direction index (0 +x, 1 +y, 2 -x, 3 -y) nearest an observed (sin, cos) heading."""
+    yaw = np.arctan2(heading[0], heading[1])
+    return int(np.round(yaw / (np.pi / 2))) % 4
+
+
+def plan_first_action(passable: np.ndarray, tile: tuple[int, int], direction: int,
+                      targets: np.ndarray) -> int | None:
+    """First discrete action of a shortest path (turns count as steps) to any target tile.
+
+    Breadth-first search over (tile, heading) states. Returns None when no target is reachable.
+
+    Args:
+      passable: bool [ix, iy], tiles the robot may drive onto.
+      tile: the robot's tile (ix, iy).
+      direction: the robot's heading index (see ``heading_index``).
+      targets: bool [ix, iy], the tiles to reach; the robot's own tile is never a target.
+    """
+    cols, rows = passable.shape
+    start = (tile[0], tile[1], direction)
+    first_action = {start: None}
+    frontier = collections.deque([start])
+    while frontier:
+        state = frontier.popleft()
+        x, y, d = state
+        if (x, y) != tile and targets[x, y]:
+            return first_action[state]
+        dx, dy = DIRECTIONS[d]
+        successors = ((FORWARD, (x + dx, y + dy, d)), (TURN_LEFT, (x, y, (d + 1) % 4)),
+                      (TURN_RIGHT, (x, y, (d - 1) % 4)))
+        for action, (nx, ny, nd) in successors:
+            nxt = (nx, ny, nd)
+            if nxt in first_action or not (0 <= nx < cols and 0 <= ny < rows) or not passable[nx, ny]:
+                continue
+            first_action[nxt] = action if first_action[state] is None else first_action[state]
+            frontier.append(nxt)
+    return None
+
+
+class _MapFollower:
+    """Shared bookkeeping of the map planners: pose from the observation, and blocked moves.
+
+    A FORWARD that left the robot on its tile hit something the map does not show (another robot,
+    usually); the tile ahead is treated as blocked for ``blocked_steps`` steps so the robot replans.
+    """
+
+    action_mode = "discrete"
+    observation = "local"
+
+    def __init__(self, blocked_steps: int = 3):
+        self.blocked_steps = blocked_steps
+
+    def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
+        """Forgets the previous episode."""
+        if env_spec.observation != "local":
+            raise ValueError(f"{type(self).__name__} needs observation='local' (it plans on the private map), "
+                             f"got {env_spec.observation!r}")
+        self.robot_id = robot_id
+        self.env_spec = env_spec
+        self._step = 0
+        self._blocked_until: dict[tuple[int, int], int] = {}
+        self._last = None  # (tile, direction, action) of the previous step
+
+    def _passable(self, observation: dict) -> tuple[np.ndarray, tuple[int, int], int]:
+        """(passable mask, tile, heading index) for this step, noting a blocked FORWARD."""
+        tile = (int(observation["tile"][0]), int(observation["tile"][1]))
+        direction = heading_index(observation["heading"])
+        self._step += 1
+        if self._last is not None:
+            last_tile, last_direction, last_action = self._last
+            if last_action == FORWARD and last_tile == tile:
+                dx, dy = DIRECTIONS[last_direction]
+                self._blocked_until[(tile[0] + dx, tile[1] + dy)] = self._step + self.blocked_steps
+        passable = observation["private_map"] != int(TileState.OBSTACLE)
+        for blocked, until in list(self._blocked_until.items()):
+            if until <= self._step:
+                del self._blocked_until[blocked]
+            elif 0 <= blocked[0] < passable.shape[0] and 0 <= blocked[1] < passable.shape[1]:
+                passable[blocked] = False
+        return passable, tile, direction
+
+    def _remember(self, tile: tuple[int, int], direction: int, action: int) -> int:
+        self._last = (tile, direction, action)
+        return action
+
+
+class GrassfirePolicy(_MapFollower):
+    """The communication paper's planner: BFS to the nearest tile believed dirty, else unknown.
+
+    Uses only the robot's private map, so tiles cleaned by others are avoided only once the robot
+    has seen them or heard of them. With nothing left to seek it turns in place.
+    """
+
+    def act(self, observation: dict) -> int:
+        """The first action of a shortest path to the nearest believed-dirty (else unknown) tile."""
+        passable, tile, direction = self._passable(observation)
+        knowledge = observation["private_map"]
+        action = plan_first_action(passable, tile, direction, knowledge == int(TileState.DIRTY))
+        if action is None:
+            action = plan_first_action(passable, tile, direction, knowledge == int(TileState.UNKNOWN))
+        return self._remember(tile, direction, TURN_LEFT if action is None else action)
+
+
+class BoustrophedonPolicy(_MapFollower):
+    """A lawn-mower sweep: lanes along +x/-x, one after the other, ignoring where the dirt is.
+
+    In a team of n, robot i first sweeps its own band of rows (the i-th of n), then the rest of the
+    floor. Obstacles it knows of are skipped or driven around (BFS on the private map); a lane tile
+    it cannot reach is dropped.
+    """
+
+    def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
+        """Forgets the previous episode; the sweep order is fixed at the first step."""
+        super().reset(robot_id, env_spec)
+        self._order: list[tuple[int, int]] = []
+        self._next = 0
+        self._visited: set[tuple[int, int]] = set()
+
+    def act(self, observation: dict) -> int:
+        """The first action towards the next lane tile the robot has not stood on yet."""
+        passable, tile, direction = self._passable(observation)
+        if not self._order:
+            self._order = self._sweep_order(tile)
+        self._visited.add(tile)
+        knowledge = observation["private_map"]
+        while self._next < len(self._order):
+            goal = self._order[self._next]
+            if goal in self._visited or knowledge[goal] == int(TileState.OBSTACLE):
+                self._next += 1
+                continue
+            targets = np.zeros_like(passable)
+            targets[goal] = True
+            action = plan_first_action(passable, tile, direction, targets)
+            if action is None:  # perhaps only a passing robot is in the way: try the map alone
+                known_passable = knowledge != int(TileState.OBSTACLE)
+                action = plan_first_action(known_passable, tile, direction, targets)
+            if action is not None:
+                return self._remember(tile, direction, action)
+            self._next += 1  # walled in by obstacles: skip it
+        return self._remember(tile, direction, TURN_LEFT)
+
+    def _sweep_order(self, start: tuple[int, int]) -> list[tuple[int, int]]:
+        """Every tile in sweep order: this robot's band of rows first, from the end nearer ``start``."""
+        cols, rows = self.env_spec.layout.shape
+        n = self.env_spec.n_robots
+        low, high = self.robot_id * rows // n, (self.robot_id + 1) * rows // n
+        band = list(range(low, max(high, low + 1)))
+        if abs(start[1] - band[-1]) < abs(start[1] - band[0]):
+            band.reverse()
+        rest = [iy for iy in range(high, rows)] + [iy for iy in reversed(range(0, low))]
+        eastward = start[0] < cols / 2
+        order = []
+        for iy in band + rest:
+            xs = range(cols) if eastward else reversed(range(cols))
+            order.extend((ix, iy) for ix in xs)
+            eastward = not eastward
+        return order
+
+
+class RandomPolicy:
+    """Uniformly random discrete actions, seeded by the episode seed and the robot id."""
+
+    action_mode = "discrete"
+
+    def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
+        """Reseeds the generator (fresh entropy when the episode has no seed)."""
+        seed = None if env_spec.seed is None else [int(env_spec.seed) % 2**32, robot_id]
+        self._random = np.random.RandomState(seed)
+
+    def act(self, observation: dict) -> int:
+        """FORWARD, TURN_LEFT or TURN_RIGHT with equal probability."""
+        return int(self._random.randint(3))
+
+
+class BraitenbergPolicy:
+    """IR obstacle avoidance on the wheels: drive ahead, veer away from the side that sees more.
+
+    Each sensor's activation rises from 0 far away to 1 at about 2 cm. A head-on obstacle (both
+    front sensors alike) makes the robot spin left until the way is clear.
+    """
+
+    action_mode = "wheels"
+    observation = "local"
+
+    # ps0..ps7 weights of each sensor on the turn (+ = turn left); ps3/ps4 look back.
+    TURN_WEIGHTS = np.array([1.0, 0.8, 0.4, 0.0, 0.0, -0.4, -0.8, -1.0])
+    FAR_RAW, NEAR_RAW = 90.0, 400.0
+
+    def __init__(self, cruise: float = 0.8, turn_gain: float = 1.5):
+        self.cruise = cruise * epuck.MAX_WHEEL_SPEED
+        self.turn_gain = turn_gain * epuck.MAX_WHEEL_SPEED
+
+    def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
+        """Stateless between steps; nothing to reset."""
+
+    def act(self, observation: dict) -> np.ndarray:
+        """[left, right] wheel speeds in rad/s."""
+        activation = np.clip((np.asarray(observation["proximity"]) - self.FAR_RAW)
+                             / (self.NEAR_RAW - self.FAR_RAW), 0.0, 1.0)
+        front = max(activation[0], activation[7], 0.7 * max(activation[1], activation[6]))
+        turn = float(self.TURN_WEIGHTS @ activation)
+        if front > 0.3 and abs(turn) < 0.2:
+            turn = 1.0
+        forward = self.cruise * (1.0 - front)
+        left, right = forward - self.turn_gain * turn, forward + self.turn_gain * turn
+        return np.clip([left, right], -epuck.MAX_WHEEL_SPEED, epuck.MAX_WHEEL_SPEED)
