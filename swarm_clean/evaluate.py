@@ -1,0 +1,323 @@
+"""The evaluation harness: run a team of policies for K seeded episodes and summarise them.
+
+``run_episode`` plays one episode without learning and records, after every step, the share of
+the initially dirty tiles that is clean, the share of free tiles visited, and the share each
+robot *knows* to be clean (its private map). ``evaluate`` repeats it on seeds ``seed, seed+1,
+…`` and ``compare`` does so for several policies on the same seeds.
+
+Metrics, per episode (a run that never gets there counts as ``max_steps``):
+- team: ``tiles_cleaned`` (sum over robots), ``steps_to_90`` / ``steps_to_100`` (steps until 90 %
+  / all of the initially dirty tiles are clean), ``reached_100``, ``collisions`` (sum);
+- robot i: its own ``tiles_cleaned`` and ``collisions``; its ``steps_to_90`` / ``steps_to_100`` /
+  ``reached_100`` are when robot i's private map shows 90 % / all of the initially dirty tiles
+  clean, i.e. when it knows the job is done (with one robot, or ideal radio, that is the team's).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from swarm_clean.arena import ArenaSpec
+from swarm_clean.environment import make_env
+from swarm_clean.policies.base import EnvSpec, Policy
+from swarm_clean.policies.registry import load_team, team_defaults, team_requirements
+from swarm_clean.task import TileState
+
+METRICS = ("tiles_cleaned", "steps_to_90", "steps_to_100", "reached_100", "collisions")
+
+
+def steps_to(curve: np.ndarray, fraction: float, max_steps: int) -> int:
+    """First step at which ``curve`` reaches ``fraction``, or ``max_steps`` if it never does."""
+    reached = np.flatnonzero(np.asarray(curve) >= fraction - 1e-9)
+    return int(reached[0]) if reached.size else int(max_steps)
+
+
+@dataclass
+class EpisodeResult:
+    """One episode; curves are indexed by step (0 = after reset, length steps + 1)."""
+
+    seed: int | None
+    max_steps: int
+    cleaned_fraction: np.ndarray  # (steps + 1,) share of the initially dirty tiles now clean
+    coverage: np.ndarray  # (steps + 1,) share of free tiles some robot has stood on
+    known_clean: np.ndarray  # (steps + 1, n_robots) share each robot's map shows clean
+    stats: dict  # the task's final ``stats()``
+
+    @property
+    def steps(self) -> int:
+        """Steps the episode ran."""
+        return len(self.cleaned_fraction) - 1
+
+    def team_metrics(self) -> dict[str, float]:
+        """The team's METRICS for this episode."""
+        return {
+            "tiles_cleaned": float(sum(self.stats["cleaned_per_robot"])),
+            "steps_to_90": float(steps_to(self.cleaned_fraction, 0.9, self.max_steps)),
+            "steps_to_100": float(steps_to(self.cleaned_fraction, 1.0, self.max_steps)),
+            "reached_100": float(self.cleaned_fraction[-1] >= 1.0 - 1e-9),
+            "collisions": float(sum(self.stats["collisions_per_robot"])),
+        }
+
+    def robot_metrics(self, robot: int) -> dict[str, float]:
+        """Robot ``robot``'s METRICS for this episode (timings from what it knows, see module doc)."""
+        known = self.known_clean[:, robot]
+        return {
+            "tiles_cleaned": float(self.stats["cleaned_per_robot"][robot]),
+            "steps_to_90": float(steps_to(known, 0.9, self.max_steps)),
+            "steps_to_100": float(steps_to(known, 1.0, self.max_steps)),
+            "reached_100": float(known[-1] >= 1.0 - 1e-9),
+            "collisions": float(self.stats["collisions_per_robot"][robot]),
+        }
+
+
+def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = None) -> EpisodeResult:
+    """Plays one episode of ``env`` with one policy per robot (or a spec string), no learning.
+
+    ``seed`` reaches the policies through ``EnvSpec.seed`` (the env has its own seed). Raises
+    ValueError when the team does not fit the env or a policy returns a malformed action.
+    """
+    if isinstance(policies, str):
+        policies = load_team(policies, env.n_robots)
+    policies = list(policies)
+    _check_team(env, policies)
+    task = env.task
+    initial_dirt = task.layout.dirt_mask()
+    free = ~task.layout.obstacle_mask()
+    n_dirty = int(initial_dirt.sum())
+
+    def record():
+        cleaned.append(1.0 - task.stats()["dirty_remaining"] / n_dirty if n_dirty else 1.0)
+        coverage.append(float((task.visit_counts()[free] > 0).mean()))
+        knowledge = task.knowledge[:, initial_dirt]
+        known.append((knowledge == int(TileState.CLEAN)).mean(axis=1) if n_dirty else np.ones(env.n_robots))
+
+    cleaned, coverage, known = [], [], []
+    timestep = env.reset()
+    spec = EnvSpec.from_env(env, seed=seed)
+    for robot, policy in enumerate(policies):
+        policy.reset(robot, spec)
+    record()
+    while not timestep.last():
+        actions = [policy.act(observation) for policy, observation in zip(policies, timestep.observation)]
+        timestep = env.step(_team_action(actions, policies, task.action_mode))
+        record()
+    return EpisodeResult(seed=seed, max_steps=env.max_steps, cleaned_fraction=np.array(cleaned),
+                         coverage=np.array(coverage), known_clean=np.array(known), stats=task.stats())
+
+
+@dataclass
+class Evaluation:
+    """A team's episodes, all on the same settings; ``summary()`` is its JSON entry."""
+
+    spec: str
+    settings: dict[str, Any]  # the make_env arguments used (arena, n_robots, ...)
+    episodes: list[EpisodeResult]
+
+    def summary(self) -> dict:
+        """{"team": {metric: {"mean", "std"} …, "reached_100": fraction}, "robots": [{…}, …]}."""
+        n_robots = self.settings["n_robots"]
+        return {"team": _aggregate([e.team_metrics() for e in self.episodes]),
+                "robots": [_aggregate([e.robot_metrics(r) for e in self.episodes]) for r in range(n_robots)]}
+
+    def mean_curve(self, name: str = "cleaned_fraction") -> tuple[np.ndarray, np.ndarray]:
+        """(mean, std) over episodes of a curve, each held at its last value up to max_steps."""
+        max_steps = self.settings["max_steps"]
+        curves = [np.pad(getattr(e, name), (0, max_steps + 1 - len(getattr(e, name))), mode="edge")
+                  for e in self.episodes]
+        return np.mean(curves, axis=0), np.std(curves, axis=0)
+
+
+def resolve_settings(spec: str, *, arena: ArenaSpec | None = None, n_robots: int | None = None,
+                     max_steps: int | None = None, **env_kwargs) -> dict[str, Any]:
+    """make_env arguments for ``spec``: those given, else the spec's own (a PPO run's), else defaults.
+
+    Defaults: the reference 10 x 10 arena, 1 robot, 1000 steps.
+    """
+    implied = team_defaults(spec)
+    settings = {"arena": arena if arena is not None else implied.get("arena", ArenaSpec()),
+                "n_robots": n_robots if n_robots is not None else implied.get("n_robots", 1),
+                "max_steps": max_steps if max_steps is not None else implied.get("max_steps", 1000)}
+    if "observation" in implied:
+        settings["observation"] = implied["observation"]
+    settings.update(env_kwargs)
+    return settings
+
+
+def evaluate(spec: str, *, episodes: int = 5, seed: int = 0, deterministic: bool = False,
+             arena: ArenaSpec | None = None, n_robots: int | None = None, max_steps: int | None = None,
+             **env_kwargs) -> Evaluation:
+    """Runs the team ``spec`` for ``episodes`` episodes on seeds seed, seed+1, …
+
+    Each episode gets a fresh ``make_env(..., seed=seed+k)``, so any two teams see the same start
+    poses. The action mode and observation come from what the policies declare. Other keyword
+    arguments (``comm``, ``reward``, …) go to ``make_env``.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    settings = resolve_settings(spec, arena=arena, n_robots=n_robots, max_steps=max_steps, **env_kwargs)
+    team = load_team(spec, settings["n_robots"], deterministic=deterministic)
+    action_mode, observation = team_requirements(team)
+    settings["action_mode"] = action_mode
+    if observation is not None:
+        if settings.get("observation", observation) != observation:
+            raise ValueError(f"policy {spec!r} needs observation={observation!r}, "
+                             f"but {settings['observation']!r} was asked for")
+        settings["observation"] = observation
+    results = []
+    for k in range(episodes):
+        env = make_env(**settings, seed=seed + k)
+        results.append(run_episode(env, team, seed=seed + k))
+    return Evaluation(spec=spec, settings=settings, episodes=results)
+
+
+def compare(specs: Sequence[str], **kwargs) -> dict[str, Evaluation]:
+    """``evaluate`` for each spec on the same seeds and settings; keyword arguments as there.
+
+    Settings a spec implies (a PPO run's arena and team) come from the first spec that has any,
+    so every team runs on the same floor.
+    """
+    if not specs:
+        raise ValueError("compare needs at least one policy spec")
+    if len(set(specs)) != len(specs):
+        raise ValueError(f"policy specs repeat: {list(specs)}; give each once")
+    for spec in specs:
+        implied = team_defaults(spec)
+        if implied:
+            for key in ("arena", "n_robots", "max_steps"):
+                if kwargs.get(key) is None and key in implied:
+                    kwargs[key] = implied[key]
+            break
+    return {spec: evaluate(spec, **kwargs) for spec in specs}
+
+
+# --- output ---------------------------------------------------------------------------------------
+
+def results_json(evaluations: dict[str, Evaluation]) -> dict:
+    """{POLICY_SPEC: summary} for every evaluation (the shape ``--json`` writes)."""
+    return {spec: evaluation.summary() for spec, evaluation in evaluations.items()}
+
+
+def write_json(evaluations: dict[str, Evaluation], path: str | Path) -> None:
+    """Writes ``results_json`` to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(results_json(evaluations), indent=2) + "\n")
+
+
+def write_csv(evaluations: dict[str, Evaluation], path: str | Path) -> None:
+    """One row per (policy, episode, robot or "team") with the raw METRICS and the episode's steps."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(["policy", "episode", "seed", "robot", *METRICS, "steps"])
+        for spec, evaluation in evaluations.items():
+            for k, episode in enumerate(evaluation.episodes):
+                rows = [("team", episode.team_metrics())]
+                rows += [(str(r), episode.robot_metrics(r)) for r in range(evaluation.settings["n_robots"])]
+                for robot, metrics in rows:
+                    writer.writerow([spec, k, episode.seed, robot, *(_plain(metrics[m]) for m in METRICS),
+                                     episode.steps])
+
+
+def format_table(evaluations: dict[str, Evaluation]) -> str:
+    """A plain-text table: one line for each team and each robot, mean ± std over episodes."""
+    header = ["policy", "who", "tiles cleaned", "steps to 90%", "steps to 100%", "reached 100%", "collisions"]
+    lines = []
+    for spec, evaluation in evaluations.items():
+        summary = evaluation.summary()
+        entries = [("team", summary["team"])] + [(f"robot {r}", s) for r, s in enumerate(summary["robots"])]
+        for who, entry in entries:
+            lines.append([spec, who, _mean_std(entry["tiles_cleaned"]), _mean_std(entry["steps_to_90"]),
+                          _mean_std(entry["steps_to_100"]), f"{entry['reached_100']:.0%}",
+                          _mean_std(entry["collisions"])])
+    widths = [max(len(str(row[c])) for row in [header] + lines) for c in range(len(header))]
+    return "\n".join("  ".join(str(cell).ljust(w) for cell, w in zip(row, widths)).rstrip()
+                     for row in [header] + lines)
+
+
+def plot_progress(evaluations: dict[str, Evaluation], path: str | Path) -> None:
+    """Saves cleaned fraction and coverage vs step (mean ± std over episodes), one line per policy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
+    for spec, evaluation in evaluations.items():
+        for axis, curve in zip(axes, ("cleaned_fraction", "coverage")):
+            mean, std = evaluation.mean_curve(curve)
+            steps = np.arange(len(mean))
+            line, = axis.plot(steps, mean, label=spec)
+            axis.fill_between(steps, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1),
+                              color=line.get_color(), alpha=0.2)
+    some = next(iter(evaluations.values()))
+    unit = "one primitive" if some.settings["action_mode"] == "discrete" else "one wheel period"
+    for axis, title in zip(axes, ("dirty tiles cleaned", "free tiles visited")):
+        axis.set_xlabel(f"env step ({unit} per robot)")
+        axis.set_ylabel("fraction")
+        axis.set_ylim(0, 1.02)
+        axis.set_title(title)
+        axis.grid(alpha=0.3)
+    axes[0].legend(fontsize="small")
+    episodes = len(some.episodes)
+    figure.suptitle(f"{some.settings['n_robots']} robot(s), {episodes} episode(s) each, same seeds")
+    figure.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+# --- internals ------------------------------------------------------------------------------------
+
+def _check_team(env, policies: list) -> None:
+    if len(policies) != env.n_robots:
+        raise ValueError(f"{len(policies)} policies for {env.n_robots} robots; give one per robot")
+    action_mode, observation = team_requirements(policies)
+    if action_mode != env.task.action_mode:
+        raise ValueError(f"the policies act in {action_mode!r} mode but the env was built with "
+                         f"action_mode={env.task.action_mode!r}")
+    if observation is not None and observation != env.task.observation_mode:
+        raise ValueError(f"the policies need observation={observation!r} but the env gives "
+                         f"{env.task.observation_mode!r}")
+
+
+def _team_action(actions: list, policies: list, action_mode: str) -> np.ndarray:
+    checked = []
+    for robot, (action, policy) in enumerate(zip(actions, policies)):
+        value = np.asarray(action)
+        if action_mode == "discrete":
+            if value.size != 1 or not np.issubdtype(value.dtype, np.number) or value.item() not in (0, 1, 2):
+                raise ValueError(f"robot {robot}'s policy {type(policy).__name__} returned {action!r}; in discrete "
+                                 "mode act() must return one int: 0 FORWARD, 1 TURN_LEFT or 2 TURN_RIGHT")
+            checked.append(int(value.item()))
+        else:
+            if value.size != 2 or not np.issubdtype(value.dtype, np.number) or not np.isfinite(value).all():
+                raise ValueError(f"robot {robot}'s policy {type(policy).__name__} returned {action!r}; in wheels "
+                                 "mode act() must return two finite wheel speeds [left, right] in rad/s")
+            checked.append(value.astype(float).reshape(2))
+    return np.array(checked)
+
+
+def _aggregate(per_episode: list[dict[str, float]]) -> dict:
+    out = {}
+    for metric in METRICS:
+        values = np.array([m[metric] for m in per_episode])
+        out[metric] = float(values.mean()) if metric == "reached_100" else {
+            "mean": float(values.mean()), "std": float(values.std())}
+    return out
+
+
+def _mean_std(entry: dict) -> str:
+    return f"{entry['mean']:.1f} ± {entry['std']:.1f}"
+
+
+def _plain(value: float):
+    return int(value) if float(value).is_integer() else value
