@@ -79,10 +79,10 @@ def wheel_speeds(linear: np.ndarray, angular: np.ndarray) -> np.ndarray:
 
     When a wheel would exceed the limit, both are scaled down together so the path's curvature stays.
     """
-    half_axle = AXLE_LENGTH / 2
-    left = (linear - angular * half_axle) / WHEEL_RADIUS
-    right = (linear + angular * half_axle) / WHEEL_RADIUS
-    speeds = np.stack([left, right], axis=-1)
-    peak = np.max(np.abs(speeds), axis=-1, keepdims=True)
-    scale = np.where(peak > MAX_WHEEL_SPEED, MAX_WHEEL_SPEED / np.maximum(peak, 1e-12), 1.0)
-    return speeds * scale
+    spin = angular * (AXLE_LENGTH / 2)
+    speeds = np.empty(np.shape(linear) + (2,))
+    speeds[..., 0] = linear - spin
+    speeds[..., 1] = linear + spin
+    speeds /= WHEEL_RADIUS
+    peak = np.abs(speeds).max(axis=-1, keepdims=True)
+    return speeds * np.minimum(1.0, MAX_WHEEL_SPEED / np.maximum(peak, 1e-12))

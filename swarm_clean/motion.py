@@ -34,14 +34,14 @@ def cardinal(yaw: np.ndarray) -> np.ndarray:
 class MotionConfig:
     """Gains and limits of the primitives; times in simulated seconds."""
 
-    control_period: float = 0.05  # s between controller updates (5 physics steps)
+    control_period: float = 0.1  # s between controller updates (10 physics steps)
     forward_timeout: float = 4.0
     turn_timeout: float = 2.0
     position_tolerance: float = 0.004  # m
     heading_tolerance: float = np.radians(1.5)  # rad
     position_gain: float = 5.0  # 1/s
     lateral_gain: float = 8.0  # rad/m
-    heading_gain: float = 10.0  # 1/s
+    heading_gain: float = 7.0  # 1/s
     min_speed: float = 0.015  # m/s, so the approach never crawls
 
     def __post_init__(self):
@@ -52,7 +52,11 @@ class MotionConfig:
 
 
 class PrimitiveController:
-    """Vectorised controller: one primitive per robot, all robots at once."""
+    """Vectorised controller: one primitive per robot, all robots at once.
+
+    Runs every control period inside an env step, so it is written as a handful of whole-team
+    numpy expressions; the heading's cosine and sine are fixed for a primitive and cached.
+    """
 
     def __init__(self, n_robots: int, config: MotionConfig = MotionConfig()):
         self.config = config
@@ -63,6 +67,8 @@ class PrimitiveController:
         self.heading = np.zeros(n_robots)
         self.elapsed = 0.0
         self.blocked = np.zeros(n_robots, dtype=bool)
+        self._cos = np.ones(n_robots)
+        self._sin = np.zeros(n_robots)
 
     def start(self, actions: np.ndarray, poses: np.ndarray, tile_centers, current_tiles: np.ndarray) -> None:
         """Begins one primitive per robot.
@@ -79,8 +85,8 @@ class PrimitiveController:
         self.origin = tile_centers(current_tiles[:, 0], current_tiles[:, 1])
         nxt = current_tiles + step
         self.target = np.where(forward[:, None], tile_centers(nxt[:, 0], nxt[:, 1]), self.origin)
-        self.heading = heading + np.where(actions == TURN_LEFT, _HALF_PI, 0.0) - np.where(
-            actions == TURN_RIGHT, _HALF_PI, 0.0)
+        self.heading = heading + _HALF_PI * ((actions == TURN_LEFT).astype(float) - (actions == TURN_RIGHT))
+        self._cos, self._sin = np.cos(self.heading), np.sin(self.heading)
         self.phase = np.where(forward, _DRIVE, _TURN)
         self.blocked = np.zeros(self.n, dtype=bool)
         self.elapsed = 0.0
@@ -98,36 +104,34 @@ class PrimitiveController:
           in_contact: (n,) bool, robot touching a wall, an obstacle or another robot.
         """
         cfg = self.config
+        phase = self.phase
         self.elapsed += cfg.control_period
-        driving = self.phase == _DRIVE
-        hit = driving & in_contact
-        if self.elapsed >= cfg.forward_timeout:
-            hit |= driving
-        if hit.any():
-            self.phase[hit] = _RETURN
+        hit = (phase == _DRIVE) & (in_contact | (self.elapsed >= cfg.forward_timeout))
+        if hit.any():  # blocked: back up to the tile the move started from
+            phase[hit] = _RETURN
             self.target[hit] = self.origin[hit]
             self.blocked |= hit
         if self.elapsed >= cfg.forward_timeout + cfg.turn_timeout:
-            self.phase[:] = _DONE
+            phase[:] = _DONE
 
-        u = np.column_stack([np.cos(self.heading), np.sin(self.heading)])
-        error = self.target - poses[:, :2]
-        along = np.einsum("ij,ij->i", error, u)
-        lateral = error[:, 1] * u[:, 0] - error[:, 0] * u[:, 1]
-        moving = (self.phase == _DRIVE) | (self.phase == _RETURN)
-        arrived = moving & (np.abs(along) < cfg.position_tolerance)
+        dx = self.target[:, 0] - poses[:, 0]
+        dy = self.target[:, 1] - poses[:, 1]
+        along = dx * self._cos + dy * self._sin
+        lateral = dy * self._cos - dx * self._sin
+        moving = phase >= _DRIVE
+        moving &= phase != _TURN
+        turning = phase == _TURN
 
-        speed = np.clip(cfg.position_gain * along, -epuck.MAX_LINEAR_SPEED, epuck.MAX_LINEAR_SPEED)
-        speed = np.sign(along) * np.maximum(np.abs(speed), cfg.min_speed)
-        steer = np.sign(speed) * np.arctan(cfg.lateral_gain * lateral) * 0.5
-        heading_error = wrap_angle(self.heading + np.where(moving, steer, 0.0) - poses[:, 2])
-        turned = (self.phase == _TURN) & (np.abs(heading_error) < cfg.heading_tolerance)
-        if (self.phase == _TURN).any() and self.elapsed >= cfg.turn_timeout:
-            turned |= self.phase == _TURN
-        self.phase[arrived | turned] = _DONE
+        speed = np.minimum(np.abs(along) * cfg.position_gain, epuck.MAX_LINEAR_SPEED)
+        speed = np.copysign(np.maximum(speed, cfg.min_speed), along)
+        steer = np.where(moving, np.copysign(0.5, speed) * np.arctan(cfg.lateral_gain * lateral), 0.0)
+        heading_error = (self.heading + steer - poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        finished = moving & (np.abs(along) < cfg.position_tolerance)
+        finished |= turning & ((np.abs(heading_error) < cfg.heading_tolerance) | (self.elapsed >= cfg.turn_timeout))
+        phase[finished] = _DONE
 
-        active = self.phase != _DONE
+        active = phase != _DONE
         linear = np.where(moving & active, speed, 0.0)
-        angular = np.where(active, cfg.heading_gain * heading_error, 0.0)
-        angular = np.clip(angular, -epuck.MAX_SPIN_RATE, epuck.MAX_SPIN_RATE)
+        angular = np.where(active, np.clip(cfg.heading_gain * heading_error, -epuck.MAX_SPIN_RATE,
+                                           epuck.MAX_SPIN_RATE), 0.0)
         return epuck.wheel_speeds(linear, angular)

@@ -43,7 +43,7 @@ class CleaningPhysics(dm_mujoco.Physics):
         self._qpos_adr = np.array([m.jnt_qposadr[j] for j in joints], dtype=int)
         self._qvel_adr = np.array([m.jnt_dofadr[j] for j in joints], dtype=int)
         self._xy_idx = self._qpos_adr[:, None] + np.arange(2)
-        self._quat_idx = self._qpos_adr[:, None] + np.arange(3, 7)
+        self._pose_idx = self._qpos_adr[:, None] + np.array([0, 1, 3, 4, 5, 6])
         self._ctrl_idx = np.array([[ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"epuck_{i}/{side}_wheel")
                                     for side in ("left", "right")] for i in range(n_robots)], dtype=int)
         wheel_joints = [[ids(mujoco.mjtObj.mjOBJ_JOINT, f"epuck_{i}/{side}_wheel") for side in ("left", "right")]
@@ -69,10 +69,10 @@ class CleaningPhysics(dm_mujoco.Physics):
     # --- robot state -------------------------------------------------------------------------
     def robot_poses(self) -> np.ndarray:
         """(n, 3) array of x (m), y (m), yaw (rad, 0 = +x) for every robot."""
-        xy = self.data.qpos[self._xy_idx]
-        q = self.data.qpos[self._quat_idx]
-        yaw = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
-        return np.column_stack([xy, yaw])
+        q = self.data.qpos[self._pose_idx]  # (n, 6): x, y, qw, qx, qy, qz
+        poses = q[:, :3].copy()
+        poses[:, 2] = np.arctan2(2 * (q[:, 2] * q[:, 5] + q[:, 3] * q[:, 4]), 1 - 2 * (q[:, 4] ** 2 + q[:, 5] ** 2))
+        return poses
 
     def robot_pose(self, i: int) -> np.ndarray:
         """x (m), y (m), yaw (rad) of robot ``i``."""

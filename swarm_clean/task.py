@@ -56,8 +56,10 @@ class CleaningTask(control.Task):
         self._initial_dirt = layout.dirt_mask()
         self._proximity_distance = epuck.ir_distance_for_raw(reward.proximity_threshold)
         self._step_index = 0
-        # Called as on_tick(physics) after every control period of motion (renderers take frames here).
+        # on_tick(physics) is called after every ``tick_steps`` physics steps of motion (renderers take
+        # frames here). Splitting mj_step calls changes nothing in the rollout, rendered or not.
         self.on_tick = None
+        self.tick_steps = 5
 
     # --- lifecycle --------------------------------------------------------------------------
     def initialize_episode(self, physics: CleaningPhysics) -> None:
@@ -113,10 +115,8 @@ class CleaningTask(control.Task):
         if self.action_mode == "wheels":
             periods = max(1, int(round(self.wheel_period / self.motion.control_period)))
             for _ in range(periods):
-                physics.advance(nstep)
+                self._advance(physics, nstep)
                 self._track(physics, physics.robot_poses())
-                if self.on_tick is not None:
-                    self.on_tick(physics)
             return
         controller = self._controller
         poses = physics.robot_poses()
@@ -124,11 +124,9 @@ class CleaningTask(control.Task):
             wall, obstacle, robot = physics.robot_contacts()
             self._note_contacts(wall, obstacle, robot)
             physics.set_wheel_speeds(controller.command(poses, wall | obstacle | robot))
-            physics.advance(nstep)
+            self._advance(physics, nstep)
             poses = physics.robot_poses()
             self._track(physics, poses)
-            if self.on_tick is not None:
-                self.on_tick(physics)
         physics.set_wheel_speeds(np.zeros((self.n_robots, 2)))
 
     def after_step(self, physics: CleaningPhysics) -> None:
@@ -266,6 +264,17 @@ class CleaningTask(control.Task):
         picks = self.random.choice(len(pool), size=self.n_robots, replace=False)
         headings = self.random.randint(0, 4, size=self.n_robots) * (np.pi / 2)
         return [(pool[p][0], pool[p][1], float(h)) for p, h in zip(picks, headings)]
+
+    def _advance(self, physics: CleaningPhysics, nstep: int) -> None:
+        if self.on_tick is None:
+            physics.advance(nstep)
+            return
+        done = 0
+        while done < nstep:
+            chunk = min(max(1, int(self.tick_steps)), nstep - done)
+            physics.advance(chunk)
+            done += chunk
+            self.on_tick(physics)
 
     def _track(self, physics: CleaningPhysics, poses: np.ndarray) -> None:
         tiles = self.layout.tile_of(poses[:, :2])

@@ -15,8 +15,10 @@
         <geom type="cylinder" contype="2" conaffinity="2" condim="3" friction="0.3 0.005 0.0001"/>
       </default>
       <default class="wheel">
-        <geom type="cylinder" size="0.0205 0.0025" contype="0" conaffinity="1" condim="3"
-              friction="1.0 0.005 0.0001" rgba="0.15 0.15 0.15 1"/>
+        <!-- the tyre's contact is a sphere of the wheel's radius: one analytic contact with the floor
+             (a cylinder gives several, through the slower convex path); the cylinder is drawn -->
+        <geom type="sphere" size="0.0205" contype="0" conaffinity="1" condim="3"
+              friction="1.0 0.005 0.0001" group="3" rgba="0.15 0.15 0.15 0"/>
         <joint type="hinge" axis="0 1 0" damping="0.0001" armature="0.001"/>
       </default>
       <default class="caster">
@@ -52,11 +54,13 @@
 
       <body name="left_wheel" pos="0 0.026 0.0205">
         <joint name="left_wheel" class="wheel"/>
-        <geom name="left_wheel" class="wheel" zaxis="0 1 0" mass="0.01"/>
+        <geom name="left_wheel" class="wheel" mass="0.01"/>
+        <geom name="left_tyre" class="decor" type="cylinder" size="0.0205 0.0025" zaxis="0 1 0" rgba="0.15 0.15 0.15 1"/>
       </body>
       <body name="right_wheel" pos="0 -0.026 0.0205">
         <joint name="right_wheel" class="wheel"/>
-        <geom name="right_wheel" class="wheel" zaxis="0 1 0" mass="0.01"/>
+        <geom name="right_wheel" class="wheel" mass="0.01"/>
+        <geom name="right_tyre" class="decor" type="cylinder" size="0.0205 0.0025" zaxis="0 1 0" rgba="0.15 0.15 0.15 1"/>
       </body>
     </body>
   </worldbody>

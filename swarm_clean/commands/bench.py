@@ -1,0 +1,32 @@
+"""swarm-clean bench: core throughput (env vs bare physics) and memory, as a table or JSON."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def run(args) -> int:
+    from swarm_clean.bench import run_benchmark
+
+    if args.steps < 1:
+        raise ValueError(f"--steps={args.steps} must be at least 1")
+    results = run_benchmark(steps=args.steps, seed=args.seed)
+    print(f"{'case':16s} {'env steps/s':>11s} {'sim s/wall s':>12s} {'bare mj_step':>12s} {'raw/env':>8s}")
+    for name, row in results["cases"].items():
+        print(f"{name:16s} {row['env_steps_per_s']:11.1f} {row['sim_s_per_wall_s']:11.0f}x "
+              f"{row['raw_sim_s_per_wall_s']:11.0f}x {row['raw_over_env']:8.2f}")
+    print(f"memory: {results['rss_mb_process_with_6_robot_env']:.0f} MB RSS for the process with one 6-robot env "
+          f"({results['rss_mb_added_by_6_robot_env']:.1f} MB for the env itself)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("bench", help="benchmark the simulation core (one core)")
+    parser.add_argument("--steps", type=int, default=300, help="env steps per case (default 300)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+    parser.set_defaults(run=run)
