@@ -6,8 +6,9 @@ from swarm_clean.arena import ArenaSpec
 from swarm_clean.comm import CommConfig
 from swarm_clean.environment import make_env
 from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT, MotionConfig
+from swarm_clean.policies import EnvSpec, Policy, load_policy
 from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import TileState
 
 __all__ = ["ArenaSpec", "make_env", "gym_env", "parallel_env", "RewardConfig", "MotionConfig", "CommConfig",
-           "TileState", "FORWARD", "TURN_LEFT", "TURN_RIGHT"]
+           "TileState", "FORWARD", "TURN_LEFT", "TURN_RIGHT", "Policy", "EnvSpec", "load_policy"]

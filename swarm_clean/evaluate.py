@@ -254,13 +254,13 @@ def plot_progress(evaluations: dict[str, Evaluation], path: str | Path) -> None:
         for axis, curve in zip(axes, ("cleaned_fraction", "coverage")):
             mean, std = evaluation.mean_curve(curve)
             steps = np.arange(len(mean))
-            line, = axis.plot(steps, mean, label=spec)
+            label = spec if evaluation.settings["action_mode"] == "discrete" else f"{spec} (0.1 s wheel steps)"
+            line, = axis.plot(steps, mean, label=label)
             axis.fill_between(steps, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1),
                               color=line.get_color(), alpha=0.2)
     some = next(iter(evaluations.values()))
-    unit = "one primitive" if some.settings["action_mode"] == "discrete" else "one wheel period"
     for axis, title in zip(axes, ("dirty tiles cleaned", "free tiles visited")):
-        axis.set_xlabel(f"env step ({unit} per robot)")
+        axis.set_xlabel("env step (one primitive per robot)")
         axis.set_ylabel("fraction")
         axis.set_ylim(0, 1.02)
         axis.set_title(title)

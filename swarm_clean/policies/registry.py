@@ -136,7 +136,8 @@ def policy_factory(spec: str, *, deterministic: bool = False) -> Factory:
         module = _import_module(source, spec)
     if not hasattr(module, name):
         defined = sorted(k for k, v in vars(module).items() if isinstance(v, type) and not k.startswith("_"))
-        raise ValueError(f"policy {spec!r}: {source} has no {name!r} (it defines: {', '.join(defined) or 'no classes'})")
+        listed = ", ".join(defined[:10]) + (", …" if len(defined) > 10 else "")
+        raise ValueError(f"policy {spec!r}: {source} has no {name!r} (its classes: {listed or 'none'})")
     factory = getattr(module, name)
     return lambda robot: _instantiate(factory, spec)
 

@@ -1,0 +1,81 @@
+"""swarm-clean evaluate: runs one or more teams on the same seeds, prints a table, writes JSON/CSV/plot."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from swarm_clean.arena import ArenaSpec, parse_grid_arg, parse_tiles_arg
+from swarm_clean.evaluate import compare, format_table, plot_progress, write_csv, write_json
+from swarm_clean.policies.registry import team_defaults
+
+POLICY_HELP = ("a built-in (random, braitenberg, grassfire, boustrophedon), module:Class, path/to/file.py:Class, "
+               "ppo:RUN_DIR, or a team 0=ppo:runs/x,1=grassfire")
+
+
+def add_evaluation_arguments(parser) -> None:
+    """The flags shared by ``evaluate`` and ``compare`` (all but the policies)."""
+    parser.add_argument("--robots", type=int, default=None,
+                        help="team size (default: the PPO run's, else 1)")
+    parser.add_argument("--arena", default=None, help="ROWSxCOLS (default: the PPO run's, else 10x10)")
+    parser.add_argument("--dirt", default=None,
+                        help="reference | all | none | a count (8) | a fraction (0.3) | tiles 'ix,iy;ix,iy'")
+    parser.add_argument("--obstacles", default=None, help="reference | none | a count | tiles 'ix,iy;ix,iy'")
+    parser.add_argument("--max-steps", type=int, default=None,
+                        help="steps per episode (default: the PPO run's, else 1000)")
+    parser.add_argument("--episodes", type=int, default=5, help="episodes per policy (default 5)")
+    parser.add_argument("--seed", type=int, default=0, help="episode k runs on seed SEED+k (default 0)")
+    parser.add_argument("--deterministic", action="store_true",
+                        help="learned policies take their most likely action instead of sampling")
+    parser.add_argument("--json", metavar="FILE", help="write mean ± std per policy, team and robot")
+    parser.add_argument("--csv", metavar="FILE", help="write one row per policy, episode and robot")
+    parser.add_argument("--plot", metavar="FILE", help="write cleaned fraction and coverage vs step (PNG)")
+
+
+def arena_from_args(args, specs: list[str]) -> ArenaSpec | None:
+    """The ArenaSpec the flags ask for, over the PPO run's arena when given; None when no flag is set."""
+    if args.arena is None and args.dirt is None and args.obstacles is None:
+        return None
+    base = next((team_defaults(s)["arena"] for s in specs if team_defaults(s)), ArenaSpec())
+    changes = {}
+    if args.arena is not None:
+        changes["rows"], changes["cols"] = parse_grid_arg(args.arena)
+    if args.dirt is not None:
+        changes["dirt"] = parse_tiles_arg(args.dirt, "dirt")
+    if args.obstacles is not None:
+        changes["obstacles"] = parse_tiles_arg(args.obstacles, "obstacles")
+    return dataclasses.replace(base, **changes)
+
+
+def run_evaluation(args, specs: list[str]) -> int:
+    """Evaluates ``specs`` side by side as the flags say; prints the table and writes the files."""
+    if args.robots is not None and args.robots < 1:
+        raise ValueError(f"--robots={args.robots} must be at least 1")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ValueError(f"--max-steps={args.max_steps} must be at least 1")
+    if args.episodes < 1:
+        raise ValueError(f"--episodes={args.episodes} must be at least 1")
+    evaluations = compare(specs, arena=arena_from_args(args, specs), n_robots=args.robots,
+                          max_steps=args.max_steps, episodes=args.episodes, seed=args.seed,
+                          deterministic=args.deterministic)
+    settings = next(iter(evaluations.values())).settings
+    arena = settings["arena"]
+    print(f"{settings['n_robots']} robot(s) on {arena.rows}x{arena.cols} tiles, {args.episodes} episode(s) of "
+          f"at most {settings['max_steps']} steps, seeds {args.seed}..{args.seed + args.episodes - 1}")
+    print(format_table(evaluations))
+    for path, write in ((args.json, write_json), (args.csv, write_csv), (args.plot, plot_progress)):
+        if path:
+            write(evaluations, path)
+            print(f"wrote {path}")
+    return 0
+
+
+def run(args) -> int:
+    return run_evaluation(args, args.policy)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("evaluate", help="run teams of policies on the same seeds and report")
+    parser.add_argument("--policy", action="append", required=True, metavar="SPEC",
+                        help=POLICY_HELP + "; repeat to compare several on the same seeds")
+    add_evaluation_arguments(parser)
+    parser.set_defaults(run=run)
