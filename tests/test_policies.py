@@ -1,0 +1,249 @@
+"""Built-in baselines do their job, and every --policy spec form loads or fails with a clear message."""
+
+import numpy as np
+import pytest
+
+import swarm_clean as sc
+from swarm_clean.evaluate import run_episode
+from swarm_clean.policies import (BUILTIN_POLICIES, BoustrophedonPolicy, BraitenbergPolicy, EnvSpec,
+                                  GrassfirePolicy, RandomPolicy, load_policy, load_team, register_policy)
+from swarm_clean.policies.baselines import heading_index, plan_first_action
+from swarm_clean.task import TileState
+
+
+def _observation(shape, tile, heading_deg, known=None):
+    """A local observation with a hand-made private map (everything CLEAN unless ``known`` says)."""
+    private_map = np.full(shape, int(TileState.CLEAN), dtype=np.int8)
+    for state, tiles in (known or {}).items():
+        for t in tiles:
+            private_map[t] = int(state)
+    yaw = np.radians(heading_deg)
+    return {"tile": np.array(tile), "heading": np.array([np.sin(yaw), np.cos(yaw)]), "private_map": private_map,
+            "proximity": np.full(8, 67.0)}
+
+
+def _spec(env, seed=0):
+    return EnvSpec.from_env(env, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def env_5x5():
+    return sc.make_env(sc.ArenaSpec(5, 5, dirt="all", obstacles="none"), 1, max_steps=10, seed=0)
+
+
+# --- grassfire -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_grassfire_cleans_an_open_10x10_floor_in_at_most_two_steps_per_tile(seed):
+    arena = sc.ArenaSpec(10, 10, dirt="all", obstacles="none")
+    env = sc.make_env(arena, 1, max_steps=200, seed=seed)
+    result = run_episode(env, [GrassfirePolicy()], seed=seed)
+    assert result.cleaned_fraction[-1] == 1.0
+    assert result.steps <= 2 * 100  # every primitive counts, turns included
+
+
+def test_grassfire_heads_for_the_nearest_tile_it_believes_dirty(env_5x5):
+    policy = GrassfirePolicy()
+    policy.reset(0, _spec(env_5x5))
+    # Facing +x at (0, 0); the only dirt it knows of is straight north: turn left first.
+    assert policy.act(_observation((5, 5), (0, 0), 0, {TileState.DIRTY: [(0, 3)]})) == sc.TURN_LEFT
+    policy.reset(0, _spec(env_5x5))
+    assert policy.act(_observation((5, 5), (0, 0), 0, {TileState.DIRTY: [(3, 0), (0, 4)]})) == sc.FORWARD
+
+
+def test_grassfire_uses_only_the_private_map(env_5x5):
+    """Dirt the robot heard is clean is ignored; with no dirt known it explores the nearest unknown tile."""
+    policy = GrassfirePolicy()
+    policy.reset(0, _spec(env_5x5))
+    heard_clean = _observation((5, 5), (2, 2), 0, {TileState.UNKNOWN: [(2, 4)]})
+    assert policy.act(heard_clean) == sc.TURN_LEFT  # towards (2, 4), not east where truth has dirt
+    policy.reset(0, _spec(env_5x5))
+    blocked = _observation((5, 5), (2, 2), 0, {TileState.OBSTACLE: [(3, 2)], TileState.DIRTY: [(4, 2)]})
+    assert policy.act(blocked) != sc.FORWARD  # never into a known obstacle
+
+
+def test_grassfire_replans_around_a_blocked_move(env_5x5):
+    """A FORWARD that did not change the tile (another robot in the way) is not repeated at once."""
+    policy = GrassfirePolicy()
+    policy.reset(0, _spec(env_5x5))
+    observation = _observation((5, 5), (0, 2), 0, {TileState.DIRTY: [(4, 2)]})
+    assert policy.act(observation) == sc.FORWARD
+    assert policy.act(observation) != sc.FORWARD
+
+
+def test_plan_returns_none_when_no_target_is_reachable():
+    passable = np.ones((4, 4), bool)
+    passable[1, :] = False
+    targets = np.zeros((4, 4), bool)
+    targets[3, 3] = True
+    assert plan_first_action(passable, (0, 0), 0, targets) is None
+
+
+def test_heading_index_matches_the_cardinal_headings():
+    for index, degrees in enumerate((0, 90, 180, 270)):
+        yaw = np.radians(degrees + 3)
+        assert heading_index(np.array([np.sin(yaw), np.cos(yaw)])) == index
+
+
+def test_grassfire_refuses_the_paper_observation():
+    env = sc.make_env(sc.ArenaSpec(5, 5), 1, observation="paper", seed=0)
+    with pytest.raises(ValueError, match="observation='local'"):
+        GrassfirePolicy().reset(0, _spec(env))
+
+
+# --- boustrophedon, random, braitenberg ----------------------------------------------------------
+
+def test_boustrophedon_covers_every_free_tile_around_obstacles():
+    arena = sc.ArenaSpec(6, 6, dirt="all", obstacles=[(2, 2), (3, 4)])
+    env = sc.make_env(arena, 1, max_steps=150, seed=3)
+    result = run_episode(env, [BoustrophedonPolicy()], seed=3)
+    assert result.cleaned_fraction[-1] == 1.0
+    assert result.coverage[-1] == 1.0
+
+
+def test_boustrophedon_gives_each_robot_its_own_band_first(env_5x5):
+    spec = EnvSpec.from_env(sc.make_env(sc.ArenaSpec(4, 4, dirt="all", obstacles="none"), 2, seed=0))
+    first, second = BoustrophedonPolicy(), BoustrophedonPolicy()
+    first.reset(0, spec)
+    second.reset(1, spec)
+    assert {t[1] for t in first._sweep_order((0, 0))[:8]} == {0, 1}
+    assert {t[1] for t in second._sweep_order((0, 3))[:8]} == {2, 3}
+
+
+def test_random_policy_repeats_with_the_seed_and_differs_between_robots(env_5x5):
+    def actions(robot, seed):
+        policy = RandomPolicy()
+        policy.reset(robot, _spec(env_5x5, seed))
+        return [policy.act({}) for _ in range(30)]
+
+    assert actions(0, 5) == actions(0, 5)
+    assert actions(0, 5) != actions(1, 5)
+    assert actions(0, 5) != actions(0, 6)
+    assert set(actions(0, 5)) == {0, 1, 2}
+
+
+def test_braitenberg_veers_away_from_the_side_that_sees_an_obstacle():
+    policy = BraitenbergPolicy()
+    far = np.full(8, 67.0)
+    right_close = far.copy()
+    right_close[[0, 1]] = 800.0
+    left_close = far.copy()
+    left_close[[6, 7]] = 800.0
+    cruise_left, cruise_right = policy.act({"proximity": far})
+    assert cruise_left == cruise_right > 0
+    left, right = policy.act({"proximity": right_close})
+    assert left < right  # turns left, away from the right
+    left, right = policy.act({"proximity": left_close})
+    assert left > right
+
+
+def test_braitenberg_collides_less_than_driving_straight():
+    class Straight:
+        action_mode = "wheels"
+
+        def reset(self, robot_id, env_spec):
+            pass
+
+        def act(self, observation):
+            return [5.0, 5.0]
+
+    arena = sc.ArenaSpec(5, 5, dirt=[(4, 4)], obstacles="none")
+    collisions = {}
+    for name, policy in (("braitenberg", BraitenbergPolicy()), ("straight", Straight())):
+        env = sc.make_env(arena, 1, action_mode="wheels", max_steps=300, seed=0)
+        collisions[name] = run_episode(env, [policy]).stats["collisions_per_robot"][0]
+    assert collisions["braitenberg"] < collisions["straight"] / 2
+
+
+# --- specs ---------------------------------------------------------------------------------------
+
+POLICY_FILE = '''
+import swarm_clean as sc
+
+class AlwaysForward:
+    def reset(self, robot_id, env_spec):
+        self.robot_id = robot_id
+
+    def act(self, observation):
+        return sc.FORWARD
+
+class NoAct:
+    def reset(self, robot_id, env_spec):
+        pass
+
+class Fussy:
+    def __init__(self):
+        raise RuntimeError("needs a config")
+'''
+
+
+@pytest.fixture
+def policy_file(tmp_path):
+    path = tmp_path / "my_policies.py"
+    path.write_text(POLICY_FILE)
+    return path
+
+
+def test_builtin_names_load_fresh_instances():
+    assert set(BUILTIN_POLICIES) >= {"random", "braitenberg", "grassfire", "boustrophedon"}
+    first, second = load_team("grassfire", 2)
+    assert isinstance(first, GrassfirePolicy) and first is not second
+    assert isinstance(sc.load_policy("boustrophedon"), BoustrophedonPolicy)
+
+
+def test_module_and_file_specs_load_classes(policy_file):
+    assert isinstance(load_policy("swarm_clean.policies.baselines:RandomPolicy"), RandomPolicy)
+    policy = load_policy(f"{policy_file}:AlwaysForward")
+    assert type(policy).__name__ == "AlwaysForward"
+
+
+def test_a_mixed_team_gives_each_robot_its_policy():
+    team = load_team("0=grassfire,1-2=boustrophedon", 3)
+    assert [type(p) for p in team] == [GrassfirePolicy, BoustrophedonPolicy, BoustrophedonPolicy]
+    assert isinstance(load_policy("0=grassfire,1=random", robot_id=1), RandomPolicy)
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("nosuch", "not a built-in"),
+    ("ppo", "ppo:RUN_DIR"),
+    ("ppo:/no/such/run", "run folder '/no/such/run' not found"),
+    ("/no/such/file.py:Cls", "file '/no/such/file.py' not found"),
+    ("no_such_module_xyz:Cls", "module 'no_such_module_xyz' not found"),
+    ("swarm_clean.policies.baselines:Nope", "has no 'Nope'"),
+    ("swarm_clean.policies.baselines:heading_index", "creating it failed"),
+    ("0=grassfire,0=random", "assigned twice"),
+    ("0=grassfire,1=", "ID=SPEC"),
+])
+def test_bad_specs_say_which_part_failed(spec, message):
+    with pytest.raises(ValueError, match=message):
+        load_team(spec, 2)
+
+
+def test_bad_file_policies_say_what_is_wrong(policy_file, tmp_path):
+    with pytest.raises(ValueError, match=r"lacks act\(\)"):
+        load_policy(f"{policy_file}:NoAct")
+    with pytest.raises(ValueError, match="creating it failed: RuntimeError: needs a config"):
+        load_policy(f"{policy_file}:Fussy")
+    broken = tmp_path / "broken.py"
+    broken.write_text("import no_such_dependency_xyz\n")
+    with pytest.raises(ValueError, match="importing .*broken.py failed: ModuleNotFoundError"):
+        load_policy(f"{broken}:Anything")
+
+
+def test_a_team_must_cover_every_robot_and_agree_on_the_action_mode():
+    with pytest.raises(ValueError, match=r"no policy to robot\(s\) \[2\]"):
+        load_team("0-1=grassfire", 3)
+    with pytest.raises(ValueError, match=r"assigns robot\(s\) \[2, 3\]"):
+        load_team("0-3=grassfire", 2)
+    with pytest.raises(ValueError, match="mixes action modes"):
+        load_team("0=grassfire,1=braitenberg", 2)
+
+
+def test_register_policy_adds_a_builtin_name():
+    register_policy("lawnmower_test", BoustrophedonPolicy)
+    try:
+        assert isinstance(load_policy("lawnmower_test"), BoustrophedonPolicy)
+    finally:
+        del BUILTIN_POLICIES["lawnmower_test"]
+    with pytest.raises(ValueError, match="plain word"):
+        register_policy("ppo", RandomPolicy)
