@@ -1,0 +1,153 @@
+"""The evaluation harness and `swarm-clean evaluate`: fair comparisons, the JSON shape, clear errors."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import swarm_clean as sc
+from swarm_clean import cli
+from swarm_clean.evaluate import METRICS, compare, evaluate, run_episode, steps_to
+
+SMALL = sc.ArenaSpec(6, 6, dirt="all", obstacles="reference")
+
+
+@pytest.fixture(scope="module")
+def baselines():
+    return compare(["grassfire", "boustrophedon", "random"], arena=SMALL, max_steps=120, episodes=2, seed=0)
+
+
+def test_random_is_clearly_worse_than_the_planners_on_the_same_seeds(baselines):
+    summary = {spec: e.summary()["team"] for spec, e in baselines.items()}
+    for planner in ("grassfire", "boustrophedon"):
+        assert summary[planner]["reached_100"] == 1.0
+        assert summary["random"]["tiles_cleaned"]["mean"] < 0.6 * summary[planner]["tiles_cleaned"]["mean"]
+        assert summary["random"]["steps_to_90"]["mean"] > summary[planner]["steps_to_90"]["mean"]
+    starts = {spec: [e.cleaned_fraction[0] for e in ev.episodes] for spec, ev in baselines.items()}
+    assert starts["grassfire"] == starts["random"]  # same seeds, same start tiles
+
+
+def test_the_json_summary_has_the_documented_shape(baselines):
+    summary = baselines["grassfire"].summary()
+    assert set(summary) == {"team", "robots"}
+    assert len(summary["robots"]) == 1
+    for entry in [summary["team"], *summary["robots"]]:
+        assert set(entry) == set(METRICS)
+        assert isinstance(entry["reached_100"], float)
+        for metric in ("tiles_cleaned", "steps_to_90", "steps_to_100", "collisions"):
+            assert set(entry[metric]) == {"mean", "std"}
+    assert summary["robots"][0] == summary["team"]  # one robot: its own figures are the team's
+
+
+def test_same_seed_gives_the_same_evaluation():
+    runs = [evaluate("random", arena=sc.ArenaSpec(5, 5, obstacles="none"), max_steps=40, episodes=2, seed=7)
+            for _ in range(2)]
+    assert runs[0].summary() == runs[1].summary()
+    other = evaluate("random", arena=sc.ArenaSpec(5, 5, obstacles="none"), max_steps=40, episodes=2, seed=8)
+    assert other.summary() != runs[0].summary()
+
+
+def test_steps_to_counts_a_run_that_never_gets_there_as_max_steps():
+    curve = np.array([0.0, 0.5, 0.92, 0.95])
+    assert steps_to(curve, 0.9, 100) == 2
+    assert steps_to(curve, 1.0, 100) == 100
+
+
+def test_a_mixed_team_runs_and_reports_each_robot():
+    evaluation = evaluate("0=grassfire,1=random", arena=SMALL, n_robots=2, max_steps=60, episodes=1)
+    robots = evaluation.summary()["robots"]
+    assert len(robots) == 2
+    assert robots[0]["tiles_cleaned"]["mean"] > robots[1]["tiles_cleaned"]["mean"]
+    team = evaluation.summary()["team"]["tiles_cleaned"]["mean"]
+    assert team == robots[0]["tiles_cleaned"]["mean"] + robots[1]["tiles_cleaned"]["mean"]
+
+
+def test_the_harness_picks_the_wheels_mode_braitenberg_declares():
+    evaluation = evaluate("braitenberg", arena=sc.ArenaSpec(5, 5, obstacles="none"), max_steps=30, episodes=1)
+    assert evaluation.settings["action_mode"] == "wheels"
+    assert evaluation.episodes[0].steps == 30
+
+
+def test_run_episode_refuses_a_team_that_does_not_fit_the_env():
+    env = sc.make_env(sc.ArenaSpec(5, 5), 2, max_steps=5, seed=0)
+    with pytest.raises(ValueError, match="1 policies for 2 robots"):
+        run_episode(env, [sc.load_policy("grassfire")])
+    with pytest.raises(ValueError, match="'wheels' mode but the env was built with action_mode='discrete'"):
+        run_episode(env, "braitenberg")
+
+
+def test_a_malformed_action_names_the_robot_and_what_is_expected():
+    class TwoNumbers:
+        def reset(self, robot_id, env_spec):
+            pass
+
+        def act(self, observation):
+            return [0, 1]
+
+    env = sc.make_env(sc.ArenaSpec(5, 5), 1, max_steps=5, seed=0)
+    with pytest.raises(ValueError, match="robot 0's policy TwoNumbers returned .*one int"):
+        run_episode(env, [TwoNumbers()])
+
+
+def test_private_map_timing_lags_the_team_without_radio():
+    """Per robot, steps_to_100 is when that robot knows the floor is clean: later than the team, alone."""
+    evaluation = evaluate("grassfire", arena=sc.ArenaSpec(5, 5, dirt="all", obstacles="none"), n_robots=2,
+                          max_steps=80, episodes=1)
+    summary = evaluation.summary()
+    assert summary["team"]["reached_100"] == 1.0
+    for robot in summary["robots"]:
+        assert robot["steps_to_100"]["mean"] >= summary["team"]["steps_to_100"]["mean"]
+
+
+# --- command line --------------------------------------------------------------------------------
+
+CUSTOM_POLICY = '''
+import swarm_clean as sc
+
+class TurnAtWalls:
+    def reset(self, robot_id, env_spec):
+        pass
+
+    def act(self, observation):
+        ahead = observation["local_map"][3, 2] if observation["heading"][1] > 0.5 else 0
+        return sc.TURN_LEFT if ahead == sc.TileState.OBSTACLE else sc.FORWARD
+'''
+
+
+def test_cli_runs_a_policy_file_outside_the_repository_and_writes_json_and_csv(tmp_path, capsys):
+    policy_file = tmp_path / "outside.py"
+    policy_file.write_text(CUSTOM_POLICY)
+    spec = f"{policy_file}:TurnAtWalls"
+    out_json, out_csv, out_plot = tmp_path / "r.json", tmp_path / "r.csv", tmp_path / "r.png"
+    code = cli.main(["evaluate", "--policy", spec, "--policy", "grassfire", "--robots", "2", "--arena", "5x5",
+                     "--dirt", "all", "--obstacles", "none", "--max-steps", "30", "--episodes", "2",
+                     "--json", str(out_json), "--csv", str(out_csv), "--plot", str(out_plot)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert spec in printed and "robot 1" in printed
+    results = json.loads(out_json.read_text())
+    assert list(results) == [spec, "grassfire"]
+    assert len(results[spec]["robots"]) == 2
+    rows = list(csv.DictReader(out_csv.open()))
+    assert len(rows) == 2 * 2 * 3  # policies x episodes x (team + 2 robots)
+    assert out_plot.stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--policy", "no_such_policy"], "not a built-in"),
+    (["--policy", "missing_file.py:Cls"], "file 'missing_file.py' not found"),
+    (["--policy", "grassfire", "--arena", "5by5"], "--arena"),
+    (["--policy", "grassfire", "--dirt", "lots"], "--dirt"),
+    (["--policy", "0=grassfire,1=braitenberg", "--robots", "2"], "mixes action modes"),
+])
+def test_cli_reports_a_bad_spec_in_one_line_without_a_traceback(argv, message, capsys):
+    assert cli.main(["evaluate", *argv, "--episodes", "1", "--max-steps", "5"]) == 2
+    error = capsys.readouterr().err
+    assert message in error
+    assert len(error.strip().splitlines()) == 1 and "Traceback" not in error
+
+
+def test_compare_needs_two_policies(capsys):
+    assert cli.main(["compare", "grassfire"]) == 2
+    assert "at least two" in capsys.readouterr().err
