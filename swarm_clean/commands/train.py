@@ -1,0 +1,98 @@
+"""swarm-clean train: independent PPO per robot (swarm_clean.ippo), from a YAML config and flags."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from swarm_clean.arena import parse_grid_arg, parse_tiles_arg
+from swarm_clean.runs import UPDATE_HELP, RunDir, TrainConfig, parse_update
+
+
+def resolve_config(args) -> TrainConfig:
+    """The config the flags describe: --config (or, with --resume, the run's own), then each flag given."""
+    if args.config:
+        config = TrainConfig.from_yaml(args.config)
+    elif args.resume:
+        config = RunDir(args.out).load_config()
+    else:
+        config = TrainConfig()
+    changes = {}
+    if args.robots is not None:
+        changes["robots"] = args.robots
+    if args.steps is not None:
+        changes["steps"] = args.steps
+    if args.episodes is not None:
+        changes["episodes"] = args.episodes
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    if args.update is not None:
+        try:
+            changes["update"] = parse_update(args.update)
+        except ValueError:
+            raise ValueError(f"--update={args.update!r}: use {UPDATE_HELP}") from None
+    arena = {}
+    if args.arena is not None:
+        arena["rows"], arena["cols"] = parse_grid_arg(args.arena)
+    if args.dirt is not None:
+        arena["dirt"] = parse_tiles_arg(args.dirt, "dirt")
+    if args.obstacles is not None:
+        arena["obstacles"] = parse_tiles_arg(args.obstacles, "obstacles")
+    if arena:
+        changes["arena"] = dataclasses.replace(config.arena, **arena)
+    return dataclasses.replace(config, **changes) if changes else config
+
+
+def default_out(config: TrainConfig) -> Path:
+    """runs/<name>-<UTC time> for a run started without --out."""
+    return Path("runs") / f"{config.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
+
+
+def run(args) -> int:
+    if args.resume and not args.out:
+        raise ValueError("--resume needs --out DIR, the run folder to continue")
+    config = resolve_config(args)
+    out = Path(args.out) if args.out else default_out(config)
+    if args.dry_run:
+        print(f"# swarm-clean train --dry-run: would {'resume' if args.resume else 'write'} {out}")
+        print(config.to_yaml(), end="")
+        return 0
+    from swarm_clean import ippo  # torch and SB3 load only when training
+
+    print(f"training {config.robots} robot(s) on {config.arena.cols}x{config.arena.rows}, {config.steps} steps x "
+          f"{config.episodes} episodes, update {config.update} -> {out}", file=sys.stderr)
+    try:
+        summary = ippo.train(config, out, resume=args.resume, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished episodes are saved in {out}; continue with "
+              f"swarm-clean train --out {out} --resume", file=sys.stderr)
+        return 130
+    team = summary["team"]
+    print(f"done: {summary['episodes']} episodes, {summary['env_steps']} env steps in {summary['wall_time_s']} s "
+          f"({summary['steps_per_second']} steps/s); last {summary['last_episodes_averaged']} episode(s): team "
+          f"reward {team['mean_reward']:.1f}, tiles cleaned {team['mean_tiles_cleaned']:.1f}; see {out}/summary.json")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "train", help="train one PPO learner per robot",
+        description="Train independent PPO learners, one per robot. Without --config the defaults are the "
+                    "reference's run 1 (1 robot, 10x10, 1000 steps x 300 episodes, episodic updates); "
+                    "flags override the config.")
+    parser.add_argument("--config", help="YAML TrainConfig (see experiments/*.yaml)")
+    parser.add_argument("--robots", type=int, help="number of e-pucks")
+    parser.add_argument("--arena", help="grid as ROWSxCOLS, e.g. 10x10")
+    parser.add_argument("--dirt", help="reference | all | none | a count | a fraction | tiles 'ix,iy;ix,iy'")
+    parser.add_argument("--obstacles", help="reference | none | a count | tiles 'ix,iy;ix,iy'")
+    parser.add_argument("--steps", type=int, help="env steps per episode")
+    parser.add_argument("--episodes", type=int, help="episodes in the run, in total (a resumed run does what is left)")
+    parser.add_argument("--update", help=f"update schedule: {UPDATE_HELP}")
+    parser.add_argument("--out", help="run folder (default runs/<name>-<time>)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--seed", type=int, help="seed of the run (weights, start poses, sensor noise)")
+    parser.add_argument("--dry-run", action="store_true", help="print the resolved config and exit")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(run=run)

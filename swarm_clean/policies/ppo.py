@@ -1,0 +1,90 @@
+"""Trained PPO robots (from ``swarm-clean train``) as Policy-protocol controllers.
+
+    from swarm_clean.policies.ppo import load_run
+    run = load_run("runs/reference_run1", deterministic=True)   # TrainedRun(config, policies, checkpoint)
+    env = run.config.make_env(seed=123)                          # the arena and settings it trained on
+    timestep = env.reset()
+    for i, policy in enumerate(run.policies):
+        policy.reset(i, EnvSpec.from_env(env))
+    actions = [p.act(o) for p, o in zip(run.policies, timestep.observation)]
+
+A ``PPOPolicy`` holds no per-episode state, so one instance may drive several robots. It acts
+from the learned policy alone (the training-time epsilon mixture is off).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from stable_baselines3 import PPO
+
+from swarm_clean.adapters import FLAT_KEYS, flatten_observation
+from swarm_clean.policies.base import EnvSpec
+from swarm_clean.runs import RunDir, TrainConfig
+
+
+class PPOPolicy:
+    """One trained robot: observation dict -> action (0 FORWARD, 1 TURN_LEFT, 2 TURN_RIGHT).
+
+    ``deterministic`` takes the most likely action instead of sampling one (sampling draws from
+    torch's global generator).
+    """
+
+    action_mode = "discrete"
+
+    def __init__(self, model: PPO, *, observation: str, deterministic: bool = False):
+        self.model = model
+        self.observation = observation
+        self.deterministic = deterministic
+        self.model.policy.epsilon = 0.0
+        self.model.policy.set_training_mode(False)
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, *, observation: str, deterministic: bool = False) -> "PPOPolicy":
+        """Loads one robot's SB3 zip; ``observation`` is the preset it was trained on ('local' or 'paper')."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"PPO checkpoint {path} not found")
+        return cls(PPO.load(path, device="cpu"), observation=observation, deterministic=deterministic)
+
+    def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
+        """Checks that the env gives the observation and actions this robot was trained on."""
+        if env_spec.action_mode != "discrete":
+            raise ValueError(f"PPO robot {robot_id} was trained on discrete actions, the env uses "
+                             f"action_mode={env_spec.action_mode!r}")
+        if env_spec.observation != self.observation:
+            raise ValueError(f"PPO robot {robot_id} was trained on observation={self.observation!r}, the env "
+                             f"gives {env_spec.observation!r}; make the env with observation={self.observation!r}")
+        size = sum(int(np.prod(env_spec.observation_spec[k].shape)) for k in FLAT_KEYS
+                   if k in env_spec.observation_spec)
+        expected = self.model.observation_space.shape[0]
+        if size != expected:
+            raise ValueError(f"PPO robot {robot_id} expects {expected} observation values, the env gives {size} "
+                             "(a different patch_radius?)")
+
+    def act(self, observation: dict) -> int:
+        """The robot's action for its observation dict."""
+        action, _ = self.model.predict(flatten_observation(observation), deterministic=self.deterministic)
+        return int(action)
+
+
+class TrainedRun(NamedTuple):
+    """A training run loaded for use: its config, one policy per robot, and the checkpoint used."""
+
+    config: TrainConfig
+    policies: list[PPOPolicy]
+    checkpoint: Path
+
+
+def load_run(run_dir: str | Path, *, deterministic: bool = False, checkpoint: str | Path | None = None) -> TrainedRun:
+    """Loads every robot of the run in ``run_dir`` from its latest checkpoint (or ``checkpoint``, a checkpoint folder)."""
+    run = RunDir(run_dir)
+    config = run.load_config()
+    folder = Path(checkpoint) if checkpoint is not None else run.latest_checkpoint()
+    if folder is None:
+        raise ValueError(f"{run.path} has no checkpoint yet; train it (swarm-clean train --out {run.path})")
+    policies = [PPOPolicy.from_checkpoint(run.robot_checkpoint(i, folder), observation=config.observation,
+                                          deterministic=deterministic) for i in range(config.robots)]
+    return TrainedRun(config, policies, folder)

@@ -1,0 +1,198 @@
+"""TrainConfig (YAML, validation) and the run folder: checkpoints, metrics, summary, plots."""
+
+import pytest
+
+from swarm_clean.arena import ArenaSpec
+from swarm_clean.rewards import COMPONENTS, RewardConfig
+from swarm_clean.runs import (METRIC_COLUMNS, EpsilonSchedule, PPOConfig, RunDir, TrainConfig, episode_rows,
+                              parse_update, plot_run, summarize)
+
+
+def test_defaults_are_reference_run_1():
+    config = TrainConfig()
+    assert (config.robots, config.steps, config.episodes, config.update) == (1, 1000, 300, "episode")
+    layout = config.arena.layout()
+    assert layout.shape == (10, 10) and len(layout.dirt) == 32 and layout.obstacles == {(2, 2), (7, 7)}
+    ppo = config.ppo
+    assert (ppo.learning_rate, ppo.gamma, ppo.clip_range, ppo.ent_coef, ppo.net_arch) == (3e-4, 0.99, 0.2, 0.01,
+                                                                                          (128, 128))
+    assert config.epsilon == EpsilonSchedule(0.9, 0.05, 0.995)
+
+
+def test_yaml_round_trip_keeps_every_setting(tmp_path):
+    config = TrainConfig(name="two", robots=2, arena=ArenaSpec(rows=6, cols=7, dirt=[(1, 1), (2, 3)], obstacles=2),
+                         steps=50, episodes=7, update="every:25", observation="paper",
+                         reward=RewardConfig(proximity=-0.5), comm={"mode": "ideal", "range": 3.0},
+                         epsilon=None, ppo=PPOConfig(n_epochs=4, net_arch=(64,)), seed=3, checkpoint_every=2)
+    path = tmp_path / "c.yaml"
+    path.write_text(config.to_yaml())
+    assert TrainConfig.from_yaml(path) == config
+
+
+def test_yaml_may_give_only_some_keys(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("robots: 2\narena: {rows: 5, cols: 5}\nupdate: {every: 100}\nppo: {n_epochs: 3}\n")
+    config = TrainConfig.from_yaml(path)
+    assert config.robots == 2 and config.arena.rows == 5 and config.update == "every:100"
+    assert config.update_interval == 100 and config.ppo.n_epochs == 3 and config.ppo.gamma == 0.99
+
+
+@pytest.mark.parametrize("text, named", [
+    ("robts: 2", "robts"),
+    ("arena: {rows: 5, colums: 5}", "colums"),
+    ("reward: {clean: 5}", "clean"),
+    ("ppo: {lr: 0.1}", "lr"),
+    ("epsilon: {begin: 0.5}", "begin"),
+    ("comm: {mode: ideal, rnage: 2}", "rnage"),
+])
+def test_unknown_keys_are_named(tmp_path, text, named):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=named):
+        TrainConfig.from_yaml(path)
+
+
+@pytest.mark.parametrize("values, named", [
+    ({"robots": 0}, "robots"),
+    ({"robots": 2.5}, "robots"),
+    ({"steps": -1}, "steps"),
+    ({"update": "weekly"}, "update"),
+    ({"update": "every:0"}, "update"),
+    ({"observation": "camera"}, "observation"),
+    ({"ppo": {"gamma": 1.5}}, "gamma"),
+    ({"ppo": {"net_arch": [128, 0]}}, "net_arch"),
+    ({"ppo": {"batch_size": 1}}, "batch_size"),
+    ({"epsilon": {"start": 0.1, "end": 0.5}}, "epsilon.end"),
+    ({"arena": {"rows": 0}}, "rows"),
+    ({"reward": {"step": "a lot"}}, "step"),
+    ({"comm": {"mode": "telepathy"}}, "mode"),
+    ({"robots": 30, "arena": {"rows": 5, "cols": 5}}, "robots"),
+])
+def test_bad_values_are_named(values, named):
+    with pytest.raises(ValueError, match=named):
+        TrainConfig.from_dict(values)
+
+
+def test_bad_yaml_names_the_file(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("robots: [1,\n")
+    with pytest.raises(ValueError, match="broken.yaml"):
+        TrainConfig.from_yaml(path)
+    with pytest.raises(ValueError, match="does not exist"):
+        TrainConfig.from_yaml(tmp_path / "missing.yaml")
+
+
+def test_update_schedules():
+    assert parse_update("episode") == "episode" and parse_update({"every": 7}) == "every:7"
+    assert TrainConfig(update="step").update_interval == 1
+    assert TrainConfig(update="episode").update_interval is None
+    with pytest.raises(ValueError, match="every:N"):
+        parse_update("every:two")
+
+
+def test_epsilon_decays_per_episode_to_its_floor():
+    schedule = EpsilonSchedule(0.9, 0.05, 0.995)
+    assert schedule.value(1) == pytest.approx(0.9)
+    assert schedule.value(2) == pytest.approx(0.9 * 0.995)
+    assert schedule.value(5000) == 0.05
+
+
+def test_scaled_shrinks_episodes_steps_and_interval():
+    config = TrainConfig(steps=50_000, episodes=150, update="every:1000", checkpoint_every=10).scaled(0.01)
+    assert (config.steps, config.episodes, config.update, config.checkpoint_every) == (500, 2, "every:10", 1)
+    assert TrainConfig(update="step").scaled(0.1).update == "step"
+    with pytest.raises(ValueError, match="scale"):
+        TrainConfig().scaled(0)
+
+
+def test_episode_seeds_are_fixed_by_the_run_seed_and_distinct():
+    a, b = TrainConfig(seed=1), TrainConfig(seed=2)
+    assert a.episode_seed(3) == TrainConfig(seed=1).episode_seed(3)
+    assert len({a.episode_seed(e) for e in range(1, 200)} | {b.episode_seed(1)}) == 200
+
+
+def test_make_env_builds_what_the_config_says():
+    config = TrainConfig(robots=2, arena=ArenaSpec(rows=4, cols=5, dirt="all", obstacles="none"), steps=7,
+                         observation="paper")
+    env = config.make_env(seed=0)
+    assert env.n_robots == 2 and env.max_steps == 7 and env.task.layout.shape == (5, 4)
+    assert list(env.reset().observation[0]) == ["grid_position"]
+
+
+def _write_robot_files(n):
+    def write(folder):
+        for i in range(n):
+            (folder / f"robot_{i}.zip").write_text("weights")
+    return write
+
+
+def test_checkpoints_are_complete_or_absent(tmp_path):
+    run = RunDir(tmp_path)
+    run.write_checkpoint(5, _write_robot_files(2))
+
+    def crash(folder):
+        (folder / "robot_0.zip").write_text("half")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError):
+        run.write_checkpoint(10, crash)
+    assert run.latest_checkpoint().name == "episode_000005"
+    assert run.robot_checkpoint(1).read_text() == "weights"
+    for episode in (10, 15, 20):
+        run.write_checkpoint(episode, _write_robot_files(2))
+    assert [p.name for p in run.checkpoints()] == ["episode_000015", "episode_000020"]
+    with pytest.raises(ValueError, match="robot 2"):
+        run.robot_checkpoint(2)
+
+
+def test_rewriting_a_checkpoint_replaces_it(tmp_path):
+    run = RunDir(tmp_path)
+    run.write_checkpoint(3, _write_robot_files(1))
+    run.write_checkpoint(3, lambda folder: (folder / "robot_0.zip").write_text("newer"))
+    assert run.robot_checkpoint(0).read_text() == "newer"
+
+
+def _stats(reward, cleaned, steps=10):
+    return {"steps": steps, "reward_per_robot": reward, "cleaned_per_robot": cleaned,
+            "collisions_per_robot": [0] * len(reward),
+            "reward_components": {name: [0.0] * len(reward) for name in COMPONENTS}}
+
+
+def test_metrics_rows_have_the_documented_columns_and_survive_truncation(tmp_path):
+    run = RunDir(tmp_path)
+    log = run.open_metrics()
+    for episode in (1, 2, 3):
+        log.write_episode(episode_rows(episode, _stats([float(episode), -1.0], [episode, 0]), wall_time=episode))
+    assert [r["episode"] for r in run.read_metrics()] == [1, 1, 2, 2, 3, 3]  # flushed while still open
+    log.close()
+    assert tuple(run.metrics_path.read_text().splitlines()[0].split(",")) == METRIC_COLUMNS
+    run.truncate_metrics(2)
+    rows = run.read_metrics()
+    assert [(r["episode"], r["robot"]) for r in rows] == [(1, 0), (1, 1), (2, 0), (2, 1)]
+    log = run.open_metrics()
+    log.write_episode(episode_rows(3, _stats([3.0, 0.0], [1, 1]), wall_time=3))
+    log.close()
+    assert run.metrics_path.read_text().count("episode,robot") == 1
+
+
+def test_summary_averages_the_last_tenth_of_episodes():
+    rows = []
+    for episode in range(1, 21):
+        rows += episode_rows(episode, _stats([float(episode), 1.0], [episode, 2]), wall_time=episode)
+    summary = summarize(rows, 2, wall_time=20.0)
+    assert summary["episodes"] == 20 and summary["last_episodes_averaged"] == 2
+    assert summary["robots"][0]["mean_reward"] == pytest.approx(19.5)
+    assert summary["robots"][1]["mean_tiles_cleaned"] == 2
+    assert summary["team"]["mean_tiles_cleaned"] == pytest.approx(21.5)
+    assert summary["env_steps"] == 200 and summary["steps_per_second"] == 10
+
+
+def test_plots_are_written(tmp_path):
+    run = RunDir(tmp_path)
+    log = run.open_metrics()
+    for episode in range(1, 30):
+        log.write_episode(episode_rows(episode, _stats([float(episode), 0.0], [episode, 1], steps=episode), episode))
+    log.close()
+    paths = plot_run(run, 2)
+    assert sorted(p.name for p in paths) == ["cumulative_steps.png", "tiles_cleaned.png", "total_reward.png"]
+    assert all(p.stat().st_size > 1000 for p in paths)
