@@ -137,14 +137,15 @@ def resolve_settings(spec: str, *, arena: ArenaSpec | None = None, n_robots: int
                      max_steps: int | None = None, **env_kwargs) -> dict[str, Any]:
     """make_env arguments for ``spec``: those given, else the spec's own (a PPO run's), else defaults.
 
-    Defaults: the reference 10 x 10 arena, 1 robot, 1000 steps.
+    Defaults: the reference 10 x 10 arena, 1 robot, 1000 steps, no radio.
     """
     implied = team_defaults(spec)
     settings = {"arena": arena if arena is not None else implied.get("arena", ArenaSpec()),
                 "n_robots": n_robots if n_robots is not None else implied.get("n_robots", 1),
                 "max_steps": max_steps if max_steps is not None else implied.get("max_steps", 1000)}
-    if "observation" in implied:
-        settings["observation"] = implied["observation"]
+    for key in ("observation", "comm"):
+        if key in implied:
+            settings[key] = implied[key]
     settings.update(env_kwargs)
     return settings
 
@@ -179,8 +180,8 @@ def evaluate(spec: str, *, episodes: int = 5, seed: int = 0, deterministic: bool
 def compare(specs: Sequence[str], **kwargs) -> dict[str, Evaluation]:
     """``evaluate`` for each spec on the same seeds and settings; keyword arguments as there.
 
-    Settings a spec implies (a PPO run's arena and team) come from the first spec that has any,
-    so every team runs on the same floor.
+    Settings a spec implies (a PPO run's arena, team size, steps and radio) come from the first
+    spec that has any, so every team runs on the same floor.
     """
     if not specs:
         raise ValueError("compare needs at least one policy spec")
@@ -189,7 +190,7 @@ def compare(specs: Sequence[str], **kwargs) -> dict[str, Evaluation]:
     for spec in specs:
         implied = team_defaults(spec)
         if implied:
-            for key in ("arena", "n_robots", "max_steps"):
+            for key in ("arena", "n_robots", "max_steps", "comm"):
                 if kwargs.get(key) is None and key in implied:
                     kwargs[key] = implied[key]
             break

@@ -151,3 +151,41 @@ def test_cli_reports_a_bad_spec_in_one_line_without_a_traceback(argv, message, c
 def test_compare_needs_two_policies(capsys):
     assert cli.main(["compare", "grassfire"]) == 2
     assert "at least two" in capsys.readouterr().err
+
+
+# --- trained PPO robots --------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    """A one-episode, 2-robot run on a 3 x 3 floor (seconds): enough to load its checkpoints."""
+    from swarm_clean import ippo
+    from swarm_clean.runs import PPOConfig, TrainConfig
+
+    config = TrainConfig(name="tiny", robots=2, arena=sc.ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=6, episodes=1, update="episode", ppo=PPOConfig(n_epochs=1, batch_size=4))
+    out = tmp_path_factory.mktemp("ppo") / "run"
+    ippo.train(config, out, progress=False)
+    return out
+
+
+def test_a_ppo_run_is_evaluated_on_the_arena_and_team_it_trained_on(ppo_run, tmp_path, capsys):
+    out_json = tmp_path / "ppo.json"
+    assert cli.main(["evaluate", "--policy", f"ppo:{ppo_run}", "--episodes", "1", "--deterministic",
+                     "--json", str(out_json)]) == 0
+    assert "2 robot(s) on 3x3 tiles" in capsys.readouterr().out
+    assert len(json.loads(out_json.read_text())[f"ppo:{ppo_run}"]["robots"]) == 2
+
+
+def test_ppo_robots_join_mixed_teams_and_lend_one_robot_to_all(ppo_run):
+    arena = sc.ArenaSpec(4, 4, dirt="all", obstacles="none")
+    mixed = evaluate(f"0=ppo:{ppo_run},1=grassfire", max_steps=10, episodes=1, deterministic=True)
+    assert mixed.settings["n_robots"] == 2 and mixed.settings["arena"].rows == 3
+    team = evaluate(f"ppo:{ppo_run}@1", arena=arena, n_robots=3, max_steps=10, episodes=1, deterministic=True)
+    assert len(team.summary()["robots"]) == 3
+    with pytest.raises(ValueError, match="has no robot 2; use ppo:.*@K"):
+        evaluate(f"ppo:{ppo_run}", arena=arena, n_robots=3, max_steps=10, episodes=1)
+
+
+def test_a_ppo_folder_without_a_run_says_so(tmp_path):
+    with pytest.raises(ValueError, match="no training run"):
+        evaluate(f"ppo:{tmp_path}", episodes=1)

@@ -22,6 +22,9 @@ def add_evaluation_arguments(parser) -> None:
     parser.add_argument("--obstacles", default=None, help="reference | none | a count | tiles 'ix,iy;ix,iy'")
     parser.add_argument("--max-steps", type=int, default=None,
                         help="steps per episode (default: the PPO run's, else 1000)")
+    parser.add_argument("--comm", default=None, metavar="MODE[,KEY=VALUE…]",
+                        help="radio for every team: off | ideal | random_error | rt_aloha, then CommConfig "
+                             "fields, e.g. rt_aloha,p=0.3,range=2 (default: the PPO run's, else off)")
     parser.add_argument("--episodes", type=int, default=5, help="episodes per policy (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="episode k runs on seed SEED+k (default 0)")
     parser.add_argument("--deterministic", action="store_true",
@@ -46,6 +49,39 @@ def arena_from_args(args, specs: list[str]) -> ArenaSpec | None:
     return dataclasses.replace(base, **changes)
 
 
+def parse_comm_arg(value: str | None):
+    """The CommConfig of --comm 'MODE,key=value,…'; None for 'off'. Values are numbers, true/false or inf."""
+    from swarm_clean.comm import CommConfig
+
+    mode, *pairs = [part.strip() for part in value.split(",")]
+    if mode == "off" and not pairs:
+        return None
+    fields = {"mode": mode}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--comm={value!r}: {pair!r} must read KEY=VALUE, e.g. rt_aloha,p=0.3,range=2")
+        fields[key.strip()] = _comm_value(text.strip())
+    try:
+        return CommConfig.from_dict(fields)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"--comm={value!r}: {error}") from None
+
+
+def _comm_value(text: str):
+    lowered = text.lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if lowered in ("none", "null"):
+        return None
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
 def run_evaluation(args, specs: list[str]) -> int:
     """Evaluates ``specs`` side by side as the flags say; prints the table and writes the files."""
     if args.robots is not None and args.robots < 1:
@@ -54,13 +90,16 @@ def run_evaluation(args, specs: list[str]) -> int:
         raise ValueError(f"--max-steps={args.max_steps} must be at least 1")
     if args.episodes < 1:
         raise ValueError(f"--episodes={args.episodes} must be at least 1")
+    radio = {} if args.comm is None else {"comm": parse_comm_arg(args.comm)}
     evaluations = compare(specs, arena=arena_from_args(args, specs), n_robots=args.robots,
                           max_steps=args.max_steps, episodes=args.episodes, seed=args.seed,
-                          deterministic=args.deterministic)
+                          deterministic=args.deterministic, **radio)
     settings = next(iter(evaluations.values())).settings
     arena = settings["arena"]
+    radio = settings.get("comm")
     print(f"{settings['n_robots']} robot(s) on {arena.rows}x{arena.cols} tiles, {args.episodes} episode(s) of "
-          f"at most {settings['max_steps']} steps, seeds {args.seed}..{args.seed + args.episodes - 1}")
+          f"at most {settings['max_steps']} steps, seeds {args.seed}..{args.seed + args.episodes - 1}, "
+          f"radio {'off' if radio is None else radio.mode}")
     print(format_table(evaluations))
     for path, write in ((args.json, write_json), (args.csv, write_csv), (args.plot, plot_progress)):
         if path:

@@ -170,7 +170,10 @@ def team_defaults(spec: str) -> dict[str, Any]:
             from swarm_clean.runs import RunDir
 
             run_dir, _ = _ppo_target(parts[robot])
-            config = RunDir(run_dir).load_config()
+            try:
+                config = RunDir(run_dir).load_config()
+            except ValueError as error:
+                raise ValueError(f"policy {parts[robot]!r}: {error}") from None
             return {"arena": config.arena, "n_robots": config.robots, "max_steps": config.steps,
                     "observation": config.observation, "comm": config.comm_config()}
     return {}
@@ -251,7 +254,12 @@ def _ppo_module(spec: str):
 
 def _ppo_factory(spec: str, deterministic: bool) -> Factory:
     run_dir, fixed_robot = _ppo_target(spec)
-    run = _ppo_module(spec).load_run(run_dir, deterministic=deterministic)
+    try:
+        run = _ppo_module(spec).load_run(run_dir, deterministic=deterministic)
+    except ValueError as error:
+        raise ValueError(f"policy {spec!r}: {error}") from None
+    except Exception as error:  # a damaged checkpoint zip, a run from another version
+        raise ValueError(f"policy {spec!r}: loading the run failed: {type(error).__name__}: {error}") from None
     n_trained = len(run.policies)
 
     def make(robot: int) -> Policy:
