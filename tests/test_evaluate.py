@@ -189,3 +189,17 @@ def test_ppo_robots_join_mixed_teams_and_lend_one_robot_to_all(ppo_run):
 def test_a_ppo_folder_without_a_run_says_so(tmp_path):
     with pytest.raises(ValueError, match="no training run"):
         evaluate(f"ppo:{tmp_path}", episodes=1)
+
+
+def test_comm_flag_builds_the_radio_and_names_a_bad_key():
+    import math
+
+    from swarm_clean.commands.evaluate import parse_comm_arg
+
+    radio = parse_comm_arg("rt_aloha,p=0.3,range=inf,carrier_sense=false")
+    assert (radio.mode, radio.p, radio.range, radio.carrier_sense) == ("rt_aloha", 0.3, math.inf, False)
+    assert parse_comm_arg("off") is None
+    with pytest.raises(ValueError, match=r"--comm=.*unknown comm key\(s\) \['q'\]"):
+        parse_comm_arg("ideal,q=1")
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        parse_comm_arg("ideal,range")
