@@ -94,8 +94,8 @@ def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = Non
     def record():
         cleaned.append(1.0 - task.stats()["dirty_remaining"] / n_dirty if n_dirty else 1.0)
         coverage.append(float((task.visit_counts()[free] > 0).mean()))
-        knowledge = task.knowledge[:, initial_dirt]
-        known.append((knowledge == int(TileState.CLEAN)).mean(axis=1) if n_dirty else np.ones(env.n_robots))
+        known.append([float((task.private_map(i)[initial_dirt] == int(TileState.CLEAN)).mean()) if n_dirty else 1.0
+                      for i in range(env.n_robots)])
 
     cleaned, coverage, known = [], [], []
     timestep = env.reset()

@@ -106,8 +106,8 @@ def test_boustrophedon_gives_each_robot_its_own_band_first(env_5x5):
     first, second = BoustrophedonPolicy(), BoustrophedonPolicy()
     first.reset(0, spec)
     second.reset(1, spec)
-    assert {t[1] for t in first._sweep_order((0, 0))[:8]} == {0, 1}
-    assert {t[1] for t in second._sweep_order((0, 3))[:8]} == {2, 3}
+    assert {t[1] for t in first.sweep_order((0, 0))[:8]} == {0, 1}
+    assert {t[1] for t in second.sweep_order((0, 3))[:8]} == {2, 3}
 
 
 def test_random_policy_repeats_with_the_seed_and_differs_between_robots(env_5x5):
@@ -195,6 +195,16 @@ def test_module_and_file_specs_load_classes(policy_file):
     assert isinstance(load_policy("swarm_clean.policies.baselines:RandomPolicy"), RandomPolicy)
     policy = load_policy(f"{policy_file}:AlwaysForward")
     assert type(policy).__name__ == "AlwaysForward"
+
+
+def test_a_policy_file_may_import_its_neighbours(tmp_path):
+    (tmp_path / "helpers_for_policy.py").write_text("CHOICE = 2\n")
+    (tmp_path / "uses_helper.py").write_text(
+        "from helpers_for_policy import CHOICE\n\n"
+        "class TurnRight:\n"
+        "    def reset(self, robot_id, env_spec):\n        pass\n\n"
+        "    def act(self, observation):\n        return CHOICE\n")
+    assert load_policy(f"{tmp_path / 'uses_helper.py'}:TurnRight").act({}) == sc.TURN_RIGHT
 
 
 def test_a_mixed_team_gives_each_robot_its_policy():

@@ -142,7 +142,7 @@ class BoustrophedonPolicy(_MapFollower):
         """The first action towards the next lane tile the robot has not stood on yet."""
         passable, tile, direction = self._passable(observation)
         if not self._order:
-            self._order = self._sweep_order(tile)
+            self._order = self.sweep_order(tile)
         self._visited.add(tile)
         knowledge = observation["private_map"]
         while self._next < len(self._order):
@@ -161,7 +161,7 @@ class BoustrophedonPolicy(_MapFollower):
             self._next += 1  # walled in by obstacles: skip it
         return self._remember(tile, direction, TURN_LEFT)
 
-    def _sweep_order(self, start: tuple[int, int]) -> list[tuple[int, int]]:
+    def sweep_order(self, start: tuple[int, int]) -> list[tuple[int, int]]:
         """Every tile in sweep order: this robot's band of rows first, from the end nearer ``start``."""
         cols, rows = self.env_spec.layout.shape
         n = self.env_spec.n_robots

@@ -221,11 +221,14 @@ def _import_file(source: str, spec: str):
         raise ValueError(f"policy {spec!r}: {path} is not an importable Python file")
     module = importlib.util.module_from_spec(module_spec)
     sys.modules[module_name] = module  # dataclasses and pickling look classes up here
+    sys.path.insert(0, str(path.resolve().parent))  # so the file can import its neighbours, as a script would
     try:
         module_spec.loader.exec_module(module)
     except Exception as error:
         del sys.modules[module_name]
         raise ValueError(f"policy {spec!r}: importing {path} failed: {type(error).__name__}: {error}") from None
+    finally:
+        sys.path.remove(str(path.resolve().parent))
     return module
 
 
