@@ -216,14 +216,21 @@ class TrainConfig:
         return make_env(**kwargs)
 
     def scaled(self, factor: float) -> "TrainConfig":
-        """A quick-look copy: episodes, steps, the update interval and checkpoint_every times ``factor``."""
-        if not factor > 0:
+        """A quick-look copy: episodes, steps, the update interval and checkpoint_every times ``factor``.
+
+        Epsilon decays per episode, so its decay is raised to 1/factor: the scaled run explores as
+        the full run does over the same share of its episodes.
+        """
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not factor > 0:
             raise ValueError(f"scale must be a positive factor, got {factor!r}")
         update = self.update
         if self.update_interval not in (None, 1):
             update = f"every:{max(1, round(self.update_interval * factor))}"
+        epsilon = self.epsilon
+        if epsilon is not None:
+            epsilon = dataclasses.replace(epsilon, decay=epsilon.decay ** (1.0 / factor))
         return dataclasses.replace(self, episodes=max(1, round(self.episodes * factor)),
-                                   steps=max(1, round(self.steps * factor)), update=update,
+                                   steps=max(1, round(self.steps * factor)), update=update, epsilon=epsilon,
                                    checkpoint_every=max(1, round(self.checkpoint_every * factor)))
 
     # --- (de)serialisation ------------------------------------------------------------------

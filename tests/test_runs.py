@@ -101,6 +101,8 @@ def test_scaled_shrinks_episodes_steps_and_interval():
     config = TrainConfig(steps=50_000, episodes=150, update="every:1000", checkpoint_every=10).scaled(0.01)
     assert (config.steps, config.episodes, config.update, config.checkpoint_every) == (500, 2, "every:10", 1)
     assert TrainConfig(update="step").scaled(0.1).update == "step"
+    full, quick = TrainConfig(), TrainConfig().scaled(0.1)
+    assert quick.epsilon.value(quick.episodes + 1) == pytest.approx(full.epsilon.value(full.episodes + 1))
     with pytest.raises(ValueError, match="scale"):
         TrainConfig().scaled(0)
 

@@ -1,0 +1,170 @@
+"""Runs the reference experiment suite (experiments/run*.yaml), or any subset, in parallel.
+
+    python experiments/run_all.py                          # all nine, one after another
+    python experiments/run_all.py run1 run6 --jobs 2       # a subset, two processes at once
+    python experiments/run_all.py --scale 0.05 --jobs 2    # a quick look: 5 % of episodes and steps
+    python experiments/run_all.py --seeds 3 --ray          # 3 seeds each, as tasks on a local Ray instance
+    python experiments/run_all.py --seeds 5 --ray ray://head:10001   # ... on a Ray cluster
+
+Each (config, seed) trains in its own process into OUT/<name>[-scaleF]/seed_<S>/ (a normal run
+folder: metrics.csv, plots, summary.json); ``--resume`` continues folders that have checkpoints.
+At the end a table of the results is printed and written to OUT/results.md and OUT/results.json.
+Ray is optional (``pip install .[ray]``); without ``--ray`` only the standard library is used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import json
+import multiprocessing
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def available_configs() -> dict[str, Path]:
+    """Config name (file stem) -> path, for every experiments/run*.yaml."""
+    return {p.stem: p for p in sorted(HERE.glob("run*.yaml"))}
+
+
+def select(names: list[str]) -> list[Path]:
+    """The configs that the given names or prefixes (e.g. 'run1', 'run6_2robots') pick, in suite order."""
+    configs = available_configs()
+    if not names:
+        return list(configs.values())
+    picked = []
+    for name in names:
+        matches = [p for stem, p in configs.items() if stem == name or stem.startswith(name + "_")]
+        if not matches:
+            raise ValueError(f"no experiment named {name!r}; choose from {list(configs)}")
+        picked += [p for p in matches if p not in picked]
+    return picked
+
+
+def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: bool) -> dict:
+    """Trains one (config, seed); returns its summary plus seed, config (file stem) and run_dir."""
+    import dataclasses
+
+    from swarm_clean import ippo
+    from swarm_clean.runs import RunDir, TrainConfig
+
+    config = TrainConfig.from_yaml(config_path)
+    if scale != 1.0:
+        config = config.scaled(scale)
+    config = dataclasses.replace(config, seed=seed)
+    resume = resume and RunDir(out_dir).latest_checkpoint() is not None
+    summary = ippo.train(config, out_dir, resume=resume, progress=False)
+    summary.update(seed=seed, config=Path(config_path).stem)
+    return summary
+
+
+def jobs_for(configs: list[Path], out: Path, scale: float, seeds: int) -> list[tuple]:
+    """(config path, run folder, scale, seed) for every run of the sweep."""
+    import yaml
+
+    jobs = []
+    for path in configs:
+        base_seed = int((yaml.safe_load(path.read_text()) or {}).get("seed", 0))
+        folder = out / (path.stem if scale == 1.0 else f"{path.stem}-scale{scale:g}")
+        for k in range(seeds):
+            jobs.append((str(path), str(folder / f"seed_{base_seed + k}"), scale, base_seed + k))
+    return jobs
+
+
+def run_local(jobs: list[tuple], n_jobs: int, resume: bool):
+    """Yields summaries as runs finish, ``n_jobs`` processes at a time."""
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max_workers=n_jobs, mp_context=context) as pool:
+        futures = {pool.submit(run_one, *job, resume): job for job in jobs}
+        for future in concurrent.futures.as_completed(futures):
+            yield futures[future], future
+
+
+def run_ray(jobs: list[tuple], address: str | None, n_jobs: int, resume: bool):
+    """Yields summaries as runs finish, each run a Ray task of one CPU."""
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit("--ray needs Ray: pip install '.[ray]' (or pip install 'ray[default]')") from None
+    if address:
+        ray.init(address=address)
+    else:
+        ray.init(num_cpus=n_jobs, include_dashboard=False)
+    remote = ray.remote(num_cpus=1)(run_one)
+    pending = {remote.remote(*job, resume): job for job in jobs}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        job = pending.pop(done[0])
+        future = concurrent.futures.Future()
+        try:
+            future.set_result(ray.get(done[0]))
+        except Exception as error:  # a failed task is reported, the sweep goes on
+            future.set_exception(error)
+        yield job, future
+
+
+def results_table(results: list[dict]) -> str:
+    """A markdown table: per run, the last-10 % mean reward and tiles cleaned of each robot."""
+    lines = ["| run | seed | episodes | mean steps/episode | reward per robot (last 10 %) | tiles per robot "
+             "(last 10 %) | team tiles | wall time | env steps/s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(results, key=lambda r: (r["config"], r["seed"])):
+        rewards = ", ".join(f"{robot['mean_reward']:.1f}" for robot in r["robots"])
+        tiles = ", ".join(f"{robot['mean_tiles_cleaned']:.1f}" for robot in r["robots"])
+        steps = r["env_steps"] / max(r["episodes"], 1)
+        lines.append(f"| {r['config']} | {r['seed']} | {r['episodes']} | {steps:.0f} | {rewards} | {tiles} | "
+                     f"{r['team']['mean_tiles_cleaned']:.1f} | {r['wall_time_s'] / 60:.1f} min | "
+                     f"{r['steps_per_second']} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="configs to run, by name or prefix (default: all), e.g. run1 run6")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at once (processes, or Ray CPUs locally)")
+    parser.add_argument("--scale", type=float, default=1.0, help="shrink episodes, steps and update intervals by F")
+    parser.add_argument("--seeds", type=int, default=1, help="seeds per config: the config's seed, +1, ...")
+    parser.add_argument("--out", default="runs/experiments", help="root folder of the run folders")
+    parser.add_argument("--resume", action="store_true", help="continue run folders that have checkpoints")
+    parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                        help="submit the runs as Ray tasks (a local instance, or the cluster at ADDRESS)")
+    args = parser.parse_args(argv)
+    if args.jobs < 1 or args.seeds < 1 or not args.scale > 0:
+        parser.error("--jobs and --seeds must be >= 1 and --scale > 0")
+    try:
+        configs = select(args.names)
+    except ValueError as error:
+        parser.error(str(error))
+    out = Path(args.out)
+    jobs = jobs_for(configs, out, args.scale, args.seeds)
+    print(f"{len(jobs)} run(s) into {out}, {'Ray' if args.ray is not None else f'{args.jobs} process(es)'}",
+          file=sys.stderr)
+    start = time.perf_counter()
+    runs = (run_ray(jobs, args.ray or None, args.jobs, args.resume) if args.ray is not None
+            else run_local(jobs, args.jobs, args.resume))
+    results, failed = [], 0
+    for job, future in runs:
+        try:
+            summary = future.result()
+        except Exception as error:  # report and go on: one bad run should not lose the others
+            failed += 1
+            print(f"FAILED {job[1]}: {type(error).__name__}: {error}", file=sys.stderr)
+            continue
+        results.append(summary)
+        print(f"done {job[1]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min, team tiles "
+              f"{summary['team']['mean_tiles_cleaned']:.1f}", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    table = results_table(results)
+    (out / "results.md").write_text(table + "\n")
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    print(table)
+    print(f"{len(results)} run(s) done, {failed} failed, in {(time.perf_counter() - start) / 60:.1f} min",
+          file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
