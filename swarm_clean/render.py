@@ -214,9 +214,9 @@ class _FrameGrabber:
         self.next_time: float | None = None
 
     def __call__(self, physics) -> None:
-        time = physics.data.time + 1e-9
+        time = physics.data.time + 1e-6  # data.time drifts by ~1e-13 per step; timesteps are >= 1e-4
         if self.next_time is None:  # the episode's first tick, a fraction of a second after reset
-            self.next_time = time
+            self.next_time = physics.data.time
         if time < self.next_time:
             return
         image = self.renderer.frame()
