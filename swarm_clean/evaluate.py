@@ -239,8 +239,12 @@ def format_table(evaluations: dict[str, Evaluation]) -> str:
                           _mean_std(entry["steps_to_100"]), f"{entry['reached_100']:.0%}",
                           _mean_std(entry["collisions"])])
     widths = [max(len(str(row[c])) for row in [header] + lines) for c in range(len(header))]
-    return "\n".join("  ".join(str(cell).ljust(w) for cell, w in zip(row, widths)).rstrip()
-                     for row in [header] + lines)
+    table = "\n".join("  ".join(str(cell).ljust(w) for cell, w in zip(row, widths)).rstrip()
+                      for row in [header] + lines)
+    if any(e.settings["n_robots"] > 1 for e in evaluations.values()):
+        table += ("\n(robot rows: steps until that robot's own map shows 90 % / 100 % of the dirt clean; "
+                  "without a radio it rarely learns in time)")
+    return table
 
 
 def plot_progress(evaluations: dict[str, Evaluation], path: str | Path) -> None:

@@ -12,7 +12,9 @@ def run(args) -> int:
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("compare", help="evaluate several policies on the same seeds and plot them")
+    parser = subparsers.add_parser("compare", help="evaluate several policies on the same seeds and plot them",
+                                   description="swarm-clean evaluate with several policies; the plot goes to "
+                                               "compare.png unless --plot says otherwise")
     parser.add_argument("policies", nargs="+", metavar="SPEC", help=POLICY_HELP)
     add_evaluation_arguments(parser)
     parser.set_defaults(run=run, plot="compare.png")

@@ -18,8 +18,10 @@ def add_evaluation_arguments(parser) -> None:
                         help="team size (default: the PPO run's, else 1)")
     parser.add_argument("--arena", default=None, help="ROWSxCOLS (default: the PPO run's, else 10x10)")
     parser.add_argument("--dirt", default=None,
-                        help="reference | all | none | a count (8) | a fraction (0.3) | tiles 'ix,iy;ix,iy'")
-    parser.add_argument("--obstacles", default=None, help="reference | none | a count | tiles 'ix,iy;ix,iy'")
+                        help="reference | all | none | a count (8) | a fraction (0.3) | tiles 'ix,iy;ix,iy' "
+                             "(default: the PPO run's, else reference)")
+    parser.add_argument("--obstacles", default=None, help="reference | none | a count | tiles 'ix,iy;ix,iy' "
+                                                           "(default: the PPO run's, else reference)")
     parser.add_argument("--max-steps", type=int, default=None,
                         help="steps per episode (default: the PPO run's, else 1000)")
     parser.add_argument("--comm", default=None, metavar="MODE[,KEY=VALUE…]",
