@@ -1,10 +1,11 @@
 """Cost of the radio: one env step with 10 robots, without communication and with rt-ALOHA.
 
-Prints the mean wall time per env step of both, their ratio (target <= 1.2), and the cost of
-``exchange`` alone. Both envs replay the same random actions from the same start, so they do the
-same physics.
+Prints the CPU time of this process per env step of both (process time, so other processes on a
+shared CPU barely matter; the best of ``--repeats`` alternating runs), their ratio (target <=
+1.2), and the cost of ``exchange`` alone next to a step. Both envs replay the same random actions from the same
+start, so they do the same physics.
 
-    python experiments/bench_comm.py [--robots 10] [--steps 200] [--grid 10x10] [--repeats 3]
+    python experiments/bench_comm.py [--robots 10] [--steps 60] [--grid 10x10] [--repeats 7]
 """
 
 from __future__ import annotations
@@ -22,34 +23,34 @@ from swarm_clean.comm import CommConfig, make_channel
 
 
 def time_steps(env, actions: np.ndarray) -> float:
-    """Mean seconds per env step over ``actions`` (one row per step), after a reset."""
+    """Mean CPU seconds per env step over ``actions`` (one row per step), after a reset."""
     env.reset()
-    start = time.perf_counter()
+    start = time.process_time()
     for action in actions:
         env.step(action)
-    return (time.perf_counter() - start) / len(actions)
+    return (time.process_time() - start) / len(actions)
 
 
 def time_exchange(config: CommConfig, layout, n_robots: int, calls: int, seed: int = 0) -> float:
-    """Mean seconds of one ``exchange`` call on random tiles and half-known maps."""
+    """Mean CPU seconds of one ``exchange`` call on random tiles and partly known maps."""
     rng = np.random.RandomState(seed)
     channel = make_channel(config, n_robots, layout, np.random.RandomState(seed))
     cols, rows = layout.shape
     knowledge = rng.randint(0, 4, size=(n_robots, cols, rows)).astype(np.int8)
     learned_at = np.where(knowledge > 0, rng.randint(0, 100, size=knowledge.shape), -1).astype(np.int32)
     tiles = np.stack([rng.randint(0, cols, n_robots), rng.randint(0, rows, n_robots)], axis=1)
-    start = time.perf_counter()
+    start = time.process_time()
     for step in range(1, calls + 1):
         channel.exchange(step, tiles, knowledge, learned_at)
-    return (time.perf_counter() - start) / calls
+    return (time.process_time() - start) / calls
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=10)
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=60)
     parser.add_argument("--grid", default="10x10", help="RxC tiles")
-    parser.add_argument("--repeats", type=int, default=3, help="alternating timed runs of each env")
+    parser.add_argument("--repeats", type=int, default=7, help="alternating timed runs of each env")
     args = parser.parse_args()
     rows, cols = parse_grid_arg(args.grid)
     arena = sc.ArenaSpec(rows=rows, cols=cols, dirt="all", obstacles="none")  # never clean: no early end
@@ -58,7 +59,7 @@ def main() -> None:
     envs = {"no comm": sc.make_env(arena, args.robots, seed=0, max_steps=args.steps + 1),
             "rt_aloha": sc.make_env(arena, args.robots, seed=0, max_steps=args.steps + 1, comm=config)}
     best = {name: math.inf for name in envs}
-    for _ in range(args.repeats):  # alternate, and keep the best, so a busy shared CPU hurts both alike
+    for _ in range(args.repeats):
         for name, env in envs.items():
             best[name] = min(best[name], time_steps(env, actions))
     exchange = time_exchange(config, arena.layout(), args.robots, calls=2000)
@@ -66,9 +67,10 @@ def main() -> None:
           f"{platform.python_version()}")
     print(f"{args.robots} robots, {rows}x{cols} tiles, {args.steps} discrete steps, best of {args.repeats}")
     for name, seconds in best.items():
-        print(f"  {name:9s} {seconds * 1e3:8.2f} ms/step")
+        print(f"  {name:9s} {seconds * 1e3:8.2f} CPU ms/step")
     print(f"  ratio     {best['rt_aloha'] / best['no comm']:8.3f}  (target <= 1.2)")
-    print(f"  exchange  {exchange * 1e6:8.1f} us/call ({config.mode}, everyone in range, p={config.p})")
+    print(f"  exchange  {exchange * 1e6:8.1f} us/call ({config.mode}, everyone in range, p={config.p}), "
+          f"{exchange / best['no comm']:.2%} of a step")
     print(f"  comm stats of the last run: {envs['rt_aloha'].task.stats()['comm']}")
 
 
