@@ -206,3 +206,17 @@ def test_turning_the_radio_on_keeps_the_seeded_start():
     plain.reset()
     radio.reset()
     assert plain.task.tiles.tolist() == radio.task.tiles.tolist()
+
+
+def test_the_radio_changes_maps_only_not_motion_or_rewards():
+    actions = np.random.RandomState(0).randint(0, 3, size=(6, 3))
+    runs = []
+    for comm in (None, CommConfig(mode="rt_aloha", range=math.inf, p=0.5)):
+        env = sc.make_env(ARENA, 3, seed=5, comm=comm)
+        env.reset()
+        rewards = [env.step(a).reward for a in actions]
+        runs.append((np.array(rewards), env.physics.robot_poses(), env.task.knowledge.copy()))
+    (plain_rewards, plain_poses, plain_maps), (radio_rewards, radio_poses, radio_maps) = runs
+    np.testing.assert_array_equal(plain_rewards, radio_rewards)
+    np.testing.assert_array_equal(plain_poses, radio_poses)
+    assert (radio_maps >= plain_maps).all() and (radio_maps > plain_maps).any()
