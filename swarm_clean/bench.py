@@ -1,4 +1,8 @@
-"""Core benchmark: env throughput against a bare mj_step loop on the same compiled model."""
+"""Core benchmark: env throughput against a bare mj_step loop on the same compiled model.
+
+Times are this process's CPU time (``time.process_time``): the cost on one core, unaffected by
+whatever else the machine runs; on an idle machine they match wall time.
+"""
 
 from __future__ import annotations
 
@@ -26,37 +30,59 @@ def rss_mb() -> float:
 
 
 def bench_case(n_robots: int, arena: ArenaSpec, steps: int, seed: int = 0) -> dict:
-    """Runs ``steps`` random discrete steps, then the same number of bare physics steps.
+    """Runs ``steps`` random discrete steps, then replays the same physics without the task.
 
-    Returns env steps/s, simulated seconds per wall second, and raw_over_env: the bare
-    ``mj_step`` time over the env's time for the same physics steps (1.0 = no Python overhead).
+    The replay is a bare ``mj_step`` loop over the same compiled model from the same state with
+    the same wheel commands, so it simulates exactly the same motion. Returns env steps/s,
+    simulated seconds per CPU second, and two ratios of replay time over env time:
+    ``raw_over_env`` for a bare loop that evaluates every sensor on every physics step, and
+    ``python_share`` = 1 - (bare loop with the env's schedule: IR rays once per control
+    period) / env time, the cost of the task's own Python.
     """
     env = make_env(arena, n_robots, max_steps=10**9, seed=seed)
     env.reset()
+    physics = env.physics
+    model = physics.model.ptr
+    start = mujoco.MjData(model)
+    start.qpos[:], start.qvel[:], start.time = physics.data.qpos, physics.data.qvel, physics.data.time
+    commands = []  # (physics steps, wheel targets) for every call into MuJoCo
+    advance = physics.advance
+
+    def logged_advance(nstep: int) -> None:
+        commands.append((nstep, physics.data.ctrl.copy()))
+        advance(nstep)
+
+    physics.advance = logged_advance
     rng = np.random.RandomState(seed)
     actions = rng.choice(3, size=(steps, n_robots), p=[0.6, 0.2, 0.2])
-    physics = env.physics
-    sim_start = physics.time()
-    wall_start = time.perf_counter()
+    cpu_start = time.process_time()
     for action in actions:
         env.step(action)
-    env_wall = time.perf_counter() - wall_start
-    sim_time = physics.time() - sim_start
-    n_physics = int(round(sim_time / physics.timestep()))
+    env_cpu = time.process_time() - cpu_start
+    sim_time = physics.time() - start.time
+    n_physics = sum(n for n, _ in commands)
 
-    model = physics.model.ptr
-    data = mujoco.MjData(model)
-    data.qpos[:] = physics.data.qpos
-    data.ctrl[:] = np.tile([4.0, 4.5], n_robots)  # moving robots, as in the env run
-    mujoco.mj_forward(model, data)
-    wall_start = time.perf_counter()
-    mujoco.mj_step(model, data, nstep=n_physics)
-    raw_wall = time.perf_counter() - wall_start
+    def replay(sensors_every_step: bool) -> float:
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:], data.time = start.qpos, start.qvel, start.time
+        mujoco.mj_forward(model, data)
+        cpu = time.process_time()
+        for nstep, ctrl in commands:
+            data.ctrl[:] = ctrl
+            if not sensors_every_step and nstep > 1:
+                model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+                mujoco.mj_step(model, data, nstep=nstep - 1)
+                model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+                nstep = 1
+            mujoco.mj_step(model, data, nstep=nstep)
+        return time.process_time() - cpu
+
+    raw_cpu, scheduled_cpu = replay(True), replay(False)
     return {
         "robots": n_robots, "tiles": f"{arena.cols}x{arena.rows}", "env_steps": steps,
-        "physics_steps": n_physics, "env_steps_per_s": steps / env_wall,
-        "sim_s_per_wall_s": sim_time / env_wall, "raw_sim_s_per_wall_s": sim_time / raw_wall,
-        "raw_over_env": raw_wall / env_wall,
+        "physics_steps": n_physics, "env_steps_per_s": steps / env_cpu,
+        "sim_s_per_wall_s": sim_time / env_cpu, "raw_sim_s_per_wall_s": sim_time / raw_cpu,
+        "raw_over_env": raw_cpu / env_cpu, "python_share": 1.0 - scheduled_cpu / env_cpu,
     }
 
 

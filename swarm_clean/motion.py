@@ -7,6 +7,7 @@ the tile it started from. Each primitive ends when done, after backing up, or at
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,23 +53,23 @@ class MotionConfig:
 
 
 class PrimitiveController:
-    """Vectorised controller: one primitive per robot, all robots at once.
+    """One primitive per robot, all robots at once, updated every control period.
 
-    Runs every control period inside an env step, so it is written as a handful of whole-team
-    numpy expressions; the heading's cosine and sine are fixed for a primitive and cached.
+    The controller runs ~10 times per env step for every robot, on a handful of numbers each, so
+    it is plain scalar Python (for a team of up to ~20 robots that beats numpy's per-call cost).
+    FORWARD is a proportional approach along the heading with a lateral correction; a turn is a
+    proportional rotation in place; both saturate at the e-puck's wheel-speed limit.
     """
 
     def __init__(self, n_robots: int, config: MotionConfig = MotionConfig()):
         self.config = config
         self.n = n_robots
-        self.phase = np.zeros(n_robots, dtype=int)
-        self.target = np.zeros((n_robots, 2))
-        self.origin = np.zeros((n_robots, 2))
-        self.heading = np.zeros(n_robots)
-        self.elapsed = 0.0
+        self.phase = [_DONE] * n_robots
+        self.target = [(0.0, 0.0)] * n_robots
+        self.origin = [(0.0, 0.0)] * n_robots
+        self.heading = [0.0] * n_robots
         self.blocked = np.zeros(n_robots, dtype=bool)
-        self._cos = np.ones(n_robots)
-        self._sin = np.zeros(n_robots)
+        self.elapsed = 0.0
 
     def start(self, actions: np.ndarray, poses: np.ndarray, tile_centers, current_tiles: np.ndarray) -> None:
         """Begins one primitive per robot.
@@ -76,62 +77,90 @@ class PrimitiveController:
         Args:
           actions: (n,) ints in {FORWARD, TURN_LEFT, TURN_RIGHT}.
           poses: (n, 3) x, y, yaw.
-          tile_centers: callable (ix, iy) -> (..., 2) world centres.
+          tile_centers: callable (ix, iy) -> (2,) world centre of a tile.
           current_tiles: (n, 2) tile under each robot.
         """
-        heading = cardinal(poses[:, 2])
-        step = np.rint(np.column_stack([np.cos(heading), np.sin(heading)])).astype(int)
-        forward = actions == FORWARD
-        self.origin = tile_centers(current_tiles[:, 0], current_tiles[:, 1])
-        nxt = current_tiles + step
-        self.target = np.where(forward[:, None], tile_centers(nxt[:, 0], nxt[:, 1]), self.origin)
-        self.heading = heading + _HALF_PI * ((actions == TURN_LEFT).astype(float) - (actions == TURN_RIGHT))
-        self._cos, self._sin = np.cos(self.heading), np.sin(self.heading)
-        self.phase = np.where(forward, _DRIVE, _TURN)
+        self.origin, self.target, self.heading, self._axes, self.phase = [], [], [], [], []
+        for action, (_, _, yaw), (ix, iy) in zip(np.asarray(actions).tolist(), poses.tolist(),
+                                                 np.asarray(current_tiles).tolist()):
+            quarter = round(yaw / _HALF_PI)  # the nearest cardinal heading, in quarter turns
+            origin = tuple(tile_centers(ix, iy).tolist())
+            if action == FORWARD:
+                dx, dy = ((1, 0), (0, 1), (-1, 0), (0, -1))[quarter % 4]
+                target = tuple(tile_centers(ix + dx, iy + dy).tolist())
+            else:
+                target = origin
+                quarter += 1 if action == TURN_LEFT else -1
+            heading = quarter * _HALF_PI
+            self.origin.append(origin)
+            self.target.append(target)
+            self.heading.append(heading)
+            self._axes.append((math.cos(heading), math.sin(heading)))
+            self.phase.append(_DRIVE if action == FORWARD else _TURN)
         self.blocked = np.zeros(self.n, dtype=bool)
         self.elapsed = 0.0
 
     @property
     def done(self) -> bool:
         """True when every robot's primitive has ended."""
-        return not self.phase.any()
+        return not any(self.phase)
 
     def command(self, poses: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
-        """Wheel speeds (n, 2) for the next control period; advances the primitives' phases.
+        """Wheel speeds (n, 2) [left, right] in rad/s for the next control period.
+
+        Advances each primitive's phase first: a FORWARD that touches something (or times out)
+        backs up to the tile it started from; a primitive ends within tolerance or at its timeout.
 
         Args:
           poses: (n, 3) x, y, yaw now.
           in_contact: (n,) bool, robot touching a wall, an obstacle or another robot.
         """
         cfg = self.config
-        phase = self.phase
         self.elapsed += cfg.control_period
-        hit = (phase == _DRIVE) & (in_contact | (self.elapsed >= cfg.forward_timeout))
-        if hit.any():  # blocked: back up to the tile the move started from
-            phase[hit] = _RETURN
-            self.target[hit] = self.origin[hit]
-            self.blocked |= hit
-        if self.elapsed >= cfg.forward_timeout + cfg.turn_timeout:
-            phase[:] = _DONE
+        forward_over = self.elapsed >= cfg.forward_timeout
+        turn_over = self.elapsed >= cfg.turn_timeout
+        all_over = self.elapsed >= cfg.forward_timeout + cfg.turn_timeout
+        speeds = [(0.0, 0.0)] * self.n
+        for i, (x, y, yaw) in enumerate(poses.tolist()):
+            phase = self.phase[i]
+            if phase == _DONE:
+                continue
+            if all_over:
+                self.phase[i] = _DONE
+                continue
+            if phase == _DRIVE and (in_contact[i] or forward_over):
+                phase = self.phase[i] = _RETURN
+                self.target[i] = self.origin[i]
+                self.blocked[i] = True
+            c, s = self._axes[i]
+            linear = 0.0
+            if phase == _TURN:
+                heading_error = _wrap(self.heading[i] - yaw)
+                if abs(heading_error) < cfg.heading_tolerance or turn_over:
+                    self.phase[i] = _DONE
+                    continue
+            else:
+                dx, dy = self.target[i][0] - x, self.target[i][1] - y
+                along, lateral = dx * c + dy * s, dy * c - dx * s
+                if abs(along) < cfg.position_tolerance:
+                    self.phase[i] = _DONE
+                    continue
+                linear = math.copysign(max(min(abs(along) * cfg.position_gain, epuck.MAX_LINEAR_SPEED),
+                                           cfg.min_speed), along)
+                steer = math.copysign(0.5, linear) * math.atan(cfg.lateral_gain * lateral)
+                heading_error = _wrap(self.heading[i] + steer - yaw)
+            angular = max(-epuck.MAX_SPIN_RATE, min(epuck.MAX_SPIN_RATE, cfg.heading_gain * heading_error))
+            speeds[i] = _wheel_speeds(linear, angular)
+        return np.array(speeds)
 
-        dx = self.target[:, 0] - poses[:, 0]
-        dy = self.target[:, 1] - poses[:, 1]
-        along = dx * self._cos + dy * self._sin
-        lateral = dy * self._cos - dx * self._sin
-        moving = phase >= _DRIVE
-        moving &= phase != _TURN
-        turning = phase == _TURN
 
-        speed = np.minimum(np.abs(along) * cfg.position_gain, epuck.MAX_LINEAR_SPEED)
-        speed = np.copysign(np.maximum(speed, cfg.min_speed), along)
-        steer = np.where(moving, np.copysign(0.5, speed) * np.arctan(cfg.lateral_gain * lateral), 0.0)
-        heading_error = (self.heading + steer - poses[:, 2] + np.pi) % (2 * np.pi) - np.pi
-        finished = moving & (np.abs(along) < cfg.position_tolerance)
-        finished |= turning & ((np.abs(heading_error) < cfg.heading_tolerance) | (self.elapsed >= cfg.turn_timeout))
-        phase[finished] = _DONE
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
 
-        active = phase != _DONE
-        linear = np.where(moving & active, speed, 0.0)
-        angular = np.where(active, np.clip(cfg.heading_gain * heading_error, -epuck.MAX_SPIN_RATE,
-                                           epuck.MAX_SPIN_RATE), 0.0)
-        return epuck.wheel_speeds(linear, angular)
+
+def _wheel_speeds(linear: float, angular: float) -> tuple[float, float]:
+    """``epuck.wheel_speeds`` for one robot, on floats."""
+    spin = angular * (epuck.AXLE_LENGTH / 2)
+    left, right = (linear - spin) / epuck.WHEEL_RADIUS, (linear + spin) / epuck.WHEEL_RADIUS
+    scale = min(1.0, epuck.MAX_WHEEL_SPEED / max(abs(left), abs(right), 1e-12))
+    return left * scale, right * scale

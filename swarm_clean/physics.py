@@ -6,6 +6,8 @@ arrays are resolved from names once, so the accessors stay cheap on the hot path
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
@@ -14,6 +16,7 @@ from swarm_clean import epuck
 from swarm_clean.arena import ArenaLayout, build_mjcf
 
 GEOM_OTHER, GEOM_WALL, GEOM_OBSTACLE = 0, 1, 2
+_SENSORS_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
 class CleaningPhysics(dm_mujoco.Physics):
@@ -28,8 +31,14 @@ class CleaningPhysics(dm_mujoco.Physics):
         return physics
 
     def bind(self, layout: ArenaLayout, n_robots: int) -> None:
-        """Resolves the per-robot index arrays used by the accessors."""
+        """Resolves the per-robot index arrays used by the accessors.
+
+        Also keeps the raw ``mujoco.MjModel``/``MjData`` and views of their arrays: the hot
+        accessors skip dm_control's wrappers. (This physics is never reloaded, so they stay valid.)
+        """
         m = self.model.ptr
+        self._raw_model, self._raw_data, self._option = m, self.data.ptr, m.opt
+        self._qpos, self._ctrl, self._sensordata = self._raw_data.qpos, self._raw_data.ctrl, self._raw_data.sensordata
         self.layout = layout
         self.n_robots = n_robots
         def ids(kind, name):
@@ -41,9 +50,9 @@ class CleaningPhysics(dm_mujoco.Physics):
         # dm_control names an attachment frame's free joint "<model>/<joint>/".
         joints = [ids(mujoco.mjtObj.mjOBJ_JOINT, f"epuck_{i}/root/") for i in range(n_robots)]
         self._qpos_adr = np.array([m.jnt_qposadr[j] for j in joints], dtype=int)
+        self._qpos_adr_list = self._qpos_adr.tolist()
         self._qvel_adr = np.array([m.jnt_dofadr[j] for j in joints], dtype=int)
         self._xy_idx = self._qpos_adr[:, None] + np.arange(2)
-        self._pose_idx = self._qpos_adr[:, None] + np.array([0, 1, 3, 4, 5, 6])
         self._ctrl_idx = np.array([[ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"epuck_{i}/{side}_wheel")
                                     for side in ("left", "right")] for i in range(n_robots)], dtype=int)
         wheel_joints = [[ids(mujoco.mjtObj.mjOBJ_JOINT, f"epuck_{i}/{side}_wheel") for side in ("left", "right")]
@@ -65,14 +74,19 @@ class CleaningPhysics(dm_mujoco.Physics):
                 self._geom_kind[g] = GEOM_WALL
             elif name.startswith("obstacle_"):
                 self._geom_kind[g] = GEOM_OBSTACLE
+        self._geom_robot_list = self._geom_robot.tolist()
+        self._geom_kind_list = self._geom_kind.tolist()
 
     # --- robot state -------------------------------------------------------------------------
     def robot_poses(self) -> np.ndarray:
         """(n, 3) array of x (m), y (m), yaw (rad, 0 = +x) for every robot."""
-        q = self.data.qpos[self._pose_idx]  # (n, 6): x, y, qw, qx, qy, qz
-        poses = q[:, :3].copy()
-        poses[:, 2] = np.arctan2(2 * (q[:, 2] * q[:, 5] + q[:, 3] * q[:, 4]), 1 - 2 * (q[:, 4] ** 2 + q[:, 5] ** 2))
-        return poses
+        # Scalar maths on a few robots: several times cheaper than numpy's per-call cost here.
+        q = self._qpos
+        poses = []
+        for adr in self._qpos_adr_list:
+            x, y, _, w, qx, qy, qz = q[adr:adr + 7].tolist()
+            poses.append((x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))))
+        return np.array(poses)
 
     def robot_pose(self, i: int) -> np.ndarray:
         """x (m), y (m), yaw (rad) of robot ``i``."""
@@ -80,7 +94,7 @@ class CleaningPhysics(dm_mujoco.Physics):
 
     def robot_tiles(self) -> np.ndarray:
         """(n, 2) integer tile (ix, iy) under each robot's centre."""
-        return self.layout.tile_of(self.data.qpos[self._xy_idx])
+        return self.layout.tile_of(self._qpos[self._xy_idx])
 
     def tile_of(self, i: int) -> tuple[int, int]:
         """The tile (ix, iy) under robot ``i``'s centre."""
@@ -96,7 +110,8 @@ class CleaningPhysics(dm_mujoco.Physics):
     # --- wheels and sensors --------------------------------------------------------------------
     def set_wheel_speeds(self, speeds: np.ndarray) -> None:
         """Sets the wheel servo targets, (n, 2) [left, right] in rad/s (clipped to the e-puck's limit)."""
-        self.data.ctrl[self._ctrl_idx] = np.clip(speeds, -epuck.MAX_WHEEL_SPEED, epuck.MAX_WHEEL_SPEED)
+        limit = epuck.MAX_WHEEL_SPEED
+        self._ctrl[self._ctrl_idx] = np.minimum(np.maximum(speeds, -limit), limit)
 
     def wheel_velocities(self) -> np.ndarray:
         """(n, 2) measured wheel angular velocities [left, right] in rad/s."""
@@ -109,26 +124,47 @@ class CleaningPhysics(dm_mujoco.Physics):
 
     def proximity_distances(self) -> np.ndarray:
         """(n, 8) distance (m) from each IR sensor ps0..ps7 to the nearest surface; -1 when none."""
-        return self.data.sensordata[self._prox_idx]
+        return self._sensordata[self._prox_idx]
 
-    def robot_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Bool arrays (n,) now touching a wall, an obstacle, another robot (from MuJoCo's contacts)."""
+    def robot_contacts(self, accumulate=None):
+        """Which robots touch a wall, an obstacle or another robot now (from MuJoCo's contacts).
+
+        Returns (wall, obstacle, robot) bool arrays (n,). With ``accumulate`` = such a triple of
+        arrays, marks the contacts in them instead and returns one list (n,) of bools: touching
+        anything (the primitives' hot path).
+        """
         n = self.n_robots
-        wall, obstacle, robot = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
-        if self.data.ncon == 0:
-            return wall, obstacle, robot
-        geoms = self.data.contact.geom
-        owner = self._geom_robot[geoms]
-        kind = self._geom_kind[geoms]
-        for a, b in ((0, 1), (1, 0)):
-            mine = owner[:, a] >= 0
-            if not mine.any():
+        marks = accumulate if accumulate is not None else (np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
+        wall, obstacle, robot = marks
+        touching = [False] * n
+        owner, kind = self._geom_robot_list, self._geom_kind_list
+        # A few contacts per robot, most of them tyres on the floor: a plain loop is cheapest.
+        for g1, g2 in self._raw_data.contact.geom.tolist():
+            r1, r2 = owner[g1], owner[g2]
+            if r1 < 0 and r2 < 0:  # tyres and casters on the floor
                 continue
-            wall[owner[mine & (kind[:, b] == GEOM_WALL), a]] = True
-            obstacle[owner[mine & (kind[:, b] == GEOM_OBSTACLE), a]] = True
-            robot[owner[mine & (owner[:, b] >= 0), a]] = True
-        return wall, obstacle, robot
+            if r1 >= 0 and r2 >= 0:
+                robot[r1] = robot[r2] = touching[r1] = touching[r2] = True
+                continue
+            i, other = (r1, kind[g2]) if r1 >= 0 else (r2, kind[g1])
+            if other == GEOM_WALL:
+                wall[i] = touching[i] = True
+            elif other == GEOM_OBSTACLE:
+                obstacle[i] = touching[i] = True
+        return touching if accumulate is not None else marks
 
     def advance(self, nstep: int) -> None:
-        """Steps the physics ``nstep`` times in one call into MuJoCo."""
-        mujoco.mj_step(self.model.ptr, self.data.ptr, nstep=nstep)
+        """Steps the physics ``nstep`` times; sensors are evaluated on the last step only.
+
+        Nothing reads the IR rays or encoders between two control updates, and the ray casts are
+        a quarter of a step's cost, so the steps in between run with sensors disabled. Sensor
+        values are exact for the state they are read in.
+        """
+        model, data, option = self._raw_model, self._raw_data, self._option
+        if nstep > 1:
+            option.disableflags |= _SENSORS_OFF
+            try:
+                mujoco.mj_step(model, data, nstep=nstep - 1)
+            finally:
+                option.disableflags &= ~_SENSORS_OFF
+        mujoco.mj_step(model, data)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import collections
 import enum
+import math
 
 import numpy as np
 from dm_control.rl import control
@@ -21,7 +22,7 @@ from swarm_clean.rewards import COMPONENTS, RewardConfig
 
 ACTION_MODES = ("discrete", "wheels")
 OBSERVATIONS = ("local", "paper")
-_NEIGHBOURS = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]])
+_NEIGHBOURS = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))  # a robot perceives its tile and these
 
 
 class TileState(enum.IntEnum):
@@ -55,6 +56,8 @@ class CleaningTask(control.Task):
         self._obstacles = layout.obstacle_mask()
         self._initial_dirt = layout.dirt_mask()
         self._proximity_distance = epuck.ir_distance_for_raw(reward.proximity_threshold)
+        self._half_floor = np.array(layout.size) / 2  # layout.tile_of, inlined on the hot path
+        self._per_tile = 1.0 / layout.spec.tile_size
         self._step_index = 0
         # on_tick(physics) is called after every ``tick_steps`` physics steps of motion (renderers take
         # frames here). Splitting mj_step calls changes nothing in the rollout, rendered or not.
@@ -76,30 +79,33 @@ class CleaningTask(control.Task):
         self.cleaned = np.zeros(n, dtype=np.int64)
         self.collisions = np.zeros(n, dtype=np.int64)
         self.same_tile_steps = np.zeros(n, dtype=np.int64)
-        self.reward_totals = {name: np.zeros(n) for name in COMPONENTS}
+        self._components = np.zeros((len(COMPONENTS), n))  # episode sums, rows in COMPONENTS order
+        self.reward_totals = dict(zip(COMPONENTS, self._components))
         self.last_components = {name: np.zeros(n) for name in COMPONENTS}
         self._reward = np.zeros(n)
         self._step_index = 0
         physics.forward()
         self.tiles = physics.robot_tiles()
-        self._cleaned_now, self._new_now = np.zeros(n), np.zeros(n)
+        self._tile_list = [tuple(t) for t in self.tiles.tolist()]
+        self._cleaned_now, self._new_now = [0] * n, [0] * n
         self._last_entered = [None] * n
-        self._enter_tiles(self.tiles)  # a start tile counts as visited (and cleaned), with no reward
+        self._enter_tiles(self._tile_list)  # a start tile counts as visited (and cleaned), with no reward
         self._perceive()
         if self.channel is not None:
             self.channel.reset()
 
     def before_step(self, action, physics: CleaningPhysics) -> None:
         """Validates the actions and starts this step's motion."""
-        self._step_start_tiles = self.tiles.copy()
-        self._touched = [np.zeros(self.n_robots, bool) for _ in range(3)]
-        self._near = np.zeros(self.n_robots, bool)
-        self._cleaned_now = np.zeros(self.n_robots)
-        self._new_now = np.zeros(self.n_robots)
+        n = self.n_robots
+        self._step_start_tiles = self._tile_list
+        self._touched = [np.zeros(n, bool) for _ in range(3)]
+        self._near = np.zeros(n, bool)
+        self._cleaned_now = [0] * n
+        self._new_now = [0] * n
         if self.action_mode == "discrete":
             actions = np.asarray(action)
-            if actions.shape != (self.n_robots,) or not np.isin(actions, (0, 1, 2)).all():
-                raise ValueError(f"discrete actions must be {self.n_robots} ints in {{0, 1, 2}} "
+            if actions.shape != (n,) or not set(actions.tolist()) <= {0, 1, 2}:
+                raise ValueError(f"discrete actions must be {n} ints in {{0, 1, 2}} "
                                  f"(FORWARD, TURN_LEFT, TURN_RIGHT), got {action!r}")
             self._controller.start(actions.astype(int), physics.robot_poses(), self.layout.tile_center, self.tiles)
         else:
@@ -121,9 +127,8 @@ class CleaningTask(control.Task):
         controller = self._controller
         poses = physics.robot_poses()
         while not controller.done:
-            wall, obstacle, robot = physics.robot_contacts()
-            self._note_contacts(wall, obstacle, robot)
-            physics.set_wheel_speeds(controller.command(poses, wall | obstacle | robot))
+            in_contact = physics.robot_contacts(accumulate=self._touched)
+            physics.set_wheel_speeds(controller.command(poses, in_contact))
             self._advance(physics, nstep)
             poses = physics.robot_poses()
             self._track(physics, poses)
@@ -133,32 +138,30 @@ class CleaningTask(control.Task):
         """Scores the step, updates the private maps and lets the radio (if any) exchange them."""
         self._step_index += 1
         if self.action_mode == "wheels":
-            self._note_contacts(*physics.robot_contacts())
+            physics.robot_contacts(accumulate=self._touched)
         self._perceive()
         if self.channel is not None:
             self.channel.exchange(self._step_index, self.tiles, self.knowledge, self.learned_at)
-        stayed = np.all(self.tiles == self._step_start_tiles, axis=1)
-        self.same_tile_steps = np.where(stayed, self.same_tile_steps + 1, 0)
-        wall, obstacle, robot = self._touched
-        self.collisions += (obstacle | robot | wall).astype(np.int64)
         cfg = self.reward_config
-        shared = np.array([np.sum(np.all(self.tiles == t, axis=1)) > 1 for t in self.tiles])
-        components = {
-            "step": np.full(self.n_robots, cfg.step),
-            "out_of_bounds": cfg.out_of_bounds * wall,
-            "collision": cfg.collision * ((obstacle | robot) & ~wall),
-            "cleaned": cfg.cleaned * self._cleaned_now,
-            "new_tile": cfg.new_tile * self._new_now,
-            "stuck": cfg.stuck * (self.same_tile_steps >= cfg.stuck_steps),
-            "shared_tile": cfg.shared_tile * shared,
-            "proximity": cfg.proximity * self._near,
-        }
-        self._reward = np.zeros(self.n_robots)
-        for name, value in components.items():
-            value = np.asarray(value, dtype=float)
-            self.last_components[name] = value
-            self.reward_totals[name] += value
-            self._reward += value
+        wall, obstacle, robot = (t.tolist() for t in self._touched)
+        tiles = self._tile_list
+        rows = []  # one row of COMPONENTS per robot, in plain floats
+        for i, tile in enumerate(tiles):
+            self.same_tile_steps[i] = self.same_tile_steps[i] + 1 if tile == self._step_start_tiles[i] else 0
+            self.collisions[i] += wall[i] or obstacle[i] or robot[i]
+            rows.append((cfg.step,
+                         cfg.out_of_bounds if wall[i] else 0.0,
+                         cfg.collision if (obstacle[i] or robot[i]) and not wall[i] else 0.0,
+                         cfg.cleaned * self._cleaned_now[i],
+                         cfg.new_tile * self._new_now[i],
+                         cfg.stuck if self.same_tile_steps[i] >= cfg.stuck_steps else 0.0,
+                         cfg.shared_tile if tiles.count(tile) > 1 else 0.0,
+                         cfg.proximity if self._near[i] else 0.0))
+        values = np.array(rows).T  # (components, robots)
+        self._components += values
+        self.last_components = dict(zip(COMPONENTS, values))
+        self.reward_totals = dict(zip(COMPONENTS, self._components))
+        self._reward = values.sum(axis=0)
 
     def get_observation(self, physics: CleaningPhysics) -> list:
         """One OrderedDict per robot (see ``observation_spec``)."""
@@ -222,9 +225,13 @@ class CleaningTask(control.Task):
     def local_map(self, i: int) -> np.ndarray:
         """Robot ``i``'s private map in a (2r+1)^2 window around it, [dx, dy]; off-grid is OBSTACLE."""
         r = self.patch_radius
-        padded = np.pad(self.knowledge[i], r, constant_values=int(TileState.OBSTACLE))
-        ix, iy = self.tiles[i]
-        return padded[ix:ix + 2 * r + 1, iy:iy + 2 * r + 1].copy()
+        cols, rows = self.layout.shape
+        ix, iy = self._tile_list[i]
+        patch = np.full((2 * r + 1, 2 * r + 1), int(TileState.OBSTACLE), dtype=np.int8)
+        x0, x1, y0, y1 = max(ix - r, 0), min(ix + r + 1, cols), max(iy - r, 0), min(iy + r + 1, rows)
+        if x0 < x1 and y0 < y1:
+            patch[x0 - ix + r:x1 - ix + r, y0 - iy + r:y1 - iy + r] = self.knowledge[i, x0:x1, y0:y1]
+        return patch
 
     def tile_states(self) -> np.ndarray:
         """Ground truth [ix, iy]: DIRTY, CLEAN (free, no dirt) or OBSTACLE."""
@@ -277,15 +284,17 @@ class CleaningTask(control.Task):
             self.on_tick(physics)
 
     def _track(self, physics: CleaningPhysics, poses: np.ndarray) -> None:
-        tiles = self.layout.tile_of(poses[:, :2])
-        if (tiles != self.tiles).any():
-            self.tiles = tiles
+        hx, hy, k = self._half_floor[0], self._half_floor[1], self._per_tile
+        tiles = [(math.floor((x + hx) * k), math.floor((y + hy) * k)) for x, y, _ in poses.tolist()]
+        if tiles != self._tile_list:
+            self._tile_list = tiles
+            self.tiles = np.array(tiles)
             self._enter_tiles(tiles)
         if self.reward_config.proximity:
             d = physics.proximity_distances()
             self._near |= ((d >= 0) & (d < self._proximity_distance)).any(axis=1)
 
-    def _enter_tiles(self, tiles: np.ndarray) -> None:
+    def _enter_tiles(self, tiles: list) -> None:
         # Called whenever some robot's tile changed; a robot still on its tile is not counted again.
         cols, rows = self.layout.shape
         for i, (ix, iy) in enumerate(tiles):
@@ -300,16 +309,12 @@ class CleaningTask(control.Task):
                 self.cleaned[i] += 1
                 self._cleaned_now[i] += 1
 
-    def _note_contacts(self, wall, obstacle, robot) -> None:
-        self._touched[0] |= wall
-        self._touched[1] |= obstacle
-        self._touched[2] |= robot
-
     def _perceive(self) -> None:
         cols, rows = self.layout.shape
-        truth = self.tile_states()
-        for i in range(self.n_robots):
-            seen = self.tiles[i] + _NEIGHBOURS
-            seen = seen[(seen[:, 0] >= 0) & (seen[:, 0] < cols) & (seen[:, 1] >= 0) & (seen[:, 1] < rows)]
-            self.knowledge[i, seen[:, 0], seen[:, 1]] = truth[seen[:, 0], seen[:, 1]]
-            self.learned_at[i, seen[:, 0], seen[:, 1]] = self._step_index
+        for i, (ix, iy) in enumerate(self._tile_list):
+            for dx, dy in _NEIGHBOURS:
+                x, y = ix + dx, iy + dy
+                if 0 <= x < cols and 0 <= y < rows:
+                    self.knowledge[i, x, y] = (TileState.OBSTACLE if self._obstacles[x, y] else
+                                               TileState.DIRTY if self.dirt[x, y] else TileState.CLEAN)
+                    self.learned_at[i, x, y] = self._step_index

@@ -12,10 +12,13 @@ def run(args) -> int:
     if args.steps < 1:
         raise ValueError(f"--steps={args.steps} must be at least 1")
     results = run_benchmark(steps=args.steps, seed=args.seed)
-    print(f"{'case':16s} {'env steps/s':>11s} {'sim s/wall s':>12s} {'bare mj_step':>12s} {'raw/env':>8s}")
+    print(f"{'case':16s} {'env steps/s':>11s} {'env speed':>10s} {'bare mj_step':>12s} {'raw/env':>8s} "
+          f"{'python share':>12s}")
     for name, row in results["cases"].items():
-        print(f"{name:16s} {row['env_steps_per_s']:11.1f} {row['sim_s_per_wall_s']:11.0f}x "
-              f"{row['raw_sim_s_per_wall_s']:11.0f}x {row['raw_over_env']:8.2f}")
+        print(f"{name:16s} {row['env_steps_per_s']:11.1f} {row['sim_s_per_wall_s']:9.0f}x "
+              f"{row['raw_sim_s_per_wall_s']:11.0f}x {row['raw_over_env']:8.2f} {row['python_share']:12.0%}")
+    print("speeds are simulated seconds per CPU second of one core (x real time); 'bare mj_step' evaluates "
+          "every sensor on every step, the env only once per control period")
     print(f"memory: {results['rss_mb_process_with_6_robot_env']:.0f} MB RSS for the process with one 6-robot env "
           f"({results['rss_mb_added_by_6_robot_env']:.1f} MB for the env itself)")
     if args.json:
