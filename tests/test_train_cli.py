@@ -1,5 +1,10 @@
 """swarm-clean train: flags over configs, dry runs, errors on bad input, resume and Ctrl-C."""
 
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 import yaml
 
@@ -77,3 +82,54 @@ def test_ctrl_c_exits_cleanly_and_says_how_to_resume(tmp_path, capsys, monkeypat
     monkeypatch.setattr(ippo, "train", interrupted)
     assert main(["train", *TINY, "--out", str(tmp_path / "run")]) == 130
     assert "--resume" in capsys.readouterr().err
+
+
+def _run_all():
+    path = Path(__file__).resolve().parents[1] / "experiments" / "run_all.py"
+    spec = importlib.util.spec_from_file_location("run_all", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_experiment_configs_are_the_nine_reference_runs():
+    from swarm_clean.runs import TrainConfig
+
+    run_all = _run_all()
+    configs = {p.stem: TrainConfig.from_yaml(p) for p in run_all.select([])}
+    assert len(configs) == 9
+    shape = {name.split("_")[0]: (c.robots, c.arena.rows, c.steps, c.episodes, c.update) for name, c in configs.items()}
+    assert shape == {
+        "run1": (1, 10, 1000, 300, "episode"), "run2": (1, 10, 1000, 600, "episode"),
+        "run3": (1, 10, 2000, 300, "episode"), "run4": (1, 10, 1000, 600, "step"),
+        "run5": (1, 10, 50000, 100, "episode"), "run6": (2, 10, 1000, 600, "episode"),
+        "run7": (6, 20, 1000, 150, "episode"), "run8": (2, 10, 50000, 150, "every:1000"),
+        "run9": (2, 10, 1000, 600, "episode")}
+    assert configs["run9_2robots_proximity_penalty"].reward.proximity == -0.5
+    assert len({c.seed for c in configs.values()}) == 9
+
+
+def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path):
+    run_all = _run_all()
+    picked = run_all.select(["run6", "run1"])
+    assert [p.stem.split("_")[0] for p in picked] == ["run6", "run1"]
+    with pytest.raises(ValueError, match="run99"):
+        run_all.select(["run99"])
+    jobs = run_all.jobs_for(picked[:1], tmp_path, 0.1, seeds=2)
+    assert [(j[1].split("/")[-2:], j[3]) for j in jobs] == [
+        (["run6_2robots_1000x600-scale0.1", "seed_6"], 6), (["run6_2robots_1000x600-scale0.1", "seed_7"], 7)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("use_ray", [False, True])
+def test_run_all_runs_a_small_sweep(tmp_path, use_ray):
+    if use_ray:
+        pytest.importorskip("ray")
+    script = Path(__file__).resolve().parents[1] / "experiments" / "run_all.py"
+    flags = ["run1", "--scale", "0.005", "--seeds", "2", "--jobs", "2", "--out", str(tmp_path)]
+    done = subprocess.run([sys.executable, str(script), *flags, *(["--ray"] if use_ray else [])],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    results = (tmp_path / "results.md").read_text()
+    assert results.count("| run1_1robot_1000x300 |") == 2
+    assert RunDir(tmp_path / "run1_1robot_1000x300-scale0.005" / "seed_2").read_metrics()
