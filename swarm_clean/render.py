@@ -143,8 +143,10 @@ class FloorRenderer:
     def _add_dirt(self, scene: mujoco.MjvScene) -> None:
         dirty = np.argwhere(self.env.task.tile_states() == TileState.DIRTY)
         for ix, iy in dirty:
-            mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_BOX, self._tile_size,
-                                self._tile_pos[ix, iy], self._identity, DIRTY_RGBA)
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, self._tile_size, self._tile_pos[ix, iy],
+                                self._identity, DIRTY_RGBA)
+            geom.specular = 0.0  # dirt is matt: no highlight under the camera's headlight
             scene.ngeom += 1
 
     def close(self) -> None:
@@ -159,36 +161,49 @@ class FloorRenderer:
 
 
 class _Overlay:
-    """A dark band at the top of a frame: step, % of the dirt cleaned, tiles cleaned per robot."""
+    """A dark band at the top of a frame: step, % of the dirt cleaned, tiles cleaned per robot.
+
+    The text is drawn (PIL) only when the figures change and blended into every frame.
+    """
 
     def __init__(self, width: int, height: int):
+        self.width = width
         self.font = ImageFont.load_default(size=max(9, height // 32))
         self.band_height = min(height, int(self.font.size * 1.6))
         self.margin = max(2, self.font.size // 2)
+        self._shown = None
+        self._colour = self._alpha = None
 
     def draw(self, image: np.ndarray, stats: dict, max_steps: int) -> None:
         """Writes the overlay into ``image`` in place."""
+        shown = (stats["steps"], max_steps, stats["dirty_initial"], stats["dirty_remaining"],
+                 tuple(stats["cleaned_per_robot"]))
+        if shown != self._shown:
+            self._shown = shown
+            self._colour, self._alpha = self._text_layer(*shown)
         band = image[:self.band_height]
-        band //= 3
-        picture = Image.fromarray(band)
-        draw = ImageDraw.Draw(picture)
-        initial = stats["dirty_initial"]
-        cleaned = 100.0 * (initial - stats["dirty_remaining"]) / initial if initial else 100.0
-        text = f"step {stats['steps']}/{max_steps}   cleaned {cleaned:.0f}%   tiles"
+        band[:] = band * self._alpha + self._colour
+
+    def _text_layer(self, step, max_steps, initial, remaining, cleaned_per_robot):
+        # Returns (premultiplied colour, what is left of the scene): the band is the scene at a third.
+        layer = Image.new("RGBA", (self.width, self.band_height), (0, 0, 0, 0))
+        draw = ImageDraw.Draw(layer)
+        cleaned = 100.0 * (initial - remaining) / initial if initial else 100.0
+        text = f"step {step}/{max_steps}   cleaned {cleaned:.0f}%   tiles"
         y = (self.band_height - self.font.size) // 2
         x = self.margin
-        draw.text((x, y), text, font=self.font, fill=(255, 255, 255))
+        draw.text((x, y), text, font=self.font, fill=(255, 255, 255, 255))
         x += draw.textlength(text, font=self.font) + self.margin
         side = self.font.size * 0.8
-        for i, count in enumerate(stats["cleaned_per_robot"]):
-            colour = tuple(int(255 * c) for c in robot_color(i)[:3])
-            top = (self.band_height - side) / 2
-            draw.rectangle((x, top, x + side, top + side), fill=colour)
+        top = (self.band_height - side) / 2
+        for i, count in enumerate(cleaned_per_robot):
+            draw.rectangle((x, top, x + side, top + side), fill=tuple(int(255 * c) for c in robot_color(i)))
             x += side + self.margin / 2
-            label = str(count)
-            draw.text((x, y), label, font=self.font, fill=(255, 255, 255))
-            x += draw.textlength(label, font=self.font) + self.margin
-        band[:] = np.asarray(picture)
+            draw.text((x, y), str(count), font=self.font, fill=(255, 255, 255, 255))
+            x += draw.textlength(str(count), font=self.font) + self.margin
+        rgba = np.asarray(layer, dtype=np.float32) / 255
+        alpha = rgba[..., 3:]
+        return 255 * rgba[..., :3] * alpha, (1 - alpha) / 3
 
 
 def _open_video(path: Path, fps: int):
