@@ -5,7 +5,7 @@ measures
 - frame: ``FloorRenderer.frame()`` alone (scene, dirty tiles, overlay, read-back), top and chase camera;
 - record: ``render.record`` end to end (physics, policies, frames, H.264 encoding), top camera.
 
-    python experiments/bench_render.py [--size 640x480] [--robots 2] [--steps 40]
+    python experiments/bench_render.py [--size 640x480] [--arena 10x10] [--robots 2] [--steps 40]
 
 Wall-clock figures depend on what else runs on the machine; the load average is printed with them.
 """
@@ -21,12 +21,14 @@ import tempfile
 import time
 
 
-def measure(size: str, robots: int, steps: int, frames: int) -> dict:
+def measure(size: str, arena: str, robots: int, steps: int, frames: int) -> dict:
     """This interpreter's figures, with the backend MUJOCO_GL names."""
     from swarm_clean import ArenaSpec, make_env, render
+    from swarm_clean.arena import parse_grid_arg
 
     width, height = render.parse_size(size)
-    env = make_env(ArenaSpec(), robots, seed=0, max_steps=steps)
+    rows, cols = parse_grid_arg(arena)
+    env = make_env(ArenaSpec(rows=rows, cols=cols), robots, seed=0, max_steps=steps)
     env.reset()
     result = {"backend": os.environ.get("MUJOCO_GL")}
     for camera in ("top", "robot:0"):
@@ -48,22 +50,23 @@ def measure(size: str, robots: int, steps: int, frames: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="640x480")
+    parser.add_argument("--arena", default="10x10", help="ROWSxCOLS, reference dirt and obstacles (default 10x10)")
     parser.add_argument("--robots", type=int, default=2)
     parser.add_argument("--steps", type=int, default=40, help="steps of the recorded episode (default 40)")
     parser.add_argument("--frames", type=int, default=100, help="frames per camera for the frame figure")
     parser.add_argument("--backend", help=argparse.SUPPRESS)  # set in the child interpreter
     args = parser.parse_args()
     if args.backend:
-        print(json.dumps(measure(args.size, args.robots, args.steps, args.frames)))
+        print(json.dumps(measure(args.size, args.arena, args.robots, args.steps, args.frames)))
         return
-    print(f"{args.size}, {args.robots} robots, reference 10x10 arena, {os.cpu_count()} CPU(s), "
+    print(f"{args.size}, {args.robots} robots, {args.arena} arena, {os.cpu_count()} CPU(s), "
           f"load average {os.getloadavg()[0]:.1f} at the start")
     print(f"{'backend':8} {'frame top':>10} {'frame chase':>12} {'record top':>11}   (frames/s)")
     for backend in ("egl", "osmesa"):
         environ = dict(os.environ, MUJOCO_GL=backend)
         environ.pop("PYOPENGL_PLATFORM", None)
         child = subprocess.run([sys.executable, __file__, "--backend", backend, "--size", args.size,
-                                "--robots", str(args.robots), "--steps", str(args.steps),
+                                "--arena", args.arena, "--robots", str(args.robots), "--steps", str(args.steps),
                                 "--frames", str(args.frames)], env=environ, capture_output=True, text=True)
         if child.returncode != 0:
             print(f"{backend:8} failed: {child.stderr.strip().splitlines()[-1]}")

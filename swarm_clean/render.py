@@ -3,15 +3,20 @@
 Rendering never runs inside a training loop; training and evaluation call these at their end:
 
     from swarm_clean import render
-    render.record(env, policies, "run/episode.mp4", max_steps=300)   # -> Recording (frames, stats)
-    render.save_floor_png(env, "run/floor.png")                     # the floor as it is now
-    render.save_coverage_heatmap(env, "run/coverage.png")           # visits per tile (no GL needed)
-    render.save_episode_pictures(env, "run/")                       # both PNGs -> {"floor": ..., "coverage": ...}
+    env = make_env(arena, n_robots, max_steps=300, seed=s)
+    render.record(env, team, "run/episode.mp4", seed=s)   # -> Recording(path, frames, fps, episodes)
+    render.save_episode_pictures(env, "run/")            # floor.png and coverage.png of that episode
+    render.save_floor_png(env, "run/floor.png")          # the floor as it is now (top camera)
+    render.save_coverage_heatmap(env, "run/coverage.png", visits=summed_visits)  # no GL needed
+    with render.FloorRenderer(env, (640, 480)) as renderer:
+        image = renderer.frame()                         # (480, 640, 3) uint8, any time
 
-``policies`` is one ``swarm_clean.policies.Policy`` per robot. Videos are MP4 (H.264, via
-imageio-ffmpeg) or GIF, chosen by the file's extension. Frames are taken at a fixed simulated rate
-while the robots move (``speed`` simulated seconds per video second), not one per decision, and
-carry an overlay: the step, the percentage of the dirt cleaned and the tiles each robot cleaned.
+``team`` is one ``swarm_clean.policies.Policy`` per robot, or a ``--policy`` spec string; with the
+same ``seed`` as ``make_env`` the video is exactly evaluation episode ``s`` (``evaluate``).
+Videos are MP4 (H.264, via imageio-ffmpeg) or GIF (kept in memory: short clips), chosen by the
+file's extension. Frames are taken at a fixed simulated rate while the robots move (``speed``
+simulated seconds per video second), not one per decision, and carry an overlay: the step, the
+percentage of the dirt cleaned and the tiles each robot cleaned.
 Dirty tiles are drawn dark over the light floor at render time (the physics model has no tile
 geoms); obstacles are the model's red boxes and every robot has its own shell colour.
 
@@ -207,8 +212,6 @@ class _Overlay:
 
 
 def _open_video(path: Path, fps: int):
-    if path.suffix.lower() not in VIDEO_EXTENSIONS:
-        raise ValueError(f"video path {str(path)!r}: the file name must end in .mp4 or .gif")
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
         return imageio.get_writer(path, mode="I", duration=1000 / fps, loop=0)
@@ -227,6 +230,7 @@ class _FrameGrabber:
         self.bar = bar
         self.frames = 0
         self.next_time: float | None = None
+        self.steps_before = 0  # steps of the earlier episodes, for the progress bar
 
     def __call__(self, physics) -> None:
         time = physics.data.time + 1e-6  # data.time drifts by ~1e-13 per step; timesteps are >= 1e-4
@@ -238,11 +242,12 @@ class _FrameGrabber:
         while time >= self.next_time:  # a frame interval shorter than a tick repeats the frame
             self.write(image)
             self.next_time += self.interval
-        self.bar.update(self.renderer.env.task.stats()["steps"] - self.bar.n)
+        self.bar.update(self.steps_before + self.renderer.env.task.stats()["steps"] - self.bar.n)
 
-    def start_episode(self) -> None:
-        """Restarts the clock: the next tick gives the episode's first frame."""
+    def start_episode(self, steps_before: int) -> None:
+        """Restarts the clock (the next tick gives the episode's first frame) after ``steps_before`` steps."""
         self.next_time = None
+        self.steps_before = steps_before
 
     def write(self, image: np.ndarray) -> None:
         """Appends one frame to the video."""
@@ -270,6 +275,8 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
       A Recording: the path, the number of frames and each episode's EpisodeResult.
     """
     path = Path(path)
+    if path.suffix.lower() not in VIDEO_EXTENSIONS:
+        raise ValueError(f"video path {str(path)!r}: the file name must end in .mp4 or .gif")
     max_steps = env.max_steps if max_steps is None else max_steps
     if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
         raise ValueError(f"--max-steps={max_steps!r} must be a positive integer")
@@ -292,7 +299,7 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
         task.tick_steps = _tick_steps(interval, env.physics.timestep(), task.motion.control_period)
         try:
             for k in range(episodes):
-                grabber.start_episode()
+                grabber.start_episode(steps_before=env.max_steps * k)
                 results.append(run_episode(env, policies, seed=None if seed is None else seed + k))
                 grabber.write(renderer.frame())  # the final state, with the last step's overlay
                 bar.update(env.max_steps * (k + 1) - bar.n)

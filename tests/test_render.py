@@ -108,6 +108,15 @@ def test_gif_by_extension(tmp_path):
     assert images.shape[1:3] == (60, 80) and 2 <= len(images) <= recording.frames
 
 
+def test_episodes_follow_one_another_in_one_video(tmp_path):
+    env = make_env(ArenaSpec(), 1, seed=0)
+    one = render.record(env, [Scripted([FORWARD])], tmp_path / "one.mp4", max_steps=1, size=(64, 48), fps=10)
+    two = render.record(env, [Scripted([FORWARD])], tmp_path / "two.mp4", max_steps=1, episodes=2,
+                        size=(64, 48), fps=10)
+    assert [e.steps for e in two.episodes] == [1, 1]
+    assert imageio.get_reader(tmp_path / "two.mp4").count_frames() == two.frames > one.frames
+
+
 def test_recording_does_not_change_the_episode(tmp_path):
     plain = run_episode(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", seed=3)
     filmed = render.record(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", tmp_path / "g.mp4",
@@ -143,6 +152,20 @@ def test_render_command_writes_the_video(tmp_path, capsys):
                  "--size", "160x120", "--camera", "robot:1", "--quiet", "--out", str(out)]) == 0
     assert imageio.get_reader(out).get_meta_data()["size"] == (160, 120)
     assert f"wrote {out}" in capsys.readouterr().out
+
+
+def test_render_command_takes_the_arena_and_team_from_a_training_config(tmp_path, capsys):
+    config = tmp_path / "small.yaml"
+    config.write_text("name: small\nrobots: 3\narena: {rows: 5, cols: 6, dirt: all, obstacles: none}\nsteps: 2\n")
+    out = tmp_path / "config.gif"
+    assert main(["render", "--config", str(config), "--policy", "random", "--size", "80x60", "--quiet",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "episode 1: 2 steps, cleaned" in printed and "/30 dirty tiles" in printed  # 5 x 6, all dirty
+    assert printed.rstrip().endswith("]") and printed.rsplit("[", 1)[1].count(",") == 2  # three robots
+    assert out.read_bytes()[:6] == b"GIF89a"
+    assert main(["render", "--config", str(config), "--robots", "2", "--policy", "random", "--out", str(out)]) == 2
+    assert "drop --robots" in capsys.readouterr().err
 
 
 def run_python(code: str, **env):

@@ -10,8 +10,8 @@ from swarm_clean.evaluate import resolve_settings
 from swarm_clean.policies.registry import load_team, team_requirements
 
 
-def env_settings(args) -> dict:
-    """make_env arguments from --config or from the arena and team flags (over a PPO run's own)."""
+def env_and_team(args):
+    """The environment and the team of policies the flags describe (--config, or arena and team flags)."""
     if args.config is not None:
         given = [flag for flag, value in (("--robots", args.robots), ("--arena", args.arena),
                                           ("--dirt", args.dirt), ("--obstacles", args.obstacles))
@@ -21,31 +21,31 @@ def env_settings(args) -> dict:
         from swarm_clean.runs import TrainConfig
 
         config = TrainConfig.from_yaml(args.config)
-        return {"arena": config.arena, "n_robots": config.robots, "observation": config.observation,
-                "reward": config.reward, "comm": config.comm_config(),
-                "max_steps": args.max_steps if args.max_steps is not None else config.steps}
-    if args.robots is not None and args.robots < 1:
-        raise ValueError(f"--robots={args.robots} must be at least 1")
-    return resolve_settings(args.policy, arena=arena_from_args(args, [args.policy]), n_robots=args.robots,
-                            max_steps=args.max_steps)
+        settings = {"n_robots": config.robots, "observation": config.observation}
+    else:
+        if args.robots is not None and args.robots < 1:
+            raise ValueError(f"--robots={args.robots} must be at least 1")
+        settings = resolve_settings(args.policy, arena=arena_from_args(args, [args.policy]), n_robots=args.robots,
+                                    max_steps=args.max_steps)
+    team = load_team(args.policy, settings["n_robots"], deterministic=args.deterministic)
+    action_mode, observation = team_requirements(team)
+    if observation is not None and settings.get("observation", observation) != observation:
+        raise ValueError(f"policy {args.policy!r} needs observation={observation!r}, "
+                         f"but the {'config' if args.config else 'PPO run'} gives {settings['observation']!r}")
+    overrides = {"action_mode": action_mode, **({"observation": observation} if observation else {})}
+    if args.config is not None:
+        steps = {"max_steps": args.max_steps} if args.max_steps is not None else {}
+        return config.make_env(seed=args.seed, **overrides, **steps), team
+    from swarm_clean.environment import make_env
+
+    return make_env(**{**settings, **overrides}, seed=args.seed), team
 
 
 def run(args) -> int:
     if args.max_steps is not None and args.max_steps < 1:
         raise ValueError(f"--max-steps={args.max_steps} must be at least 1")
     size = render.parse_size(args.size)
-    settings = env_settings(args)
-    team = load_team(args.policy, settings["n_robots"], deterministic=args.deterministic)
-    action_mode, observation = team_requirements(team)
-    if observation is not None and settings.get("observation", observation) != observation:
-        raise ValueError(f"policy {args.policy!r} needs observation={observation!r}, "
-                         f"but the config gives {settings['observation']!r}")
-    settings["action_mode"] = action_mode
-    if observation is not None:
-        settings["observation"] = observation
-    from swarm_clean.environment import make_env
-
-    env = make_env(**settings, seed=args.seed)
+    env, team = env_and_team(args)
     start = time.perf_counter()
     recording = render.record(env, team, args.out, episodes=args.episodes, seed=args.seed, camera=args.camera,
                               size=size, fps=args.fps, speed=args.speed, progress=not args.quiet)
