@@ -1,0 +1,93 @@
+"""swarm-clean demo: the main job on embedded defaults, a few minutes on 2 cores.
+
+1. one episode of 2 robots driven by the grassfire planner, with a stats table;
+2. two independent PPO learners trained briefly on the reference 10 x 10 arena;
+3. the trained team evaluated against a random team on the same unseen seeds;
+4. a video of one evaluation episode of the trained team, and pictures of its floor.
+Everything goes to one folder, printed at the start and the end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+from swarm_clean.arena import ArenaSpec
+
+DEMO_ROBOTS = 2
+DEMO_STEPS = 150  # env steps per episode (each is one motion primitive of every robot)
+DEMO_EPISODES = 30  # training episodes
+DEMO_EVAL_EPISODES = 4
+
+
+def _stats_table(stats: dict) -> str:
+    rows = [f"{'robot':>5} {'cleaned':>8} {'collisions':>10} {'reward':>8}"]
+    for i, (cleaned, collisions, reward) in enumerate(zip(stats["cleaned_per_robot"], stats["collisions_per_robot"],
+                                                          stats["reward_per_robot"])):
+        rows.append(f"{i:>5} {cleaned:>8} {collisions:>10} {reward:>8.1f}")
+    rows.append(f"dirty tiles left {stats['dirty_remaining']} of {stats['dirty_initial']}, "
+                f"coverage {stats['coverage']:.0%}, {stats['steps']} steps")
+    return "\n".join(rows)
+
+
+def run(args) -> int:
+    from swarm_clean import render
+    from swarm_clean.environment import make_env
+    from swarm_clean.evaluate import compare, format_table, plot_progress, run_episode, write_json
+    from swarm_clean.ippo import train
+    from swarm_clean.policies import load_team
+    from swarm_clean.runs import TrainConfig
+
+    out = Path(args.out).resolve()
+    if out.exists() and any(out.iterdir()) and not args.force:
+        raise ValueError(f"{out} is not empty; pass --force to overwrite it or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"swarm-clean demo: results go to {out}")
+    started = time.time()
+    arena = ArenaSpec()  # the reference floor: 10 x 10 tiles of 0.2 m, 32 dirty, 2 obstacles
+    scale = args.scale
+
+    print(f"\n[1/4] one episode of {DEMO_ROBOTS} robots with the grassfire planner ({DEMO_STEPS} steps)")
+    env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed)
+    run_episode(env, load_team("grassfire", DEMO_ROBOTS), seed=args.seed)
+    print(_stats_table(env.task.stats()))
+
+    episodes = max(2, int(round(DEMO_EPISODES * scale)))
+    print(f"\n[2/4] training {DEMO_ROBOTS} independent PPO learners: {episodes} episodes x {DEMO_STEPS} steps")
+    config = dataclasses.replace(TrainConfig(), name="demo", robots=DEMO_ROBOTS, arena=arena, steps=DEMO_STEPS,
+                                 episodes=episodes, seed=args.seed, checkpoint_every=max(1, episodes // 3))
+    run_dir = out / "train"
+    summary = train(config, run_dir, progress=True)
+    team = summary["team"]
+    print(f"trained in {summary['wall_time_s']:.0f} s ({summary['steps_per_second']:.0f} env steps/s); "
+          f"last {summary['last_episodes_averaged']} episode(s): team reward {team['mean_reward']:.1f}, "
+          f"tiles cleaned {team['mean_tiles_cleaned']:.1f}")
+
+    print(f"\n[3/4] evaluating the trained team against random on {DEMO_EVAL_EPISODES} unseen seeds")
+    specs = [f"ppo:{run_dir}", "random"]
+    evaluations = compare(specs, episodes=DEMO_EVAL_EPISODES, seed=args.seed + 1000, arena=arena,
+                          n_robots=DEMO_ROBOTS, max_steps=DEMO_STEPS)
+    print(format_table(evaluations))
+    write_json(evaluations, out / "evaluation.json")
+    plot_progress(evaluations, out / "evaluation_progress.png")
+
+    print("\n[4/4] rendering one evaluation episode of the trained team")
+    env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed + 1000)
+    recording = render.record(env, load_team(f"ppo:{run_dir}", DEMO_ROBOTS), out / "episode.mp4",
+                              size=(640, 480), progress=True)
+    pictures = render.save_episode_pictures(env, out)
+    print(f"video: {recording.path} ({recording.frames} frames)")
+    for name, path in pictures.items():
+        print(f"{name}: {path}")
+    print(f"\ndone in {time.time() - started:.0f} s; everything is in {out}")
+    return 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("demo", help="the main job: a short train/evaluate/render tour (a few minutes)")
+    parser.add_argument("--out", default="swarm_clean_demo", help="results folder (default ./swarm_clean_demo)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scale", type=float, default=1.0, help="scale the training episodes (default 1.0)")
+    parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    parser.set_defaults(run=run)
