@@ -222,7 +222,7 @@ class ArenaLayout:
 def build_mjcf(layout: ArenaLayout, n_robots: int = 0, *, tile_geoms: bool = False) -> mjcf.RootElement:
     """Generates the arena MJCF with ``n_robots`` e-pucks attached by free joints.
 
-    The floor is one plane with a checker texture marking the tiles; dirt is state, not geometry,
+    The floor is one plane whose texture outlines each tile; dirt is state, not geometry,
     so the IR rays and the collision pass never test hundreds of tile geoms. ``tile_geoms=True``
     adds flat visual-only tiles (dirty dark, clean light) for viewing the file in other tools.
     """
@@ -238,9 +238,9 @@ def build_mjcf(layout: ArenaLayout, n_robots: int = 0, *, tile_geoms: bool = Fal
     root.visual.headlight.diffuse = (0.6, 0.6, 0.6)
     root.visual.quality.shadowsize = 0
 
-    root.asset.add("texture", name="tiles", type="2d", builtin="checker", width=64, height=64,
-                   rgb1=(0.93, 0.93, 0.93), rgb2=(0.86, 0.86, 0.86), mark="edge", markrgb=(0.7, 0.7, 0.7))
-    root.asset.add("material", name="floor", texture="tiles", texrepeat=(spec.cols / 2, spec.rows / 2))
+    root.asset.add("texture", name="tiles", type="2d", builtin="flat", width=64, height=64,
+                   rgb1=(0.93, 0.93, 0.93), rgb2=(0.93, 0.93, 0.93), mark="edge", markrgb=(0.62, 0.62, 0.62))
+    root.asset.add("material", name="floor", texture="tiles", texrepeat=(spec.cols, spec.rows))  # one per tile
     root.asset.add("material", name="wall", rgba=(0.55, 0.55, 0.6, 1))
     root.asset.add("material", name="obstacle", rgba=(0.85, 0.1, 0.1, 1))
 
