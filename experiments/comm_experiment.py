@@ -11,7 +11,7 @@ Conditions (range r in tiles):
   p-persistent rt-ALOHA p = 0.1, 0.3.
 - Fig. 6, N = 2, 5, 10: rt-ALOHA p = 0.1 and 0.3, next to no radio and ideal radio.
 
-Writes into ``--out`` (printed): one JSON per condition (re-used on a re-run with the same
+Writes into ``--out`` (printed; default experiments/results/comm/r<range>): one JSON per condition (re-used on a re-run with the same
 settings, so an interrupted run resumes), ``summary.json``, ``summary.md`` (the tables) and
 ``fig7_completion.png`` / ``fig6_p_persistent.png``.
 
@@ -34,7 +34,7 @@ from swarm_clean.comm import CommConfig
 from swarm_clean.evaluate import run_episode, steps_to
 
 MILESTONES = (0.25, 0.5, 0.75, 0.9, 1.0)
-DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "comm"
+RESULTS = Path(__file__).resolve().parent / "results" / "comm"
 
 
 @dataclass(frozen=True)
@@ -182,7 +182,7 @@ def main() -> None:
     parser.add_argument("--grid", default="20x20", help="RxC tiles; 10x10 and 20x20 get the reference obstacles")
     parser.add_argument("--range", type=float, default=2.0, help="communication range in tiles")
     parser.add_argument("--max-steps", type=int, default=3000)
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--out", type=Path, help="default: experiments/results/comm/r<range>")
     args = parser.parse_args()
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
@@ -191,7 +191,7 @@ def main() -> None:
                          ((10, 10), (20, 20)) else "none")
     settings = {"grid": args.grid, "range": args.range, "seeds": args.seeds, "max_steps": args.max_steps,
                 "arena": arena.to_dict(), "policy": "grassfire"}
-    out = args.out
+    out = args.out or RESULTS / f"r{args.range:g}"
     (out / "conditions").mkdir(parents=True, exist_ok=True)
     print(f"writing to {out}")
     seeds = list(range(args.seeds))
