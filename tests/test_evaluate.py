@@ -203,3 +203,16 @@ def test_comm_flag_builds_the_radio_and_names_a_bad_key():
         parse_comm_arg("ideal,q=1")
     with pytest.raises(ValueError, match="KEY=VALUE"):
         parse_comm_arg("ideal,range")
+
+
+def test_evaluate_video_films_the_first_episode_with_pictures(tmp_path):
+    import imageio.v2 as imageio
+
+    from swarm_clean.cli import main
+
+    video = tmp_path / "eval" / "first.gif"
+    assert main(["evaluate", "--policy", "grassfire", "--arena", "4x4", "--dirt", "all", "--obstacles", "none",
+                 "--max-steps", "8", "--episodes", "1", "--video", str(video)]) == 0
+    frames = imageio.mimread(video)
+    assert len(frames) > 8  # frames during the motion, not one per decision
+    assert (video.parent / "floor.png").is_file() and (video.parent / "coverage.png").is_file()

@@ -75,7 +75,7 @@ def run(args) -> int:
     print("\n[4/4] rendering one evaluation episode of the trained team")
     env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed + 1000)
     recording = render.record(env, load_team(f"ppo:{run_dir}", DEMO_ROBOTS), out / "episode.mp4",
-                              size=(640, 480), progress=True)
+                              seed=args.seed + 1000, size=(640, 480), progress=True)  # = evaluation episode 1
     pictures = render.save_episode_pictures(env, out)
     print(f"video: {recording.path} ({recording.frames} frames)")
     for name, path in pictures.items():

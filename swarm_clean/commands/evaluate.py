@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 from swarm_clean.arena import ArenaSpec, parse_grid_arg, parse_tiles_arg
 from swarm_clean.evaluate import compare, format_table, plot_progress, write_csv, write_json
@@ -34,6 +35,9 @@ def add_evaluation_arguments(parser) -> None:
     parser.add_argument("--json", metavar="FILE", help="write mean ± std per policy, team and robot")
     parser.add_argument("--csv", metavar="FILE", help="write one row per policy, episode and robot")
     parser.add_argument("--plot", metavar="FILE", help="write cleaned fraction and coverage vs step (PNG)")
+    parser.add_argument("--video", metavar="FILE",
+                        help="also film the first policy's first episode (MP4 or GIF) and write floor.png and "
+                             "coverage.png beside it")
 
 
 def arena_from_args(args, specs: list[str]) -> ArenaSpec | None:
@@ -92,6 +96,8 @@ def run_evaluation(args, specs: list[str]) -> int:
         raise ValueError(f"--max-steps={args.max_steps} must be at least 1")
     if args.episodes < 1:
         raise ValueError(f"--episodes={args.episodes} must be at least 1")
+    if args.video and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"--video={args.video!r} must end in .mp4 or .gif")
     radio = {} if args.comm is None else {"comm": parse_comm_arg(args.comm)}
     evaluations = compare(specs, arena=arena_from_args(args, specs), n_robots=args.robots,
                           max_steps=args.max_steps, episodes=args.episodes, seed=args.seed,
@@ -107,7 +113,22 @@ def run_evaluation(args, specs: list[str]) -> int:
         if path:
             write(evaluations, path)
             print(f"wrote {path}")
+    if args.video:
+        film_first_episode(specs[0], settings, args)
     return 0
+
+
+def film_first_episode(spec: str, settings: dict, args) -> None:
+    """Re-plays the first evaluation episode of ``spec`` on camera, with the floor and coverage PNGs."""
+    from swarm_clean import render
+    from swarm_clean.environment import make_env
+    from swarm_clean.policies import load_team
+
+    env = make_env(**settings, seed=args.seed)
+    team = load_team(spec, settings["n_robots"], deterministic=args.deterministic)
+    recording = render.record(env, team, args.video, seed=args.seed, progress=True)
+    pictures = render.save_episode_pictures(env, Path(args.video).parent)
+    print(f"wrote {recording.path} ({recording.frames} frames), {pictures['floor']}, {pictures['coverage']}")
 
 
 def run(args) -> int:
