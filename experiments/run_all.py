@@ -3,6 +3,7 @@
     python experiments/run_all.py                          # all nine, one after another
     python experiments/run_all.py run1 run6 --jobs 2       # a subset, two processes at once
     python experiments/run_all.py --scale 0.05 --jobs 2    # a quick look: 5 % of episodes and steps
+    python experiments/run_all.py experiments/comm_ppo_2robots_rt_aloha.yaml   # any config file
     python experiments/run_all.py --seeds 3 --ray          # 3 seeds each, as tasks on a local Ray instance
     python experiments/run_all.py --seeds 5 --ray ray://head:10001   # ... on a Ray cluster
 
@@ -31,15 +32,17 @@ def available_configs() -> dict[str, Path]:
 
 
 def select(names: list[str]) -> list[Path]:
-    """The configs that the given names or prefixes (e.g. 'run1', 'run6_2robots') pick, in suite order."""
+    """The configs that the given names or prefixes (e.g. 'run1', 'run6_2robots') or YAML paths pick."""
     configs = available_configs()
     if not names:
         return list(configs.values())
     picked = []
     for name in names:
         matches = [p for stem, p in configs.items() if stem == name or stem.startswith(name + "_")]
+        if name.endswith((".yaml", ".yml")) and Path(name).is_file():
+            matches = [Path(name).resolve()]
         if not matches:
-            raise ValueError(f"no experiment named {name!r}; choose from {list(configs)}")
+            raise ValueError(f"no experiment named {name!r}; choose from {list(configs)} or give a YAML file")
         picked += [p for p in matches if p not in picked]
     return picked
 

@@ -115,6 +115,9 @@ def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path):
     assert [p.stem.split("_")[0] for p in picked] == ["run6", "run1"]
     with pytest.raises(ValueError, match="run99"):
         run_all.select(["run99"])
+    own = tmp_path / "mine.yaml"
+    own.write_text("robots: 2\n")
+    assert run_all.select([str(own)]) == [own.resolve()]
     jobs = run_all.jobs_for(picked[:1], tmp_path, 0.1, seeds=2)
     assert [(j[1].split("/")[-2:], j[3]) for j in jobs] == [
         (["run6_2robots_1000x600-scale0.1", "seed_6"], 6), (["run6_2robots_1000x600-scale0.1", "seed_7"], 7)]
