@@ -7,13 +7,13 @@ changes between conditions is what a robot's map learns by radio. The whole floo
 is clean.
 
 Conditions (range r in tiles):
-- Fig. 7, N = 2, r = 2: 1 robot; 2 robots without radio; ideal; random error e = 0.1, 0.3;
-  p-persistent rt-ALOHA p = 0.1, 0.3.
+- Fig. 7, N = 2 (the paper's r = 2 is the default ``--range``): 1 robot; 2 robots without radio;
+  ideal; random error e = 0.1, 0.3; p-persistent rt-ALOHA p = 0.1, 0.3.
 - Fig. 6, N = 2, 5, 10: rt-ALOHA p = 0.1 and 0.3, next to no radio and ideal radio.
 
-Writes into ``--out`` (printed; default experiments/results/comm/r<range>): one JSON per condition (re-used on a re-run with the same
-settings, so an interrupted run resumes), ``summary.json``, ``summary.md`` (the tables) and
-``fig7_completion.png`` / ``fig6_p_persistent.png``.
+Writes into ``--out`` (printed; default experiments/results/comm/r<range>): one JSON per
+condition (re-used on a re-run with the same settings, so an interrupted run resumes),
+``summary.json``, ``summary.md`` (the tables) and ``fig7_completion.png`` / ``fig6_p_persistent.png``.
 
     python experiments/comm_experiment.py [--seeds 10] [--grid 20x20] [--range 2] [--out DIR]
 """
