@@ -2,7 +2,7 @@
 
     python experiments/bench_train.py                       # 1 full episode (1000 steps) per team size
     python experiments/bench_train.py --steps 200 --robots 1 2
-    python experiments/bench_train.py --robots 2 --steps 5000 --update every:1000   # memory over a long episode
+    python experiments/bench_train.py --robots 2 --side 20 --steps 10000 --update every:1000   # memory, long episode
 
 Each case trains in a fresh process (so its peak RSS is its own) on the reference arenas: 10 x 10
 for 1 and 2 robots, 20 x 20 for 6 (as reference runs 1, 6, 7). Printed per case: env steps/s and
@@ -30,13 +30,13 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def one_case(robots: int, steps: int, episodes: int, update: str) -> dict:
+def one_case(robots: int, steps: int, episodes: int, update: str, side: int | None) -> dict:
     """Trains one team size in this process; returns throughput, time shares and RSS samples."""
     from swarm_clean import ippo
     from swarm_clean.arena import ArenaSpec
     from swarm_clean.runs import TrainConfig
 
-    side = 20 if robots > 2 else 10
+    side = side or (20 if robots > 2 else 10)
     config = TrainConfig(name=f"bench_{robots}", robots=robots, arena=ArenaSpec(rows=side, cols=side), steps=steps,
                          episodes=episodes, update=update, checkpoint_every=episodes)
     samples, stop = [], threading.Event()
@@ -67,16 +67,18 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=1000, help="env steps per episode")
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--update", default="episode", help="episode, step or every:N")
+    parser.add_argument("--side", type=int, help="arena side in tiles (default 10, 20 for more than 2 robots)")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child process
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(one_case(args.robots[0], args.steps, args.episodes, args.update)))
+        print(json.dumps(one_case(args.robots[0], args.steps, args.episodes, args.update, args.side)))
         return 0
     print(f"{'robots':>6} {'arena':>6} {'steps':>6} {'update':>11} {'wall s':>7} {'env st/s':>8} {'robot st/s':>10} "
           f"{'sim':>5} {'act':>5} {'update':>6} {'RSS MB first/last/peak':>23}")
     for robots in args.robots:
         child = subprocess.run([sys.executable, __file__, "--one", "--robots", str(robots), "--steps", str(args.steps),
-                                "--episodes", str(args.episodes), "--update", args.update],
+                                "--episodes", str(args.episodes), "--update", args.update,
+                                *(["--side", str(args.side)] if args.side else [])],
                                capture_output=True, text=True, check=True)
         r = json.loads(child.stdout.strip().splitlines()[-1])
         share, rss = r["share"], r["rss_mb"]

@@ -250,11 +250,12 @@ def _save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> 
 
 
 def _start(config: TrainConfig, run: RunDir, resume: bool):
-    """Learners and run state (episodes done, env steps, wall time, timings) to continue from."""
-    if resume:
-        checkpoint = run.latest_checkpoint()
-        if checkpoint is None:
-            raise ValueError(f"--resume: {run.path} has no checkpoint to resume from; start it again without --resume")
+    """Learners and run state (episodes done, env steps, wall time, timings) to continue from.
+
+    Resuming a run that stopped before its first checkpoint starts it again from episode 1.
+    """
+    checkpoint = run.latest_checkpoint() if resume else None
+    if checkpoint is not None:
         state = torch.load(checkpoint / "state.pt", weights_only=False)
         learners = [RobotLearner.load(run.robot_checkpoint(i, checkpoint)) for i in range(config.robots)]
         torch.set_rng_state(state["torch_rng"])
@@ -263,6 +264,7 @@ def _start(config: TrainConfig, run: RunDir, resume: bool):
         return learners, state
     # SB3 draws initial weights and action samples from torch's global generator, and minibatch
     # order from numpy's: seeding both makes a run repeatable.
+    run.truncate_metrics(0)
     torch.manual_seed(config.seed)
     np.random.seed(config.seed)
     state = dict(episodes_done=0, env_steps=0, wall_time=0.0, timings={})

@@ -144,13 +144,23 @@ def test_resume_after_a_crash_reruns_episodes_past_the_last_checkpoint(tmp_path)
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2, 3, 4]
 
 
-def test_resume_refuses_changed_settings_and_a_run_without_checkpoints(tmp_path):
+def test_resume_refuses_changed_settings_and_a_folder_without_a_run(tmp_path):
     out = tmp_path / "run"
     ippo.train(tiny_config(episodes=1), out, progress=False)
     with pytest.raises(ValueError, match="steps"):
         ippo.train(tiny_config(episodes=2, steps=9), out, resume=True, progress=False)
     with pytest.raises(ValueError, match="no training run"):
         ippo.train(tiny_config(), tmp_path / "empty", resume=True, progress=False)
+
+
+def test_resume_before_the_first_checkpoint_starts_again(tmp_path):
+    out = tmp_path / "run"
+    ippo.train(tiny_config(episodes=2), out, progress=False)
+    run = RunDir(out)
+    for checkpoint in run.checkpoints():  # as if it had crashed before checkpointing
+        checkpoint.rename(checkpoint.with_name("." + checkpoint.name + ".tmp"))
+    ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)
+    assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2]
 
 
 def test_interrupt_saves_finished_episodes_and_resume_completes(tmp_path, monkeypatch):
