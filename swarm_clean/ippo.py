@@ -55,17 +55,11 @@ class MixturePolicy(ActorCriticPolicy):
 
 
 class SpacesEnv(gymnasium.Env):
-    """Holds one robot's spaces: SB3's PPO needs an env to be built, never to run."""
+    """Holds one robot's spaces: SB3's PPO needs an env to be built, never to run (step/reset are not defined)."""
 
     def __init__(self, observation_space: gymnasium.Space, action_space: gymnasium.Space):
         self.observation_space = observation_space
         self.action_space = action_space
-
-    def reset(self, *, seed=None, options=None):
-        raise RuntimeError("SpacesEnv only describes spaces; the learners are driven by swarm_clean.ippo")
-
-    def step(self, action):
-        raise RuntimeError("SpacesEnv only describes spaces; the learners are driven by swarm_clean.ippo")
 
 
 def _silent_logger() -> Logger:
