@@ -1,7 +1,9 @@
 """swarm-clean demo: the main job on embedded defaults, a few minutes on 2 cores.
 
-1. one episode of 2 robots driven by the grassfire planner, with a stats table;
-2. two independent PPO learners trained briefly on the reference 10 x 10 arena;
+1. one episode of 2 robots on the reference 10 x 10 floor, driven by the grassfire planner,
+   with a stats table;
+2. two independent PPO learners trained briefly on a 6 x 6 floor, every free tile dirty (small
+   enough that learning shows within the budget: ~7000 steps per robot);
 3. the trained team evaluated against a random team on the same unseen seeds;
 4. a video of one evaluation episode of the trained team, and pictures of its floor.
 Everything goes to one folder, printed at the start and the end.
@@ -16,9 +18,12 @@ from pathlib import Path
 from swarm_clean.arena import ArenaSpec
 
 DEMO_ROBOTS = 2
-DEMO_STEPS = 150  # env steps per episode (each is one motion primitive of every robot)
-DEMO_EPISODES = 30  # training episodes
-DEMO_EVAL_EPISODES = 4
+GRASSFIRE_STEPS = 150
+TRAIN_ARENA = ArenaSpec(rows=6, cols=6, dirt="all", obstacles="reference")  # obstacles (2, 2), (3, 3)
+DEMO_STEPS = 60  # env steps per training/evaluation episode (one motion primitive of every robot each)
+DEMO_EPISODES = 120  # training episodes
+DEMO_UPDATE = "every:20"  # three PPO updates per episode: more updates from the same short budget
+DEMO_EVAL_EPISODES = 6
 
 
 def _stats_table(stats: dict) -> str:
@@ -39,24 +44,29 @@ def run(args) -> int:
     from swarm_clean.policies import load_team
     from swarm_clean.runs import TrainConfig
 
+    if not args.scale > 0:
+        raise ValueError(f"--scale={args.scale} must be positive")
     out = Path(args.out).resolve()
     if out.exists() and any(out.iterdir()) and not args.force:
         raise ValueError(f"{out} is not empty; pass --force to overwrite it or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     print(f"swarm-clean demo: results go to {out}")
     started = time.time()
-    arena = ArenaSpec()  # the reference floor: 10 x 10 tiles of 0.2 m, 32 dirty, 2 obstacles
-    scale = args.scale
-
-    print(f"\n[1/4] one episode of {DEMO_ROBOTS} robots with the grassfire planner ({DEMO_STEPS} steps)")
-    env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed)
+    print(f"\n[1/4] one episode of {DEMO_ROBOTS} robots with the grassfire planner on the reference floor "
+          f"(10 x 10, 32 dirty tiles, at most {GRASSFIRE_STEPS} steps)")
+    env = make_env(ArenaSpec(), DEMO_ROBOTS, max_steps=GRASSFIRE_STEPS, seed=args.seed)
     run_episode(env, load_team("grassfire", DEMO_ROBOTS), seed=args.seed)
     print(_stats_table(env.task.stats()))
 
-    episodes = max(2, int(round(DEMO_EPISODES * scale)))
-    print(f"\n[2/4] training {DEMO_ROBOTS} independent PPO learners: {episodes} episodes x {DEMO_STEPS} steps")
+    arena = TRAIN_ARENA
+    episodes = max(2, int(round(DEMO_EPISODES * args.scale)))
+    print(f"\n[2/4] training {DEMO_ROBOTS} independent PPO learners on 6 x 6 (every free tile dirty): "
+          f"{episodes} episodes x {DEMO_STEPS} steps, updates {DEMO_UPDATE}")
+    # The reference's epsilon-greedy schedule (0.9 decaying per episode) would keep this short run
+    # mostly random, so it is off here; the reference configs in experiments/ keep it.
     config = dataclasses.replace(TrainConfig(), name="demo", robots=DEMO_ROBOTS, arena=arena, steps=DEMO_STEPS,
-                                 episodes=episodes, seed=args.seed, checkpoint_every=max(1, episodes // 3))
+                                 episodes=episodes, update=DEMO_UPDATE, epsilon=None, seed=args.seed,
+                                 checkpoint_every=max(1, episodes // 4))
     run_dir = out / "train"
     summary = train(config, run_dir, progress=True)
     team = summary["team"]
