@@ -16,7 +16,8 @@ taken at random has a different probability than the policy's, and PPO's ratio
 pi_new / pi_old assumes pi_old produced the data. Here epsilon is part of the policy instead:
 ``MixturePolicy`` acts from (1 - eps) * softmax(logits) + eps / n_actions and uses the same
 mixture in ``evaluate_actions``, so the stored log-probabilities are those of the behaviour
-policy and the ratio stays exact. Saved policies load with eps = 0 (the learned policy alone).
+policy and the ratio stays exact. The mixture is the policy PPO optimises, so a trained robot
+(swarm_clean.policies.ppo.load_run) samples from it at its last episode's epsilon.
 """
 
 from __future__ import annotations

@@ -363,6 +363,14 @@ class RunDir:
         """The folder of the checkpoint taken after ``episodes_done`` episodes."""
         return self.checkpoints_dir / f"episode_{episodes_done:06d}"
 
+    @staticmethod
+    def checkpoint_episodes(checkpoint: Path) -> int:
+        """The episodes done when ``checkpoint`` (an episode_NNNNNN folder) was taken."""
+        name = Path(checkpoint).name
+        if not (name.startswith("episode_") and name[8:].isdigit()):
+            raise ValueError(f"{checkpoint} is not a checkpoint folder (checkpoints/episode_NNNNNN)")
+        return int(name[8:])
+
     def write_checkpoint(self, episodes_done: int, write) -> Path:
         """Writes checkpoint ``episode_<episodes_done>`` atomically: ``write(folder)`` fills a temp folder, then it is renamed.
 

@@ -189,6 +189,7 @@ def test_trained_robots_load_as_policies(tmp_path):
     ippo.train(tiny_config(episodes=1), tmp_path / "run", progress=False)
     run = load_run(tmp_path / "run", deterministic=True)
     assert run.config.robots == 2 and len(run.policies) == 2
+    assert all(p.epsilon == pytest.approx(run.config.epsilon.value(1)) for p in run.policies)
     env = run.config.make_env(seed=5)
     timestep = env.reset()
     spec = EnvSpec.from_env(env)

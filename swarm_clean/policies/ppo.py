@@ -8,8 +8,10 @@
         policy.reset(i, EnvSpec.from_env(env))
     actions = [p.act(o) for p, o in zip(run.policies, timestep.observation)]
 
-A ``PPOPolicy`` holds no per-episode state, so one instance may drive several robots. It acts
-from the learned policy alone (the training-time epsilon mixture is off).
+A ``PPOPolicy`` holds no per-episode state, so one instance may drive several robots. Sampling,
+it acts from the policy PPO optimised: with epsilon exploration on, that is the mixture
+(1 - eps) * pi + eps * uniform at the epsilon of the run's last trained episode (see
+swarm_clean.ippo); ``deterministic`` takes pi's most likely action (the mixture's too).
 """
 
 from __future__ import annotations
@@ -34,20 +36,29 @@ class PPOPolicy:
 
     action_mode = "discrete"
 
-    def __init__(self, model: PPO, *, observation: str, deterministic: bool = False):
+    def __init__(self, model: PPO, *, observation: str, deterministic: bool = False, epsilon: float = 0.0):
+        if not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"PPOPolicy epsilon must lie in [0, 1], got {epsilon!r}")
         self.model = model
         self.observation = observation
         self.deterministic = deterministic
-        self.model.policy.epsilon = 0.0
+        self.model.policy.epsilon = float(epsilon)
         self.model.policy.set_training_mode(False)
 
+    @property
+    def epsilon(self) -> float:
+        """The uniform share of the action distribution when sampling."""
+        return self.model.policy.epsilon
+
     @classmethod
-    def from_checkpoint(cls, path: str | Path, *, observation: str, deterministic: bool = False) -> "PPOPolicy":
+    def from_checkpoint(cls, path: str | Path, *, observation: str, deterministic: bool = False,
+                        epsilon: float = 0.0) -> "PPOPolicy":
         """Loads one robot's SB3 zip; ``observation`` is the preset it was trained on ('local' or 'paper')."""
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"PPO checkpoint {path} not found")
-        return cls(PPO.load(path, device="cpu"), observation=observation, deterministic=deterministic)
+        return cls(PPO.load(path, device="cpu"), observation=observation, deterministic=deterministic,
+                   epsilon=epsilon)
 
     def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
         """Checks that the env gives the observation and actions this robot was trained on."""
@@ -79,12 +90,18 @@ class TrainedRun(NamedTuple):
 
 
 def load_run(run_dir: str | Path, *, deterministic: bool = False, checkpoint: str | Path | None = None) -> TrainedRun:
-    """Loads every robot of the run in ``run_dir`` from its latest checkpoint (or ``checkpoint``, a checkpoint folder)."""
+    """Loads every robot of the run in ``run_dir`` from its latest checkpoint (or ``checkpoint``, a checkpoint folder).
+
+    Each policy samples from the mixture it was trained as, at its last trained episode's epsilon.
+    """
     run = RunDir(run_dir)
     config = run.load_config()
     folder = Path(checkpoint) if checkpoint is not None else run.latest_checkpoint()
     if folder is None:
         raise ValueError(f"{run.path} has no checkpoint yet; train it (swarm-clean train --out {run.path})")
+    episodes_done = RunDir.checkpoint_episodes(folder)
+    epsilon = 0.0 if config.epsilon is None else config.epsilon.value(episodes_done)
     policies = [PPOPolicy.from_checkpoint(run.robot_checkpoint(i, folder), observation=config.observation,
-                                          deterministic=deterministic) for i in range(config.robots)]
+                                          deterministic=deterministic, epsilon=epsilon)
+                for i in range(config.robots)]
     return TrainedRun(config, policies, folder)
