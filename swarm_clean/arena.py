@@ -311,6 +311,18 @@ def parse_tiles_arg(value: str, name: str) -> TileSpec:
                          "or tiles 'ix,iy;ix,iy'") from None
 
 
+def arena_changes(arena: str | None = None, dirt: str | None = None, obstacles: str | None = None) -> dict:
+    """ArenaSpec fields from the CLI's --arena RxC / --dirt / --obstacles values; unset ones are left out."""
+    changes = {}
+    if arena is not None:
+        changes["rows"], changes["cols"] = parse_grid_arg(arena)
+    if dirt is not None:
+        changes["dirt"] = parse_tiles_arg(dirt, "dirt")
+    if obstacles is not None:
+        changes["obstacles"] = parse_tiles_arg(obstacles, "obstacles")
+    return changes
+
+
 def parse_grid_arg(value: str) -> tuple[int, int]:
     """Parses --arena 'RxC' into (rows, cols)."""
     try:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from swarm_clean.arena import ArenaSpec, parse_grid_arg, parse_tiles_arg
+from swarm_clean.arena import ArenaSpec, arena_changes
 from swarm_clean.evaluate import compare, format_table, plot_progress, write_csv, write_json
 from swarm_clean.policies.registry import team_defaults
 
@@ -45,14 +45,7 @@ def arena_from_args(args, specs: list[str]) -> ArenaSpec | None:
     if args.arena is None and args.dirt is None and args.obstacles is None:
         return None
     base = next((team_defaults(s)["arena"] for s in specs if team_defaults(s)), ArenaSpec())
-    changes = {}
-    if args.arena is not None:
-        changes["rows"], changes["cols"] = parse_grid_arg(args.arena)
-    if args.dirt is not None:
-        changes["dirt"] = parse_tiles_arg(args.dirt, "dirt")
-    if args.obstacles is not None:
-        changes["obstacles"] = parse_tiles_arg(args.obstacles, "obstacles")
-    return dataclasses.replace(base, **changes)
+    return dataclasses.replace(base, **arena_changes(args.arena, args.dirt, args.obstacles))
 
 
 def parse_comm_arg(value: str | None):
