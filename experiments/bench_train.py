@@ -20,14 +20,7 @@ import tempfile
 import threading
 import time
 
-
-def rss_mb() -> float:
-    """This process's resident set size in MB."""
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
+from swarm_clean.bench import rss_mb
 
 
 def one_case(robots: int, steps: int, episodes: int, update: str, side: int | None) -> dict:

@@ -136,3 +136,16 @@ def test_run_all_runs_a_small_sweep(tmp_path, use_ray):
     results = (tmp_path / "results.md").read_text()
     assert results.count("| run1_1robot_1000x300 |") == 2
     assert RunDir(tmp_path / "run1_1robot_1000x300-scale0.005" / "seed_2").read_metrics()
+
+
+def test_train_video_films_an_evaluation_episode_after_training(tmp_path):
+    import imageio.v2 as imageio
+
+    from swarm_clean.cli import main
+
+    video = tmp_path / "film" / "trained.gif"
+    code = main(["train", "--robots", "1", "--arena", "3x3", "--dirt", "all", "--obstacles", "none", "--steps", "5",
+                 "--episodes", "2", "--out", str(tmp_path / "run"), "--quiet", "--video", str(video)])
+    assert code == 0
+    assert len(imageio.mimread(video)) > 5
+    assert (video.parent / "floor.png").is_file() and (video.parent / "coverage.png").is_file()

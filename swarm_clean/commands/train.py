@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from swarm_clean.arena import parse_grid_arg, parse_tiles_arg
+from swarm_clean.arena import arena_changes
 from swarm_clean.runs import UPDATE_HELP, RunDir, TrainConfig, parse_update
 
 
@@ -33,13 +33,7 @@ def resolve_config(args) -> TrainConfig:
             changes["update"] = parse_update(args.update)
         except ValueError:
             raise ValueError(f"--update={args.update!r}: use {UPDATE_HELP}") from None
-    arena = {}
-    if args.arena is not None:
-        arena["rows"], arena["cols"] = parse_grid_arg(args.arena)
-    if args.dirt is not None:
-        arena["dirt"] = parse_tiles_arg(args.dirt, "dirt")
-    if args.obstacles is not None:
-        arena["obstacles"] = parse_tiles_arg(args.obstacles, "obstacles")
+    arena = arena_changes(args.arena, args.dirt, args.obstacles)
     if arena:
         changes["arena"] = dataclasses.replace(config.arena, **arena)
     return dataclasses.replace(config, **changes) if changes else config
@@ -53,6 +47,8 @@ def default_out(config: TrainConfig) -> Path:
 def run(args) -> int:
     if args.resume and not args.out:
         raise ValueError("--resume needs --out DIR, the run folder to continue")
+    if args.video and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"--video={args.video!r} must end in .mp4 or .gif")
     config = resolve_config(args)
     out = Path(args.out) if args.out else default_out(config)
     if args.dry_run:
@@ -73,7 +69,22 @@ def run(args) -> int:
     print(f"done: {summary['episodes']} episodes, {summary['env_steps']} env steps in {summary['wall_time_s']} s "
           f"({summary['steps_per_second']} steps/s); last {summary['last_episodes_averaged']} episode(s): team "
           f"reward {team['mean_reward']:.1f}, tiles cleaned {team['mean_tiles_cleaned']:.1f}; see {out}/summary.json")
+    if args.video:
+        film_evaluation_episode(out, Path(args.video), args.video_seed)
     return 0
+
+
+def film_evaluation_episode(run_dir: Path, video: Path, seed: int) -> None:
+    """Films one episode of the trained team (no learning) on ``seed``, with the floor and coverage PNGs."""
+    from swarm_clean import render
+    from swarm_clean.policies.ppo import load_run
+
+    trained = load_run(run_dir)
+    env = trained.config.make_env(seed=seed)
+    recording = render.record(env, trained.policies, video, seed=seed, progress=True)
+    pictures = render.save_episode_pictures(env, video.parent)
+    print(f"video of an evaluation episode (seed {seed}): {recording.path} ({recording.frames} frames); "
+          f"{pictures['floor']}, {pictures['coverage']}", file=sys.stderr)
 
 
 def register(subparsers) -> None:
@@ -95,4 +106,9 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, help="seed of the run (weights, start poses, sensor noise)")
     parser.add_argument("--dry-run", action="store_true", help="print the resolved config and exit")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--video", metavar="FILE",
+                        help="at the end, film one evaluation episode (MP4 or GIF) and write floor.png and "
+                             "coverage.png beside it (training itself never renders)")
+    parser.add_argument("--video-seed", type=int, default=5000,
+                        help="env seed of the filmed episode (default 5000, never a training seed)")
     parser.set_defaults(run=run)
