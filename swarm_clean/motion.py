@@ -105,14 +105,14 @@ class PrimitiveController:
         """True when every robot's primitive has ended."""
         return not any(self.phase)
 
-    def command(self, poses: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
-        """Wheel speeds (n, 2) [left, right] in rad/s for the next control period.
+    def command(self, poses, in_contact) -> list[tuple[float, float]]:
+        """Wheel speeds [left, right] in rad/s per robot for the next control period.
 
         Advances each primitive's phase first: a FORWARD that touches something (or times out)
         backs up to the tile it started from; a primitive ends within tolerance or at its timeout.
 
         Args:
-          poses: (n, 3) x, y, yaw now.
+          poses: (n, 3) x, y, yaw now (an array or a list of triples).
           in_contact: (n,) bool, robot touching a wall, an obstacle or another robot.
         """
         cfg = self.config
@@ -121,7 +121,7 @@ class PrimitiveController:
         turn_over = self.elapsed >= cfg.turn_timeout
         all_over = self.elapsed >= cfg.forward_timeout + cfg.turn_timeout
         speeds = [(0.0, 0.0)] * self.n
-        for i, (x, y, yaw) in enumerate(poses.tolist()):
+        for i, (x, y, yaw) in enumerate(poses.tolist() if isinstance(poses, np.ndarray) else poses):
             phase = self.phase[i]
             if phase == _DONE:
                 continue
@@ -151,7 +151,7 @@ class PrimitiveController:
                 heading_error = _wrap(self.heading[i] + steer - yaw)
             angular = max(-epuck.MAX_SPIN_RATE, min(epuck.MAX_SPIN_RATE, cfg.heading_gain * heading_error))
             speeds[i] = _wheel_speeds(linear, angular)
-        return np.array(speeds)
+        return speeds
 
 
 def _wrap(angle: float) -> float:

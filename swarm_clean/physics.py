@@ -55,6 +55,7 @@ class CleaningPhysics(dm_mujoco.Physics):
         self._xy_idx = self._qpos_adr[:, None] + np.arange(2)
         self._ctrl_idx = np.array([[ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"epuck_{i}/{side}_wheel")
                                     for side in ("left", "right")] for i in range(n_robots)], dtype=int)
+        self._ctrl_idx_list = self._ctrl_idx.tolist()
         wheel_joints = [[ids(mujoco.mjtObj.mjOBJ_JOINT, f"epuck_{i}/{side}_wheel") for side in ("left", "right")]
                         for i in range(n_robots)]
         self._wheel_qvel_idx = np.array([[m.jnt_dofadr[j] for j in row] for row in wheel_joints], dtype=int)
@@ -80,13 +81,17 @@ class CleaningPhysics(dm_mujoco.Physics):
     # --- robot state -------------------------------------------------------------------------
     def robot_poses(self) -> np.ndarray:
         """(n, 3) array of x (m), y (m), yaw (rad, 0 = +x) for every robot."""
+        return np.array(self.pose_list())
+
+    def pose_list(self) -> list[tuple[float, float, float]]:
+        """``robot_poses`` as a list of (x, y, yaw) floats, for the per-control-period hot path."""
         # Scalar maths on a few robots: several times cheaper than numpy's per-call cost here.
         q = self._qpos
         poses = []
         for adr in self._qpos_adr_list:
             x, y, _, w, qx, qy, qz = q[adr:adr + 7].tolist()
             poses.append((x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))))
-        return np.array(poses)
+        return poses
 
     def robot_pose(self, i: int) -> np.ndarray:
         """x (m), y (m), yaw (rad) of robot ``i``."""
@@ -108,10 +113,14 @@ class CleaningPhysics(dm_mujoco.Physics):
         self.data.qvel[self._qvel_adr[i]:self._qvel_adr[i] + 6] = 0.0
 
     # --- wheels and sensors --------------------------------------------------------------------
-    def set_wheel_speeds(self, speeds: np.ndarray) -> None:
+    def set_wheel_speeds(self, speeds) -> None:
         """Sets the wheel servo targets, (n, 2) [left, right] in rad/s (clipped to the e-puck's limit)."""
         limit = epuck.MAX_WHEEL_SPEED
-        self._ctrl[self._ctrl_idx] = np.minimum(np.maximum(speeds, -limit), limit)
+        ctrl = self._ctrl
+        pairs = speeds.tolist() if isinstance(speeds, np.ndarray) else speeds
+        for (left, right), (i_left, i_right) in zip(pairs, self._ctrl_idx_list):
+            ctrl[i_left] = min(max(left, -limit), limit)
+            ctrl[i_right] = min(max(right, -limit), limit)
 
     def wheel_velocities(self) -> np.ndarray:
         """(n, 2) measured wheel angular velocities [left, right] in rad/s."""

@@ -122,15 +122,15 @@ class CleaningTask(control.Task):
             periods = max(1, int(round(self.wheel_period / self.motion.control_period)))
             for _ in range(periods):
                 self._advance(physics, nstep)
-                self._track(physics, physics.robot_poses())
+                self._track(physics, physics.pose_list())
             return
         controller = self._controller
-        poses = physics.robot_poses()
+        poses = physics.pose_list()
         while not controller.done:
             in_contact = physics.robot_contacts(accumulate=self._touched)
             physics.set_wheel_speeds(controller.command(poses, in_contact))
             self._advance(physics, nstep)
-            poses = physics.robot_poses()
+            poses = physics.pose_list()
             self._track(physics, poses)
         physics.set_wheel_speeds(np.zeros((self.n_robots, 2)))
 
@@ -283,9 +283,9 @@ class CleaningTask(control.Task):
             done += chunk
             self.on_tick(physics)
 
-    def _track(self, physics: CleaningPhysics, poses: np.ndarray) -> None:
+    def _track(self, physics: CleaningPhysics, poses: list) -> None:
         hx, hy, k = self._half_floor[0], self._half_floor[1], self._per_tile
-        tiles = [(math.floor((x + hx) * k), math.floor((y + hy) * k)) for x, y, _ in poses.tolist()]
+        tiles = [(math.floor((x + hx) * k), math.floor((y + hy) * k)) for x, y, _ in poses]
         if tiles != self._tile_list:
             self._tile_list = tiles
             self.tiles = np.array(tiles)
