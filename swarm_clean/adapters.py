@@ -68,7 +68,6 @@ class CleaningGymEnv(gymnasium.Env):
         if make_env_kwargs["n_robots"] != 1:
             raise ValueError("gym_env drives one robot; use parallel_env for a team "
                              f"(got n_robots={make_env_kwargs['n_robots']})")
-        self._kwargs = make_env_kwargs
         self.env = make_env(**make_env_kwargs)
         self.observation_space = flat_observation_space(self.env)
         self.action_space = robot_action_space(self.env)

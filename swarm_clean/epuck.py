@@ -74,15 +74,13 @@ def ir_distance_for_raw(raw: float) -> float:
     return float(np.interp(raw, IR_RAW[::-1], IR_DISTANCE[::-1]))
 
 
-def wheel_speeds(linear: np.ndarray, angular: np.ndarray) -> np.ndarray:
-    """Wheel angular velocities (n, 2) [left, right] in rad/s for body velocities (m/s, rad/s).
+def wheel_speeds(linear: float, angular: float) -> tuple[float, float]:
+    """Wheel angular velocities [left, right] in rad/s for body velocities (m/s, rad/s).
 
-    When a wheel would exceed the limit, both are scaled down together so the path's curvature stays.
+    When a wheel would exceed the limit, both are scaled down together so the path's curvature
+    stays. Plain floats: the primitives call this ~10 times per robot and env step.
     """
     spin = angular * (AXLE_LENGTH / 2)
-    speeds = np.empty(np.shape(linear) + (2,))
-    speeds[..., 0] = linear - spin
-    speeds[..., 1] = linear + spin
-    speeds /= WHEEL_RADIUS
-    peak = np.abs(speeds).max(axis=-1, keepdims=True)
-    return speeds * np.minimum(1.0, MAX_WHEEL_SPEED / np.maximum(peak, 1e-12))
+    left, right = (linear - spin) / WHEEL_RADIUS, (linear + spin) / WHEEL_RADIUS
+    scale = min(1.0, MAX_WHEEL_SPEED / max(abs(left), abs(right), 1e-12))
+    return left * scale, right * scale

@@ -15,15 +15,14 @@ import numpy as np
 from swarm_clean import epuck
 
 FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2
-ACTION_NAMES = ("FORWARD", "TURN_LEFT", "TURN_RIGHT")
 
 _DONE, _DRIVE, _RETURN, _TURN = 0, 1, 2, 3
 _HALF_PI = np.pi / 2
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angles wrapped to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+def wrap_angle(a):
+    """Angles wrapped to [-pi, pi): a float for a float, an array for an array."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def cardinal(yaw: np.ndarray) -> np.ndarray:
@@ -68,7 +67,6 @@ class PrimitiveController:
         self.target = [(0.0, 0.0)] * n_robots
         self.origin = [(0.0, 0.0)] * n_robots
         self.heading = [0.0] * n_robots
-        self.blocked = np.zeros(n_robots, dtype=bool)
         self.elapsed = 0.0
 
     def start(self, actions: np.ndarray, poses: np.ndarray, tile_centers, current_tiles: np.ndarray) -> None:
@@ -97,7 +95,6 @@ class PrimitiveController:
             self.heading.append(heading)
             self._axes.append((math.cos(heading), math.sin(heading)))
             self.phase.append(_DRIVE if action == FORWARD else _TURN)
-        self.blocked = np.zeros(self.n, dtype=bool)
         self.elapsed = 0.0
 
     @property
@@ -131,11 +128,10 @@ class PrimitiveController:
             if phase == _DRIVE and (in_contact[i] or forward_over):
                 phase = self.phase[i] = _RETURN
                 self.target[i] = self.origin[i]
-                self.blocked[i] = True
             c, s = self._axes[i]
             linear = 0.0
             if phase == _TURN:
-                heading_error = _wrap(self.heading[i] - yaw)
+                heading_error = wrap_angle(self.heading[i] - yaw)
                 if abs(heading_error) < cfg.heading_tolerance or turn_over:
                     self.phase[i] = _DONE
                     continue
@@ -148,19 +144,8 @@ class PrimitiveController:
                 linear = math.copysign(max(min(abs(along) * cfg.position_gain, epuck.MAX_LINEAR_SPEED),
                                            cfg.min_speed), along)
                 steer = math.copysign(0.5, linear) * math.atan(cfg.lateral_gain * lateral)
-                heading_error = _wrap(self.heading[i] + steer - yaw)
+                heading_error = wrap_angle(self.heading[i] + steer - yaw)
             angular = max(-epuck.MAX_SPIN_RATE, min(epuck.MAX_SPIN_RATE, cfg.heading_gain * heading_error))
-            speeds[i] = _wheel_speeds(linear, angular)
+            speeds[i] = epuck.wheel_speeds(linear, angular)
         return speeds
 
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
-def _wheel_speeds(linear: float, angular: float) -> tuple[float, float]:
-    """``epuck.wheel_speeds`` for one robot, on floats."""
-    spin = angular * (epuck.AXLE_LENGTH / 2)
-    left, right = (linear - spin) / epuck.WHEEL_RADIUS, (linear + spin) / epuck.WHEEL_RADIUS
-    scale = min(1.0, epuck.MAX_WHEEL_SPEED / max(abs(left), abs(right), 1e-12))
-    return left * scale, right * scale

@@ -65,18 +65,16 @@ class CleaningPhysics(dm_mujoco.Physics):
         self._encoder_idx = np.array([[sensor(f"epuck_{i}/{side}_encoder") for side in ("left", "right")]
                                       for i in range(n_robots)], dtype=int)
         # Per geom: the robot whose shell it is (-1 otherwise) and whether it is a wall or an obstacle.
-        self._geom_robot = np.full(m.ngeom + 1, -1, dtype=int)
-        self._geom_kind = np.full(m.ngeom + 1, GEOM_OTHER, dtype=int)
+        self._geom_robot_list = [-1] * m.ngeom
         for i in range(n_robots):
-            self._geom_robot[ids(mujoco.mjtObj.mjOBJ_GEOM, f"epuck_{i}/shell")] = i
+            self._geom_robot_list[ids(mujoco.mjtObj.mjOBJ_GEOM, f"epuck_{i}/shell")] = i
+        self._geom_kind_list = [GEOM_OTHER] * m.ngeom
         for g in range(m.ngeom):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
             if name.startswith("wall_"):
-                self._geom_kind[g] = GEOM_WALL
+                self._geom_kind_list[g] = GEOM_WALL
             elif name.startswith("obstacle_"):
-                self._geom_kind[g] = GEOM_OBSTACLE
-        self._geom_robot_list = self._geom_robot.tolist()
-        self._geom_kind_list = self._geom_kind.tolist()
+                self._geom_kind_list[g] = GEOM_OBSTACLE
 
     # --- robot state -------------------------------------------------------------------------
     def robot_poses(self) -> np.ndarray:

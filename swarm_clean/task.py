@@ -85,8 +85,7 @@ class CleaningTask(control.Task):
         self._reward = np.zeros(n)
         self._step_index = 0
         physics.forward()
-        self.tiles = physics.robot_tiles()
-        self._tile_list = [tuple(t) for t in self.tiles.tolist()]
+        self._tile_list = [tuple(t) for t in physics.robot_tiles().tolist()]
         self._cleaned_now, self._new_now = [0] * n, [0] * n
         self._last_entered = [None] * n
         self._enter_tiles(self._tile_list)  # a start tile counts as visited (and cleaned), with no reward
@@ -107,7 +106,7 @@ class CleaningTask(control.Task):
             if actions.shape != (n,) or not set(actions.tolist()) <= {0, 1, 2}:
                 raise ValueError(f"discrete actions must be {n} ints in {{0, 1, 2}} "
                                  f"(FORWARD, TURN_LEFT, TURN_RIGHT), got {action!r}")
-            self._controller.start(actions.astype(int), physics.robot_poses(), self.layout.tile_center, self.tiles)
+            self._controller.start(actions, physics.robot_poses(), self.layout.tile_center, self._tile_list)
         else:
             speeds = np.asarray(action, dtype=float)
             if speeds.shape != (self.n_robots, 2) or not np.isfinite(speeds).all():
@@ -158,23 +157,22 @@ class CleaningTask(control.Task):
                          cfg.shared_tile if tiles.count(tile) > 1 else 0.0,
                          cfg.proximity if self._near[i] else 0.0))
         values = np.array(rows).T  # (components, robots)
-        self._components += values
+        self._components += values  # reward_totals' arrays are rows of it, so they follow
         self.last_components = dict(zip(COMPONENTS, values))
-        self.reward_totals = dict(zip(COMPONENTS, self._components))
         self._reward = values.sum(axis=0)
 
     def get_observation(self, physics: CleaningPhysics) -> list:
         """One OrderedDict per robot (see ``observation_spec``)."""
         if self.observation_mode == "paper":
             scale = np.maximum(np.array(self.layout.shape) - 1, 1)
-            return [collections.OrderedDict(grid_position=(self.tiles[i] / scale).astype(np.float32))
-                    for i in range(self.n_robots)]
+            return [collections.OrderedDict(grid_position=(np.array(tile) / scale).astype(np.float32))
+                    for tile in self._tile_list]
         poses = physics.robot_poses()
         proximity = epuck.ir_raw(physics.proximity_distances(), self.random)
         observations = []
         for i in range(self.n_robots):
             obs = collections.OrderedDict()
-            obs["tile"] = self.tiles[i].astype(np.int32)
+            obs["tile"] = np.array(self._tile_list[i], dtype=np.int32)
             obs["position"] = poses[i, :2].copy()
             obs["heading"] = np.array([np.sin(poses[i, 2]), np.cos(poses[i, 2])])
             obs["proximity"] = proximity[i]
@@ -218,6 +216,11 @@ class CleaningTask(control.Task):
         return [one] * self.n_robots
 
     # --- queries ------------------------------------------------------------------------------
+    @property
+    def tiles(self) -> np.ndarray:
+        """(n, 2) int array: the tile (ix, iy) under each robot's centre."""
+        return np.array(self._tile_list)
+
     def private_map(self, i: int) -> np.ndarray:
         """Robot ``i``'s knowledge, an int8 array indexed [ix, iy] of TileState values."""
         return self.knowledge[i].copy()
@@ -288,7 +291,6 @@ class CleaningTask(control.Task):
         tiles = [(math.floor((x + hx) * k), math.floor((y + hy) * k)) for x, y, _ in poses]
         if tiles != self._tile_list:
             self._tile_list = tiles
-            self.tiles = np.array(tiles)
             self._enter_tiles(tiles)
         if self.reward_config.proximity:
             d = physics.proximity_distances()
