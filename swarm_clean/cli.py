@@ -1,7 +1,8 @@
 """The swarm-clean command line: finds its subcommands in swarm_clean/commands/.
 
-Bad input (a ValueError raised anywhere below, or a bad flag) is reported in one line with
-exit code 2, never as a traceback; Ctrl-C exits with 130.
+Bad input (a ValueError raised anywhere below, or a bad flag) and file-system errors (a path that
+is missing, not a folder, not writable) are reported in one line with exit code 2, never as a
+traceback; Ctrl-C exits with 130.
 """
 
 from __future__ import annotations
@@ -39,6 +40,10 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except ValueError as error:
         print(f"swarm-clean {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        where = f": {error.filename}" if error.filename else ""
+        print(f"swarm-clean {args.command}: error: {error.strerror or error}{where}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"swarm-clean {args.command}: interrupted", file=sys.stderr)

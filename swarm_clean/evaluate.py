@@ -92,7 +92,7 @@ def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = Non
     n_dirty = int(initial_dirt.sum())
 
     def record():
-        cleaned.append(1.0 - task.stats()["dirty_remaining"] / n_dirty if n_dirty else 1.0)
+        cleaned.append(1.0 - task.dirt.sum() / n_dirty if n_dirty else 1.0)
         coverage.append(float((task.visit_counts()[free] > 0).mean()))
         known.append([float((task.private_map(i)[initial_dirt] == int(TileState.CLEAN)).mean()) if n_dirty else 1.0
                       for i in range(env.n_robots)])

@@ -34,3 +34,12 @@ def test_bad_cli_value_is_one_line(tmp_path):
     assert "Traceback" not in result.stderr and "--steps" in result.stderr
     result = _cli("arena", "--rows", "ten", "--out", str(tmp_path / "x.xml"))
     assert result.returncode == 2 and "Traceback" not in result.stderr
+
+
+def test_file_system_errors_are_one_line(tmp_path):
+    not_a_folder = tmp_path / "file"
+    not_a_folder.write_text("x")
+    result = _cli("arena", "--out", str(not_a_folder / "arena.xml"))
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr and str(not_a_folder) in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
