@@ -7,7 +7,7 @@ import pytest
 
 import swarm_clean as sc
 from swarm_clean.comm import CommConfig, make_channel
-from swarm_clean.task import TileState
+from swarm_clean.tilemaps import TileState
 
 UNKNOWN, DIRTY, CLEAN, OBSTACLE = (int(s) for s in TileState)
 
@@ -215,7 +215,7 @@ def test_the_radio_changes_maps_only_not_motion_or_rewards():
         env = sc.make_env(ARENA, 3, seed=5, comm=comm)
         env.reset()
         rewards = [env.step(a).reward for a in actions]
-        runs.append((np.array(rewards), env.physics.robot_poses(), env.task.knowledge.copy()))
+        runs.append((np.array(rewards), env.physics.robot_poses(), env.task.maps.knowledge.copy()))
     (plain_rewards, plain_poses, plain_maps), (radio_rewards, radio_poses, radio_maps) = runs
     np.testing.assert_array_equal(plain_rewards, radio_rewards)
     np.testing.assert_array_equal(plain_poses, radio_poses)

@@ -8,7 +8,7 @@ from swarm_clean.evaluate import run_episode
 from swarm_clean.policies import (BUILTIN_POLICIES, BoustrophedonPolicy, BraitenbergPolicy, EnvSpec,
                                   GrassfirePolicy, RandomPolicy, load_policy, load_team, register_policy)
 from swarm_clean.policies.baselines import heading_index, plan_first_action
-from swarm_clean.task import TileState
+from swarm_clean.tilemaps import TileState
 
 
 def _observation(shape, tile, heading_deg, known=None):

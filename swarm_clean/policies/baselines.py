@@ -14,7 +14,7 @@ import numpy as np
 from swarm_clean import epuck
 from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
 from swarm_clean.policies.base import EnvSpec
-from swarm_clean.task import TileState
+from swarm_clean.tilemaps import TileState
 
 # Cardinal directions by index: 0 = +x (heading 0), 1 = +y, 2 = -x, 3 = -y; TURN_LEFT adds one.
 DIRECTIONS = ((1, 0), (0, 1), (-1, 0), (0, -1))
