@@ -41,9 +41,10 @@ from typing import Any, Mapping
 import numpy as np
 
 from swarm_clean.arena import ArenaLayout
+from swarm_clean.features import Feature
+from swarm_clean.tilemaps import merge_maps
 
 MODES = ("ideal", "random_error", "rt_aloha")
-_TIME_BITS = 32  # merge keys pack (state, learned_at + 1) into one int64
 
 
 @dataclass(frozen=True)
@@ -113,21 +114,40 @@ class CommConfig:
         return dataclasses.asdict(self)
 
 
-class RadioChannel:
+class RadioChannel(Feature):
     """One episode's radio: decides who hears whom each slot and merges the received maps.
 
-    All robots are handled at once with numpy; the cost of a slot does not grow with a Python
-    loop over robots or tiles.
+    As a task feature it runs after every step's motion and reports its counters as
+    ``stats()["comm"]``. All robots are handled at once with numpy; the cost of a slot does not
+    grow with a Python loop over robots or tiles.
     """
 
-    def __init__(self, config: CommConfig, n_robots: int, layout: ArenaLayout, random: np.random.RandomState):
+    name = "comm"
+    stream = 1  # the radio's random stream is SeedSequence([seed, 1]) of the env's seed
+
+    def __init__(self, config: CommConfig, n_robots: int, layout: ArenaLayout,
+                 random: np.random.RandomState | None = None):
         self.config = config
         self.n_robots = n_robots
         self.shape = layout.shape
-        self.random = random
+        self.random = random if random is not None else np.random.RandomState()
         self._not_self = ~np.eye(n_robots, dtype=bool)
         self.reset()
 
+    # --- task feature hooks --------------------------------------------------------------------
+    def episode_start(self, task, physics) -> None:
+        """A new episode: the channel starts idle with empty counters."""
+        self.reset()
+
+    def after_motion(self, task, physics) -> None:
+        """This step's slots, over the robots' private maps."""
+        self.exchange(task.step_index, task.tiles, task.maps.knowledge, task.maps.learned_at)
+
+    def reseed(self, seed) -> None:
+        """Restarts the channel's random stream (access draws and link errors)."""
+        self.random = np.random.RandomState(np.random.MT19937(np.random.SeedSequence(seed)))
+
+    # --- the channel ------------------------------------------------------------------------------
     def reset(self) -> None:
         """Forgets the previous episode: counters, neighbour table, channel state."""
         n = self.n_robots
@@ -206,25 +226,15 @@ class RadioChannel:
         return received
 
     def _merge(self, received: np.ndarray, knowledge: np.ndarray, learned_at: np.ndarray) -> None:
-        """Every receiver keeps the larger (state, learned_at) of its own and the received entries."""
-        receivers = np.flatnonzero(received.any(axis=1))
-        senders = np.flatnonzero(received.any(axis=0))
-        sent_state = knowledge[senders].astype(np.int64)
-        sent_time = learned_at[senders].astype(np.int64)
-        sent = (sent_state << _TIME_BITS) | (sent_time + 1)
-        if self.config.max_age is not None:
-            stale = self._slot - sent_time * self.config.slots_per_step > self.config.max_age
-            sent[stale] = 0
-        links = received[np.ix_(receivers, senders)][:, :, None, None]
-        incoming = np.where(links, sent[None], 0).max(axis=1)
-        own = (knowledge[receivers].astype(np.int64) << _TIME_BITS) | (learned_at[receivers].astype(np.int64) + 1)
-        merged = np.maximum(own, incoming)
-        knowledge[receivers] = merged >> _TIME_BITS
-        learned_at[receivers] = (merged & ((1 << _TIME_BITS) - 1)) - 1
+        """Every receiver merges the received maps (``tilemaps.merge_maps``), ignoring entries past ``max_age``."""
+        oldest = None
+        if self.config.max_age is not None:  # stale: slot - learned_at * slots_per_step > max_age
+            oldest = (self._slot - self.config.max_age) / self.config.slots_per_step
+        merge_maps(knowledge, learned_at, received, oldest)
 
 
 def make_channel(config: CommConfig | Mapping[str, Any], n_robots: int, layout: ArenaLayout,
-                 random: np.random.RandomState) -> RadioChannel:
+                 random: np.random.RandomState | None = None) -> RadioChannel:
     """The channel ``make_env(comm=...)`` installs; ``config`` may be a CommConfig or its mapping."""
     if isinstance(config, Mapping):
         config = CommConfig.from_dict(config)

@@ -5,12 +5,15 @@ from __future__ import annotations
 import dm_env
 import numpy as np
 from dm_control.rl import control
+from dm_env import specs
 
 from swarm_clean.arena import ArenaSpec
+from swarm_clean.features import Feature
 from swarm_clean.motion import MotionConfig
 from swarm_clean.physics import CleaningPhysics
 from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS, CleaningTask
+from swarm_clean.tilemaps import PERCEPTION
 
 
 class CleaningEnvironment(control.Environment):
@@ -23,12 +26,16 @@ class CleaningEnvironment(control.Environment):
         super().__init__(physics, task)
         self.max_steps = max_steps
 
-    def step(self, action) -> dm_env.TimeStep:
-        """Runs one primitive (or one wheel period) for every robot; returns the next TimeStep."""
+    def step(self, action, *, on_tick=None, tick_steps: int = 5) -> dm_env.TimeStep:
+        """Runs one primitive (or one wheel period) for every robot; returns the next TimeStep.
+
+        ``on_tick(physics)``, if given, is called after every ``tick_steps`` physics steps of
+        the motion (a renderer takes its frames there); it changes nothing in the rollout.
+        """
         if self._reset_next_step:
             return self.reset()
         self._task.before_step(action, self._physics)
-        self._task.run_motion(self._physics)
+        self._task.run_motion(self._physics, on_tick, tick_steps)
         self._task.after_step(self._physics)
         reward = self._task.get_reward(self._physics)
         observation = self._task.get_observation(self._physics)
@@ -40,6 +47,10 @@ class CleaningEnvironment(control.Environment):
             self._reset_next_step = True
             return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
         return dm_env.TimeStep(dm_env.StepType.MID, reward, 1.0, observation)
+
+    def reward_spec(self) -> specs.Array:
+        """Rewards are individual: one float per robot, (n_robots,)."""
+        return specs.Array((self._task.n_robots,), np.float64, name="reward")
 
     @property
     def n_robots(self) -> int:
@@ -72,7 +83,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, comm=None,
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
              motion: MotionConfig | None = None, wheel_period: float = 0.1,
-             patch_radius: int = 2) -> CleaningEnvironment:
+             patch_radius: int = 2, perception: str = "cross", features=()) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -84,7 +95,12 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         reference's normalised grid position).
       comm: None (no radio) or a ``swarm_clean.comm.CommConfig``.
       start_poses: [(ix, iy, heading_deg), ...] or None for random free tiles and headings.
-      seed: seeds every random choice (start poses, sensor noise, radio).
+      seed: seeds every random choice (start poses, sensor noise, radio); ``env.task.reseed``
+        restarts them all.
+      perception: the tiles a robot perceives around its own: "cross" (its tile and the 4
+        adjacent ones) or "tile" (its own tile only).
+      features: extra ``swarm_clean.features.Feature`` instances (your own sensors, channels,
+        reward terms), run after the built-in ones (the radio).
     """
     arena = ArenaSpec() if arena is None else arena
     if not isinstance(arena, ArenaSpec):
@@ -101,22 +117,26 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         raise ValueError(f"wheel_period must be positive seconds, got {wheel_period!r}")
     if isinstance(patch_radius, bool) or not isinstance(patch_radius, int) or patch_radius < 0:
         raise ValueError(f"patch_radius must be a non-negative integer, got {patch_radius!r}")
+    if perception not in PERCEPTION:
+        raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
     layout = arena.layout()
     n_free = len(layout.free_tiles())
     if n_robots > n_free:
         raise ValueError(f"n_robots={n_robots} is more than the {n_free} free tiles of the arena")
     poses = _validate_start_poses(start_poses, layout, n_robots)
-    random = np.random.RandomState(seed)
-    channel = None
+    extra = tuple(features)
+    for feature in extra:
+        if not isinstance(feature, Feature):
+            raise ValueError(f"features must be swarm_clean.features.Feature instances, got {type(feature).__name__}")
+    features = []
     if comm is not None:
         from swarm_clean.comm import make_channel
 
-        # The radio draws from its own stream, so turning it on leaves start poses and sensor noise as they were.
-        radio_seed = np.random.SeedSequence(None if seed is None else [seed, 1])
-        channel = make_channel(comm, n_robots, layout, np.random.RandomState(np.random.MT19937(radio_seed)))
+        features.append(make_channel(comm, n_robots, layout))
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),
-                        wheel_period=wheel_period, patch_radius=patch_radius, start_poses=poses,
-                        channel=channel, random=random)
+                        wheel_period=wheel_period, patch_radius=patch_radius, perception=perception,
+                        start_poses=poses, features=tuple(features) + extra)
+    task.reseed(seed)
     return CleaningEnvironment(physics, task, int(max_steps))

@@ -1,12 +1,16 @@
-"""RewardConfig: the reference experiment's reward table, one named component each."""
+"""Scoring by name: the reward table (RewardConfig) and one function per component over a step's events.
+
+Adding a reward term means adding a field to ``RewardConfig`` and one entry to ``TERMS``; the task
+sums whatever ``score`` returns and reports every component by name. Optional features (the radio,
+marks, a battery) add their own named components through their ``reward`` hook.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
-COMPONENTS = ("step", "out_of_bounds", "collision", "cleaned", "new_tile", "stuck", "shared_tile", "proximity")
 
 
 @dataclass(frozen=True)
@@ -49,3 +53,48 @@ class RewardConfig:
         if unknown:
             raise ValueError(f"unknown reward key(s) {unknown}; valid keys are {sorted(known)}")
         return cls(**values)
+
+
+@dataclass
+class StepEvents:
+    """What happened to each robot during one env step; every field has one entry per robot."""
+
+    wall: list[bool]  # touched the outer wall (a move blocked by the arena's edge)
+    obstacle: list[bool]  # touched an obstacle
+    robot: list[bool]  # touched another robot
+    cleaned: list[int]  # dirty tiles this robot cleaned
+    new_tiles: list[int]  # tiles this robot entered for the first time
+    same_tile_steps: list[int]  # consecutive steps that ended on the same tile, this one included
+    shared_tile: list[bool]  # ended the step on a tile another robot is on
+    near: list[bool]  # an IR reading rose above the proximity threshold
+
+    @classmethod
+    def empty(cls, n_robots: int) -> "StepEvents":
+        """No events yet for ``n_robots`` robots."""
+        return cls([False] * n_robots, [False] * n_robots, [False] * n_robots, [0] * n_robots, [0] * n_robots,
+                   [0] * n_robots, [False] * n_robots, [False] * n_robots)
+
+
+def _paid(flags: list[bool], value: float) -> list[float]:
+    return [value if flag else 0.0 for flag in flags]
+
+
+# name -> (config, events) -> one reward per robot. The order is the order components are reported in.
+# Plain lists of floats: the task turns all components into one array at once (cheaper than one per term).
+TERMS: dict[str, Callable[[RewardConfig, StepEvents], list[float]]] = {
+    "step": lambda c, e: [c.step] * len(e.wall),
+    "out_of_bounds": lambda c, e: _paid(e.wall, c.out_of_bounds),
+    "collision": lambda c, e: _paid([(o or r) and not w for w, o, r in zip(e.wall, e.obstacle, e.robot)],
+                                    c.collision),
+    "cleaned": lambda c, e: [c.cleaned * k for k in e.cleaned],
+    "new_tile": lambda c, e: [c.new_tile * k for k in e.new_tiles],
+    "stuck": lambda c, e: _paid([s >= c.stuck_steps for s in e.same_tile_steps], c.stuck),
+    "shared_tile": lambda c, e: _paid(e.shared_tile, c.shared_tile),
+    "proximity": lambda c, e: _paid(e.near, c.proximity),
+}
+COMPONENTS = tuple(TERMS)
+
+
+def score(config: RewardConfig, events: StepEvents) -> dict[str, list[float]]:
+    """Every reward component of one step by name, each one float per robot."""
+    return {name: term(config, events) for name, term in TERMS.items()}

@@ -1,0 +1,62 @@
+"""Feature: an optional part of the cleaning task (the radio today; marks, a battery, a LiDAR next).
+
+The task runs a generic step -- start the motion, drive it, perceive, score -- and calls every
+feature it was built with at a few fixed points, in the order the features were given:
+
+- ``episode_start(task, physics)``: the episode was reset (robots placed, maps cleared).
+- ``after_motion(task, physics)``: this step's motion is done, the robots have perceived the
+  tiles around them; the feature updates its own state (the radio exchanges maps here).
+- ``observe(task, physics, robot)``: entries it adds to robot ``robot``'s observation, by key,
+  matching ``observation_spec(task)``.
+- ``reward(task, events)``: reward components it adds, by name (those in ``components``), each an (n_robots,) array;
+  they are summed into the robots' rewards and reported with the core components.
+- ``stats()``: its episode statistics, shown as ``stats()[name]``.
+- ``reseed(seed)``: restart its random stream from ``seed`` (``None``: fresh entropy).
+
+A new capability is one module with one Feature subclass and one config dataclass that
+``make_env`` turns into the feature. Every hook has a do-nothing default.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # only for annotations: the task imports this module
+    from swarm_clean.physics import CleaningPhysics
+    from swarm_clean.rewards import StepEvents
+    from swarm_clean.task import CleaningTask
+
+
+class Feature:
+    """Base class of the task's optional parts; ``name`` keys its stats and must be unique."""
+
+    name: str = "feature"
+    components: tuple[str, ...] = ()  # the reward components ``reward`` returns
+    stream: int = 0  # its random stream is SeedSequence([env seed, stream]); distinct per feature kind
+
+    def episode_start(self, task: "CleaningTask", physics: "CleaningPhysics") -> None:
+        """Called after every reset of the episode."""
+
+    def after_motion(self, task: "CleaningTask", physics: "CleaningPhysics") -> None:
+        """Called once per env step, after the motion and the robots' perception."""
+
+    def observation_spec(self, task: "CleaningTask") -> dict[str, Any]:
+        """dm_env specs of the entries ``observe`` adds to each robot's observation."""
+        return {}
+
+    def observe(self, task: "CleaningTask", physics: "CleaningPhysics", robot: int) -> dict[str, np.ndarray]:
+        """Entries added to robot ``robot``'s observation."""
+        return {}
+
+    def reward(self, task: "CleaningTask", events: "StepEvents") -> dict[str, np.ndarray]:
+        """Reward components added this step, by name, each (n_robots,)."""
+        return {}
+
+    def stats(self) -> dict[str, Any]:
+        """This feature's statistics for the episode so far (plain data)."""
+        return {}
+
+    def reseed(self, seed: int | np.random.SeedSequence | None) -> None:
+        """Restarts the feature's random stream (features without randomness ignore it)."""
