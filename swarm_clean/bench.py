@@ -45,20 +45,14 @@ def bench_case(n_robots: int, arena: ArenaSpec, steps: int, seed: int = 0) -> di
     model = physics.model.ptr
     start = mujoco.MjData(model)
     start.qpos[:], start.qvel[:], start.time = physics.data.qpos, physics.data.qvel, physics.data.time
-    commands = []  # (physics steps, wheel targets) for every call into MuJoCo
-    advance = physics.advance
-
-    def logged_advance(nstep: int) -> None:
-        commands.append((nstep, physics.data.ctrl.copy()))
-        advance(nstep)
-
-    physics.advance = logged_advance
+    commands = physics.command_log = []  # (physics steps, wheel targets) for every call into MuJoCo
     rng = np.random.RandomState(seed)
     actions = rng.choice(3, size=(steps, n_robots), p=[0.6, 0.2, 0.2])
     cpu_start = time.process_time()
     for action in actions:
         env.step(action)
     env_cpu = time.process_time() - cpu_start
+    physics.command_log = None
     sim_time = physics.time() - start.time
     n_physics = sum(n for n, _ in commands)
 

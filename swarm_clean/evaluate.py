@@ -27,7 +27,7 @@ from swarm_clean.arena import ArenaSpec
 from swarm_clean.environment import make_env
 from swarm_clean.policies.base import EnvSpec, Policy
 from swarm_clean.policies.registry import load_team, team_defaults, team_requirements
-from swarm_clean.task import TileState
+from swarm_clean.tilemaps import TileState
 
 METRICS = ("tiles_cleaned", "steps_to_90", "steps_to_100", "reached_100", "collisions")
 
@@ -76,26 +76,27 @@ class EpisodeResult:
         }
 
 
-def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = None) -> EpisodeResult:
+def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = None, max_steps: int | None = None,
+                on_tick=None, tick_steps: int = 5) -> EpisodeResult:
     """Plays one episode of ``env`` with one policy per robot (or a spec string), no learning.
 
-    ``seed`` reaches the policies through ``EnvSpec.seed`` (the env has its own seed). Raises
-    ValueError when the team does not fit the env or a policy returns a malformed action.
+    ``seed`` reaches the policies through ``EnvSpec.seed`` (the env has its own seed). The
+    episode ends when the env ends it or after ``max_steps`` steps (at most ``env.max_steps``).
+    ``on_tick(physics)`` is called every ``tick_steps`` physics steps (a renderer's frames).
+    Raises ValueError when the team does not fit the env or a policy returns a malformed action.
     """
     if isinstance(policies, str):
         policies = load_team(policies, env.n_robots)
     policies = list(policies)
     _check_team(env, policies)
+    max_steps = env.max_steps if max_steps is None else min(int(max_steps), env.max_steps)
     task = env.task
-    initial_dirt = task.layout.dirt_mask()
-    free = ~task.layout.obstacle_mask()
-    n_dirty = int(initial_dirt.sum())
+    maps = task.maps
 
     def record():
-        cleaned.append(1.0 - task.dirt.sum() / n_dirty if n_dirty else 1.0)
-        coverage.append(float((task.visit_counts()[free] > 0).mean()))
-        known.append([float((task.private_map(i)[initial_dirt] == int(TileState.CLEAN)).mean()) if n_dirty else 1.0
-                      for i in range(env.n_robots)])
+        cleaned.append(1.0 - maps.dirty_remaining / maps.dirty_initial if maps.dirty_initial else 1.0)
+        coverage.append(maps.coverage())
+        known.append(maps.known_clean().tolist())
 
     cleaned, coverage, known = [], [], []
     timestep = env.reset()
@@ -103,11 +104,13 @@ def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = Non
     for robot, policy in enumerate(policies):
         policy.reset(robot, spec)
     record()
-    while not timestep.last():
+    steps = 0
+    while not timestep.last() and steps < max_steps:
         actions = [policy.act(observation) for policy, observation in zip(policies, timestep.observation)]
-        timestep = env.step(_team_action(actions, policies, task.action_mode))
+        timestep = env.step(_team_action(actions, policies, task.action_mode), on_tick=on_tick, tick_steps=tick_steps)
+        steps += 1
         record()
-    return EpisodeResult(seed=seed, max_steps=env.max_steps, cleaned_fraction=np.array(cleaned),
+    return EpisodeResult(seed=seed, max_steps=max_steps, cleaned_fraction=np.array(cleaned),
                          coverage=np.array(coverage), known_clean=np.array(known), stats=task.stats())
 
 

@@ -25,11 +25,6 @@ def wrap_angle(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def cardinal(yaw: np.ndarray) -> np.ndarray:
-    """The nearest cardinal heading (multiple of 90°) in radians."""
-    return np.round(np.asarray(yaw) / _HALF_PI) * _HALF_PI
-
-
 @dataclass(frozen=True)
 class MotionConfig:
     """Gains and limits of the primitives; times in simulated seconds."""

@@ -56,14 +56,10 @@ class CleaningPhysics(dm_mujoco.Physics):
         self._ctrl_idx = np.array([[ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"epuck_{i}/{side}_wheel")
                                     for side in ("left", "right")] for i in range(n_robots)], dtype=int)
         self._ctrl_idx_list = self._ctrl_idx.tolist()
-        wheel_joints = [[ids(mujoco.mjtObj.mjOBJ_JOINT, f"epuck_{i}/{side}_wheel") for side in ("left", "right")]
-                        for i in range(n_robots)]
-        self._wheel_qvel_idx = np.array([[m.jnt_dofadr[j] for j in row] for row in wheel_joints], dtype=int)
         sensor = lambda name: m.sensor_adr[ids(mujoco.mjtObj.mjOBJ_SENSOR, name)]  # noqa: E731
         self._prox_idx = np.array([[sensor(f"epuck_{i}/{ps}") for ps in epuck.PROXIMITY_NAMES]
                                    for i in range(n_robots)], dtype=int)
-        self._encoder_idx = np.array([[sensor(f"epuck_{i}/{side}_encoder") for side in ("left", "right")]
-                                      for i in range(n_robots)], dtype=int)
+        self.command_log = None  # a list: every advance() appends (physics steps, wheel targets) to it
         # Per geom: the robot whose shell it is (-1 otherwise) and whether it is a wall or an obstacle.
         self._geom_robot_list = [-1] * m.ngeom
         for i in range(n_robots):
@@ -99,11 +95,6 @@ class CleaningPhysics(dm_mujoco.Physics):
         """(n, 2) integer tile (ix, iy) under each robot's centre."""
         return self.layout.tile_of(self._qpos[self._xy_idx])
 
-    def tile_of(self, i: int) -> tuple[int, int]:
-        """The tile (ix, iy) under robot ``i``'s centre."""
-        ix, iy = self.robot_tiles()[i]
-        return int(ix), int(iy)
-
     def place_robot(self, i: int, x: float, y: float, yaw: float) -> None:
         """Puts robot ``i`` at rest on the floor at (x, y) facing ``yaw``."""
         adr = self._qpos_adr[i]
@@ -120,30 +111,24 @@ class CleaningPhysics(dm_mujoco.Physics):
             ctrl[i_left] = min(max(left, -limit), limit)
             ctrl[i_right] = min(max(right, -limit), limit)
 
-    def wheel_velocities(self) -> np.ndarray:
-        """(n, 2) measured wheel angular velocities [left, right] in rad/s."""
-        return self.data.qvel[self._wheel_qvel_idx]
-
-    def encoders(self) -> np.ndarray:
-        """(n, 2) wheel encoder angles in rad, quantised to the e-puck's 0.00628 rad resolution."""
-        raw = self.data.sensordata[self._encoder_idx]
-        return np.round(raw / epuck.ENCODER_RESOLUTION) * epuck.ENCODER_RESOLUTION
-
     def proximity_distances(self) -> np.ndarray:
         """(n, 8) distance (m) from each IR sensor ps0..ps7 to the nearest surface; -1 when none."""
         return self._sensordata[self._prox_idx]
 
-    def robot_contacts(self, accumulate=None):
-        """Which robots touch a wall, an obstacle or another robot now (from MuJoCo's contacts).
-
-        Returns (wall, obstacle, robot) bool arrays (n,). With ``accumulate`` = such a triple of
-        arrays, marks the contacts in them instead and returns one list (n,) of bools: touching
-        anything (the primitives' hot path).
-        """
+    def contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(wall, obstacle, robot): (n,) bool arrays, which robots touch each kind of thing now."""
         n = self.n_robots
-        marks = accumulate if accumulate is not None else (np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
-        wall, obstacle, robot = marks
-        touching = [False] * n
+        marks = (np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
+        self.mark_contacts(*marks)
+        return marks
+
+    def mark_contacts(self, wall, obstacle, robot) -> list[bool]:
+        """Sets ``wall[i]`` / ``obstacle[i]`` / ``robot[i]`` where robot i touches one now; returns (n,) touching anything.
+
+        The accumulating form of ``contacts`` for the motion primitives' hot path: the three
+        arguments are mutable sequences of n bools that keep what earlier calls marked.
+        """
+        touching = [False] * self.n_robots
         owner, kind = self._geom_robot_list, self._geom_kind_list
         # A few contacts per robot, most of them tyres on the floor: a plain loop is cheapest.
         for g1, g2 in self._raw_data.contact.geom.tolist():
@@ -158,7 +143,7 @@ class CleaningPhysics(dm_mujoco.Physics):
                 wall[i] = touching[i] = True
             elif other == GEOM_OBSTACLE:
                 obstacle[i] = touching[i] = True
-        return touching if accumulate is not None else marks
+        return touching
 
     def advance(self, nstep: int) -> None:
         """Steps the physics ``nstep`` times; sensors are evaluated on the last step only.
@@ -168,6 +153,8 @@ class CleaningPhysics(dm_mujoco.Physics):
         values are exact for the state they are read in.
         """
         model, data, option = self._raw_model, self._raw_data, self._option
+        if self.command_log is not None:
+            self.command_log.append((nstep, self._ctrl.copy()))
         if nstep > 1:
             option.disableflags |= _SENSORS_OFF
             try:

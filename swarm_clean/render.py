@@ -45,7 +45,7 @@ from swarm_clean import _gl
 from swarm_clean.arena import robot_color
 from swarm_clean.evaluate import EpisodeResult, run_episode
 from swarm_clean.policies.base import Policy
-from swarm_clean.task import TileState
+from swarm_clean.tilemaps import TileState
 
 DIRTY_RGBA = np.array([0.10, 0.08, 0.06, 1.0], dtype=np.float32)
 TILE_FILL = 0.94  # a dirty patch covers this fraction of its tile's side, so the grid stays visible
@@ -103,10 +103,11 @@ class FloorRenderer:
     Use it as a context manager (or call ``close``): it owns a GL context.
     """
 
-    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True):
+    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True, max_steps: int | None = None):
         self.width, self.height = parse_size(size)
         self.camera = parse_camera(camera, env.n_robots)
         self.env = env
+        self.max_steps = max_steps  # the overlay's "step k/max_steps" (default: env.max_steps)
         self._overlay = _Overlay(self.width, self.height) if overlay else None
         layout = env.task.layout
         cols, rows = layout.shape
@@ -142,11 +143,11 @@ class FloorRenderer:
         self._add_dirt(scene)
         image = self._renderer.render()
         if self._overlay is not None:
-            self._overlay.draw(image, self.env.task.stats(), self.env.max_steps)
+            self._overlay.draw(image, self.env.task, self.max_steps or self.env.max_steps)
         return image
 
     def _add_dirt(self, scene: mujoco.MjvScene) -> None:
-        dirty = np.argwhere(self.env.task.tile_states() == TileState.DIRTY)
+        dirty = np.argwhere(self.env.task.maps.dirt)
         for ix, iy in dirty:
             geom = scene.geoms[scene.ngeom]
             mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, self._tile_size, self._tile_pos[ix, iy],
@@ -179,10 +180,10 @@ class _Overlay:
         self._shown = None
         self._colour = self._alpha = None
 
-    def draw(self, image: np.ndarray, stats: dict, max_steps: int) -> None:
-        """Writes the overlay into ``image`` in place."""
-        shown = (stats["steps"], max_steps, stats["dirty_initial"], stats["dirty_remaining"],
-                 tuple(stats["cleaned_per_robot"]))
+    def draw(self, image: np.ndarray, task, max_steps: int) -> None:
+        """Writes the overlay of ``task``'s progress into ``image`` in place."""
+        maps = task.maps
+        shown = (task.step_index, max_steps, maps.dirty_initial, maps.dirty_remaining, tuple(maps.cleaned.tolist()))
         if shown != self._shown:
             self._shown = shown
             self._colour, self._alpha = self._text_layer(*shown)
@@ -242,7 +243,7 @@ class _FrameGrabber:
         while time >= self.next_time:  # a frame interval shorter than a tick repeats the frame
             self.write(image)
             self.next_time += self.interval
-        self.bar.update(self.steps_before + self.renderer.env.task.stats()["steps"] - self.bar.n)
+        self.bar.update(self.steps_before + self.renderer.env.task.step_index - self.bar.n)
 
     def start_episode(self, steps_before: int) -> None:
         """Restarts the clock (the next tick gives the episode's first frame) after ``steps_before`` steps."""
@@ -287,24 +288,18 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
         raise ValueError(f"--speed={speed!r} must be a positive number of simulated seconds per video second")
     interval = speed / fps
-    task = env.task
-    saved = (env.max_steps, task.on_tick, task.tick_steps)
+    max_steps = min(int(max_steps), env.max_steps)
+    tick_steps = _tick_steps(interval, env.physics.timestep(), env.task.motion.control_period)
     results = []
-    with FloorRenderer(env, size, camera) as renderer, _open_video(path, fps) as video, \
-            tqdm(total=min(max_steps, env.max_steps) * episodes, unit="step", desc=path.name,
-                 disable=not progress, leave=False) as bar:
+    with FloorRenderer(env, size, camera, max_steps=max_steps) as renderer, _open_video(path, fps) as video, \
+            tqdm(total=max_steps * episodes, unit="step", desc=path.name, disable=not progress, leave=False) as bar:
         grabber = _FrameGrabber(renderer, video, interval, bar)
-        env.max_steps = min(int(max_steps), env.max_steps)
-        task.on_tick = grabber
-        task.tick_steps = _tick_steps(interval, env.physics.timestep(), task.motion.control_period)
-        try:
-            for k in range(episodes):
-                grabber.start_episode(steps_before=env.max_steps * k)
-                results.append(run_episode(env, policies, seed=None if seed is None else seed + k))
-                grabber.write(renderer.frame())  # the final state, with the last step's overlay
-                bar.update(env.max_steps * (k + 1) - bar.n)
-        finally:
-            env.max_steps, task.on_tick, task.tick_steps = saved
+        for k in range(episodes):
+            grabber.start_episode(steps_before=max_steps * k)
+            results.append(run_episode(env, policies, seed=None if seed is None else seed + k, max_steps=max_steps,
+                                       on_tick=grabber, tick_steps=tick_steps))
+            grabber.write(renderer.frame())  # the final state, with the last step's overlay
+            bar.update(max_steps * (k + 1) - bar.n)
     return Recording(path=path, frames=grabber.frames, fps=fps, episodes=results)
 
 

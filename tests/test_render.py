@@ -96,7 +96,7 @@ def test_short_mp4_has_one_frame_per_fixed_slice_of_simulated_time(tmp_path):
     assert frames == int(np.floor((simulated - 0.1) / (speed / fps) + 1e-6)) + 2
     assert frames > 3 * 3  # many frames per decision: the motion is smooth
     assert recording.episodes[0].steps == 3
-    assert env.max_steps == 50 and env.task.on_tick is None  # record leaves the env as it found it
+    assert env.max_steps == 50  # record leaves the env as it found it (no hooks left on it)
 
 
 def test_gif_by_extension(tmp_path):
