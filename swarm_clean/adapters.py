@@ -18,7 +18,7 @@ from pettingzoo import ParallelEnv
 from swarm_clean import epuck
 from swarm_clean.environment import make_env
 
-FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map")
+FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map", "nearest_target")
 _SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0}
 
 

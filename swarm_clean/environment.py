@@ -83,7 +83,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, comm=None,
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
              motion: MotionConfig | None = None, wheel_period: float = 0.1,
-             patch_radius: int = 2, perception: str = "cross", features=()) -> CleaningEnvironment:
+             patch_radius: int = 2, perception: str = "cross", compass: bool = False,
+             features=()) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -99,6 +100,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         restarts them all.
       perception: the tiles a robot perceives around its own: "cross" (its tile and the 4
         adjacent ones) or "tile" (its own tile only).
+      compass: add the ``nearest_target`` observation (``swarm_clean.compass``): the way to the
+        nearest tile the robot believes dirty or unknown.
       features: extra ``swarm_clean.features.Feature`` instances (your own sensors, channels,
         reward terms), run after the built-in ones (the radio).
     """
@@ -128,11 +131,17 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     for feature in extra:
         if not isinstance(feature, Feature):
             raise ValueError(f"features must be swarm_clean.features.Feature instances, got {type(feature).__name__}")
+    if not isinstance(compass, (bool, np.bool_)):
+        raise ValueError(f"compass must be true or false, got {compass!r}")
     features = []
     if comm is not None:
         from swarm_clean.comm import make_channel
 
         features.append(make_channel(comm, n_robots, layout))
+    if compass:
+        from swarm_clean.compass import TargetCompass
+
+        features.append(TargetCompass(layout))
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),

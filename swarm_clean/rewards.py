@@ -20,7 +20,8 @@ class RewardConfig:
     ``collision`` is paid when a move is blocked by an obstacle or another robot (a real contact),
     ``out_of_bounds`` when it is blocked by the outer wall. ``stuck`` is paid every step from the
     ``stuck_steps``-th consecutive step on the same tile. ``proximity`` (0 = off) is paid in a
-    step where any IR reading rose above ``proximity_threshold`` raw units.
+    step where any IR reading rose above ``proximity_threshold`` raw units. ``finish`` (0 = off,
+    as in the reference) is paid to every robot in the step the last dirty tile is cleaned.
     """
 
     step: float = -0.1
@@ -33,6 +34,7 @@ class RewardConfig:
     shared_tile: float = -1.0
     proximity: float = 0.0
     proximity_threshold: float = 1500.0
+    finish: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -67,6 +69,7 @@ class StepEvents:
     same_tile_steps: list[int]  # consecutive steps that ended on the same tile, this one included
     shared_tile: list[bool]  # ended the step on a tile another robot is on
     near: list[bool]  # an IR reading rose above the proximity threshold
+    finished: bool = False  # the last dirty tile was cleaned in this step (a team event)
 
     @classmethod
     def empty(cls, n_robots: int) -> "StepEvents":
@@ -91,6 +94,7 @@ TERMS: dict[str, Callable[[RewardConfig, StepEvents], list[float]]] = {
     "stuck": lambda c, e: _paid([s >= c.stuck_steps for s in e.same_tile_steps], c.stuck),
     "shared_tile": lambda c, e: _paid(e.shared_tile, c.shared_tile),
     "proximity": lambda c, e: _paid(e.near, c.proximity),
+    "finish": lambda c, e: [c.finish if e.finished else 0.0] * len(e.wall),
 }
 COMPONENTS = tuple(TERMS)
 

@@ -143,6 +143,7 @@ class CleaningTask(base.Task):
             self.collisions[i] += events.wall[i] or events.obstacle[i] or events.robot[i]
             events.shared_tile[i] = tiles.count(tile) > 1
         events.same_tile_steps = list(self.same_tile_steps)
+        events.finished = self.maps.dirty_remaining == 0 and any(events.cleaned)
         rows = list(score(self.reward_config, events).values())
         for feature in self._scoring_features:
             extra = feature.reward(self, events)
@@ -153,25 +154,27 @@ class CleaningTask(base.Task):
         self._reward = values.sum(axis=0)
 
     def get_observation(self, physics: CleaningPhysics) -> list:
-        """One OrderedDict per robot (see ``observation_spec``)."""
+        """One OrderedDict per robot (see ``observation_spec``); the features' entries come last."""
+        observations = []
         if self.observation_mode == "paper":
             scale = np.maximum(np.array(self.layout.shape) - 1, 1)
-            return [collections.OrderedDict(grid_position=(np.array(tile) / scale).astype(np.float32))
-                    for tile in self._tile_list]
-        poses = physics.robot_poses()
-        proximity = epuck.ir_raw(physics.proximity_distances(), self.random)
-        observations = []
-        for i in range(self.n_robots):
-            obs = collections.OrderedDict()
-            obs["tile"] = np.array(self._tile_list[i], dtype=np.int32)
-            obs["position"] = poses[i, :2].copy()
-            obs["heading"] = np.array([np.sin(poses[i, 2]), np.cos(poses[i, 2])])
-            obs["proximity"] = proximity[i]
-            obs["local_map"] = self.maps.local_patch(i, self._tile_list[i])
-            obs["private_map"] = self.maps.private_map(i)
-            for feature in self.features:
+            for tile in self._tile_list:
+                observations.append(collections.OrderedDict(grid_position=(np.array(tile) / scale).astype(np.float32)))
+        else:
+            poses = physics.robot_poses()
+            proximity = epuck.ir_raw(physics.proximity_distances(), self.random)
+            for i in range(self.n_robots):
+                obs = collections.OrderedDict()
+                obs["tile"] = np.array(self._tile_list[i], dtype=np.int32)
+                obs["position"] = poses[i, :2].copy()
+                obs["heading"] = np.array([np.sin(poses[i, 2]), np.cos(poses[i, 2])])
+                obs["proximity"] = proximity[i]
+                obs["local_map"] = self.maps.local_patch(i, self._tile_list[i])
+                obs["private_map"] = self.maps.private_map(i)
+                observations.append(obs)
+        for feature in self.features:
+            for i, obs in enumerate(observations):
                 obs.update(feature.observe(self, physics, i))
-            observations.append(obs)
         return observations
 
     def get_reward(self, physics: CleaningPhysics) -> np.ndarray:
@@ -194,18 +197,18 @@ class CleaningTask(base.Task):
         if self.observation_mode == "paper":
             one = collections.OrderedDict(grid_position=specs.BoundedArray((2,), np.float32, 0.0, 1.0,
                                                                            name="grid_position"))
-            return [one] * self.n_robots
-        side = 2 * self.maps.patch_radius + 1
-        w, h = self.layout.size
-        one = collections.OrderedDict(
-            tile=specs.BoundedArray((2,), np.int32, 0, max(self.layout.shape) - 1, name="tile"),
-            position=specs.BoundedArray((2,), np.float64, -max(w, h) / 2, max(w, h) / 2, name="position"),
-            heading=specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="heading"),
-            proximity=specs.BoundedArray((8,), np.float64, 0.0, epuck.IR_MAX_RAW, name="proximity"),
-            local_map=specs.BoundedArray((side, side), np.int8, 0, int(TileState.OBSTACLE), name="local_map"),
-            private_map=specs.BoundedArray(self.layout.shape, np.int8, 0, int(TileState.OBSTACLE),
-                                           name="private_map"),
-        )
+        else:
+            side = 2 * self.maps.patch_radius + 1
+            w, h = self.layout.size
+            one = collections.OrderedDict(
+                tile=specs.BoundedArray((2,), np.int32, 0, max(self.layout.shape) - 1, name="tile"),
+                position=specs.BoundedArray((2,), np.float64, -max(w, h) / 2, max(w, h) / 2, name="position"),
+                heading=specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="heading"),
+                proximity=specs.BoundedArray((8,), np.float64, 0.0, epuck.IR_MAX_RAW, name="proximity"),
+                local_map=specs.BoundedArray((side, side), np.int8, 0, int(TileState.OBSTACLE), name="local_map"),
+                private_map=specs.BoundedArray(self.layout.shape, np.int8, 0, int(TileState.OBSTACLE),
+                                               name="private_map"),
+            )
         for feature in self.features:
             one.update(feature.observation_spec(self))
         return [one] * self.n_robots
