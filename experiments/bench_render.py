@@ -25,6 +25,7 @@ def measure(size: str, arena: str, robots: int, steps: int, frames: int) -> dict
     """This interpreter's figures, with the backend MUJOCO_GL names."""
     from swarm_clean import ArenaSpec, make_env, render
     from swarm_clean.arena import parse_grid_arg
+    from swarm_clean.policies import load_team
 
     width, height = render.parse_size(size)
     rows, cols = parse_grid_arg(arena)
@@ -40,7 +41,7 @@ def measure(size: str, arena: str, robots: int, steps: int, frames: int) -> dict
             result[f"frame {camera}"] = frames / (time.perf_counter() - start)
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        recording = render.record(env, "grassfire", os.path.join(folder, "bench.mp4"), size=(width, height),
+        recording = render.record(env, load_team("grassfire", env.n_robots), os.path.join(folder, "bench.mp4"), size=(width, height),
                                   progress=False)
         result["record top"] = recording.frames / (time.perf_counter() - start)
         result["frames"] = recording.frames

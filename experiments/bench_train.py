@@ -27,7 +27,7 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     """Trains one team size in this process; returns throughput, time shares and RSS samples."""
     from swarm_clean import ippo
     from swarm_clean.arena import ArenaSpec
-    from swarm_clean.runs import TrainConfig
+    from swarm_clean.config import TrainConfig
 
     side = side or (20 if robots > 2 else 10)
     config = TrainConfig(name=f"bench_{robots}", robots=robots, arena=ArenaSpec(rows=side, cols=side), steps=steps,

@@ -32,6 +32,7 @@ import swarm_clean as sc
 from swarm_clean.arena import parse_grid_arg
 from swarm_clean.comm import CommConfig
 from swarm_clean.evaluate import run_episode, steps_to
+from swarm_clean.policies import load_team
 
 MILESTONES = (0.25, 0.5, 0.75, 0.9, 1.0)
 RESULTS = Path(__file__).resolve().parent / "results" / "comm"
@@ -70,7 +71,7 @@ def run_condition(condition: Condition, arena: sc.ArenaSpec, seeds: list[int], m
     episodes = []
     for seed in seeds:
         env = sc.make_env(arena, condition.n_robots, comm=condition.comm, max_steps=max_steps, seed=seed)
-        result = run_episode(env, "grassfire", seed=seed)
+        result = run_episode(env, load_team("grassfire", condition.n_robots), seed=seed)
         episodes.append({
             "seed": seed,
             "steps_to": {f"{m:.0%}": steps_to(result.cleaned_fraction, m, max_steps) for m in MILESTONES},

@@ -52,7 +52,8 @@ def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: boo
     import dataclasses
 
     from swarm_clean import ippo
-    from swarm_clean.runs import RunDir, TrainConfig
+    from swarm_clean.config import TrainConfig
+    from swarm_clean.runs import RunDir
 
     config = TrainConfig.from_yaml(config_path)
     if scale != 1.0:

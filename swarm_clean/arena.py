@@ -6,14 +6,14 @@ Tiles are ``(ix, iy)`` with ix along +x (``cols`` of them) and iy along +y (``ro
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Sequence, Union
+from typing import Any, Mapping, Sequence, Union
 
 import numpy as np
 from dm_control import mjcf
 
 from swarm_clean import epuck
+from swarm_clean.configs import from_mapping, parse_pair, to_dict
 
 Tile = tuple[int, int]
 TileSpec = Union[str, int, float, Sequence[Sequence[int]]]
@@ -34,6 +34,10 @@ ROBOT_COLORS = (
     (0.10, 0.75, 0.80, 1), (0.90, 0.40, 0.65, 1), (0.55, 0.45, 0.25, 1), (0.45, 0.60, 0.10, 1),
     (0.30, 0.30, 0.60, 1), (0.80, 0.75, 0.15, 1),
 )
+
+
+def _tile_tuples(value):
+    return [tuple(t) for t in value] if isinstance(value, list) else value
 
 
 def robot_color(i: int) -> tuple[float, float, float, float]:
@@ -74,24 +78,16 @@ class ArenaSpec:
         self.layout()  # validates dirt and obstacles
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "ArenaSpec":
+    def from_dict(cls, values: Mapping[str, Any]) -> "ArenaSpec":
         """Builds a spec from a config mapping; an unknown key is a ValueError naming it."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown arena key(s) {unknown}; valid keys are {sorted(known)}")
-        values = dict(values)
-        for key in ("dirt", "obstacles"):
-            if isinstance(values.get(key), list):
-                values[key] = [tuple(t) for t in values[key]]
-        return cls(**values)
+        return from_mapping(cls, values, "arena", dirt=_tile_tuples, obstacles=_tile_tuples)
 
     def to_dict(self) -> dict[str, Any]:
         """The spec as plain data (YAML/JSON friendly)."""
-        out = dataclasses.asdict(self)
+        out = to_dict(self)
         for key in ("dirt", "obstacles"):
             if not isinstance(out[key], (str, int, float)):
-                out[key] = [list(map(int, t)) for t in out[key]]
+                out[key] = [list(map(int, t)) for t in getattr(self, key)]
         return out
 
     def layout(self) -> "ArenaLayout":
@@ -311,24 +307,6 @@ def parse_tiles_arg(value: str, name: str) -> TileSpec:
                          "or tiles 'ix,iy;ix,iy'") from None
 
 
-def arena_changes(arena: str | None = None, dirt: str | None = None, obstacles: str | None = None) -> dict:
-    """ArenaSpec fields from the CLI's --arena RxC / --dirt / --obstacles values; unset ones are left out."""
-    changes = {}
-    if arena is not None:
-        changes["rows"], changes["cols"] = parse_grid_arg(arena)
-    if dirt is not None:
-        changes["dirt"] = parse_tiles_arg(dirt, "dirt")
-    if obstacles is not None:
-        changes["obstacles"] = parse_tiles_arg(obstacles, "obstacles")
-    return changes
-
-
-def parse_grid_arg(value: str) -> tuple[int, int]:
-    """Parses --arena 'RxC' into (rows, cols)."""
-    try:
-        rows, cols = (int(v) for v in value.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"--arena={value!r}: write the grid as ROWSxCOLS, e.g. 10x10") from None
-    if rows <= 0 or cols <= 0:
-        raise ValueError(f"--arena={value!r}: rows and cols must be positive")
-    return rows, cols
+def parse_grid_arg(value: str, flag: str = "--arena") -> tuple[int, int]:
+    """Parses a grid 'ROWSxCOLS' (e.g. --arena 10x10) into (rows, cols)."""
+    return parse_pair(value, flag, ("ROWS", "COLS"), "10x10")

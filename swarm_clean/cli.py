@@ -25,6 +25,8 @@ def build_parser() -> argparse.ArgumentParser:
     modules = sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: (
         ORDER.index(m.name) if m.name in ORDER else len(ORDER), m.name))
     for info in modules:
+        if info.name.startswith("_"):  # shared helpers (_args), not subcommands
+            continue
         importlib.import_module(f"swarm_clean.commands.{info.name}").register(sub)
     return parser
 

@@ -33,7 +33,6 @@ step it was observed. An entry older than ``max_age`` slots (``slot - learned_at
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -41,6 +40,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from swarm_clean.arena import ArenaLayout
+from swarm_clean.configs import from_mapping, to_dict
 
 MODES = ("ideal", "random_error", "rt_aloha")
 _TIME_BITS = 32  # merge keys pack (state, learned_at + 1) into one int64
@@ -97,20 +97,16 @@ class CommConfig:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "CommConfig":
         """Builds a config from a mapping (e.g. YAML); an unknown key is a ValueError naming it."""
-        if not isinstance(values, Mapping):
-            raise ValueError(f"comm config must be a mapping of CommConfig fields, got {type(values).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown comm key(s) {unknown}; valid keys are {sorted(known)}")
-        values = dict(values)
-        if isinstance(values.get("range"), str) and values["range"].lower() in ("inf", "infinity"):
-            values["range"] = math.inf
-        return cls(**values)
+        return from_mapping(cls, values, "comm", range=_range)
 
     def to_dict(self) -> dict[str, Any]:
         """The config as plain data (YAML/JSON friendly)."""
-        return dataclasses.asdict(self)
+        return to_dict(self)
+
+
+def _range(value):
+    """math.inf for the text 'inf' / 'infinity' (YAML and CLI spellings), else ``value``."""
+    return math.inf if isinstance(value, str) and value.lower() in ("inf", "infinity") else value
 
 
 class RadioChannel:

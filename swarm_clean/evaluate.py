@@ -19,14 +19,14 @@ import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from swarm_clean.arena import ArenaSpec
-from swarm_clean.environment import make_env
+from swarm_clean.config import EnvSettings
 from swarm_clean.policies.base import EnvSpec, Policy
-from swarm_clean.policies.registry import load_team, team_defaults, team_requirements
+from swarm_clean.policies.registry import implied_settings, load_team, team_requirements
 from swarm_clean.task import TileState
 
 METRICS = ("tiles_cleaned", "steps_to_90", "steps_to_100", "reached_100", "collisions")
@@ -76,15 +76,13 @@ class EpisodeResult:
         }
 
 
-def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = None) -> EpisodeResult:
-    """Plays one episode of ``env`` with one policy per robot (or a spec string), no learning.
+def run_episode(env, policies: Sequence[Policy], *, seed: int | None = None) -> EpisodeResult:
+    """Plays one episode of ``env`` with one policy per robot, no learning.
 
     ``seed`` reaches the policies through ``EnvSpec.seed`` (the env has its own seed). Raises
     ValueError when the team does not fit the env or a policy returns a malformed action.
     """
-    if isinstance(policies, str):
-        policies = load_team(policies, env.n_robots)
-    policies = list(policies)
+    policies = team_list(policies)
     _check_team(env, policies)
     task = env.task
     initial_dirt = task.layout.dirt_mask()
@@ -116,85 +114,95 @@ class Evaluation:
     """A team's episodes, all on the same settings; ``summary()`` is its JSON entry."""
 
     spec: str
-    settings: dict[str, Any]  # the make_env arguments used (arena, n_robots, ...)
+    settings: EnvSettings  # the env every episode was built from (with its seed)
     episodes: list[EpisodeResult]
 
     def summary(self) -> dict:
         """{"team": {metric: {"mean", "std"} …, "reached_100": fraction}, "robots": [{…}, …]}."""
-        n_robots = self.settings["n_robots"]
         return {"team": _aggregate([e.team_metrics() for e in self.episodes]),
-                "robots": [_aggregate([e.robot_metrics(r) for e in self.episodes]) for r in range(n_robots)]}
+                "robots": [_aggregate([e.robot_metrics(r) for e in self.episodes])
+                           for r in range(self.settings.n_robots)]}
 
     def mean_curve(self, name: str = "cleaned_fraction") -> tuple[np.ndarray, np.ndarray]:
         """(mean, std) over episodes of a curve, each held at its last value up to max_steps."""
-        max_steps = self.settings["max_steps"]
+        max_steps = self.settings.max_steps
         curves = [np.pad(getattr(e, name), (0, max_steps + 1 - len(getattr(e, name))), mode="edge")
                   for e in self.episodes]
         return np.mean(curves, axis=0), np.std(curves, axis=0)
 
 
-def resolve_settings(spec: str, *, arena: ArenaSpec | None = None, n_robots: int | None = None,
-                     max_steps: int | None = None, **env_kwargs) -> dict[str, Any]:
-    """make_env arguments for ``spec``: those given, else the spec's own (a PPO run's), else defaults.
+def team_list(policies) -> list[Policy]:
+    """``policies`` as a list; a spec string is refused (load it with ``load_team`` first)."""
+    if isinstance(policies, str):
+        raise ValueError(f"policies={policies!r} is a spec; give the team itself: load_team({policies!r}, n_robots)")
+    return list(policies)
 
-    Defaults: the reference 10 x 10 arena, 1 robot, 1000 steps, no radio.
+
+def resolve_settings(spec: str, settings: EnvSettings | None = None, **changes) -> EnvSettings:
+    """The settings to run ``spec`` on: ``settings`` (default: the spec's own, a PPO run's, else
+    ``EnvSettings()``) with the ``changes`` that are not None (``arena``, ``n_robots``, ``comm`` …).
     """
-    implied = team_defaults(spec)
-    settings = {"arena": arena if arena is not None else implied.get("arena", ArenaSpec()),
-                "n_robots": n_robots if n_robots is not None else implied.get("n_robots", 1),
-                "max_steps": max_steps if max_steps is not None else implied.get("max_steps", 1000)}
-    for key in ("observation", "comm"):
-        if key in implied:
-            settings[key] = implied[key]
-    settings.update(env_kwargs)
-    return settings
+    base = settings if settings is not None else implied_settings(spec) or EnvSettings()
+    return base.replace(**changes)
+
+
+def fit_team(settings: EnvSettings, team: Sequence[Policy], spec: str) -> EnvSettings:
+    """``settings`` with the action mode and observation the team declares; ValueError on a clash."""
+    action_mode, observation = team_requirements(team)
+    if observation is not None and settings.observation not in (None, observation):
+        raise ValueError(f"policy {spec!r} needs observation={observation!r}, "
+                         f"but {settings.observation!r} was asked for")
+    return settings.replace(action_mode=action_mode, observation=observation)
+
+
+def load_fitted_team(spec: str, settings: EnvSettings, *,
+                     deterministic: bool = False) -> tuple[EnvSettings, list[Policy]]:
+    """The team ``spec`` for ``settings.n_robots`` robots, and the settings fitted to it (``fit_team``)."""
+    team = load_team(spec, settings.n_robots, deterministic=deterministic)
+    return fit_team(settings, team, spec), team
 
 
 def evaluate(spec: str, *, episodes: int = 5, seed: int = 0, deterministic: bool = False,
-             arena: ArenaSpec | None = None, n_robots: int | None = None, max_steps: int | None = None,
-             **env_kwargs) -> Evaluation:
+             settings: EnvSettings | None = None, arena: ArenaSpec | None = None, n_robots: int | None = None,
+             max_steps: int | None = None, **changes) -> Evaluation:
     """Runs the team ``spec`` for ``episodes`` episodes on seeds seed, seed+1, …
 
-    Each episode gets a fresh ``make_env(..., seed=seed+k)``, so any two teams see the same start
-    poses. The action mode and observation come from what the policies declare. Other keyword
-    arguments (``comm``, ``reward``, …) go to ``make_env``.
+    Each episode gets a fresh env (``settings.make_env(seed=seed+k)``), so any two teams see the
+    same start poses. The settings are ``resolve_settings``'s: ``settings`` or the spec's own, with
+    ``arena``, ``n_robots``, ``max_steps`` and other EnvSettings fields (``comm``, ``reward`` …)
+    given here; the action mode and observation come from what the policies declare.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    settings = resolve_settings(spec, arena=arena, n_robots=n_robots, max_steps=max_steps, **env_kwargs)
-    team = load_team(spec, settings["n_robots"], deterministic=deterministic)
-    action_mode, observation = team_requirements(team)
-    settings["action_mode"] = action_mode
-    if observation is not None:
-        if settings.get("observation", observation) != observation:
-            raise ValueError(f"policy {spec!r} needs observation={observation!r}, "
-                             f"but {settings['observation']!r} was asked for")
-        settings["observation"] = observation
-    results = []
-    for k in range(episodes):
-        env = make_env(**settings, seed=seed + k)
-        results.append(run_episode(env, team, seed=seed + k))
+    settings = resolve_settings(spec, settings, arena=arena, n_robots=n_robots, max_steps=max_steps, **changes)
+    settings, team = load_fitted_team(spec, settings, deterministic=deterministic)
+    results = [run_episode(settings.make_env(seed=seed + k), team, seed=seed + k) for k in range(episodes)]
     return Evaluation(spec=spec, settings=settings, episodes=results)
 
 
-def compare(specs: Sequence[str], **kwargs) -> dict[str, Evaluation]:
+def shared_settings(specs: Sequence[str]) -> EnvSettings:
+    """The settings all of ``specs`` run on by default: the first PPO run's arena, team size, steps
+    and radio (not its observation: each team declares its own), else ``EnvSettings()``."""
+    implied = next(filter(None, (implied_settings(spec) for spec in specs)), None)
+    if implied is None:
+        return EnvSettings()
+    return EnvSettings(arena=implied.arena, n_robots=implied.n_robots, max_steps=implied.max_steps,
+                       comm=implied.comm)
+
+
+def compare(specs: Sequence[str], *, settings: EnvSettings | None = None, **kwargs) -> dict[str, Evaluation]:
     """``evaluate`` for each spec on the same seeds and settings; keyword arguments as there.
 
-    Settings a spec implies (a PPO run's arena, team size, steps and radio) come from the first
-    spec that has any, so every team runs on the same floor.
+    Without ``settings``, ``shared_settings(specs)`` apply to every spec, so every team runs on
+    the same floor.
     """
     if not specs:
         raise ValueError("compare needs at least one policy spec")
     if len(set(specs)) != len(specs):
         raise ValueError(f"policy specs repeat: {list(specs)}; give each once")
-    for spec in specs:
-        implied = team_defaults(spec)
-        if implied:
-            for key in ("arena", "n_robots", "max_steps", "comm"):
-                if kwargs.get(key) is None and key in implied:
-                    kwargs[key] = implied[key]
-            break
-    return {spec: evaluate(spec, **kwargs) for spec in specs}
+    if settings is None:
+        settings = shared_settings(specs)
+    return {spec: evaluate(spec, settings=settings, **kwargs) for spec in specs}
 
 
 # --- output ---------------------------------------------------------------------------------------
@@ -221,7 +229,7 @@ def write_csv(evaluations: dict[str, Evaluation], path: str | Path) -> None:
         for spec, evaluation in evaluations.items():
             for k, episode in enumerate(evaluation.episodes):
                 rows = [("team", episode.team_metrics())]
-                rows += [(str(r), episode.robot_metrics(r)) for r in range(evaluation.settings["n_robots"])]
+                rows += [(str(r), episode.robot_metrics(r)) for r in range(evaluation.settings.n_robots)]
                 for robot, metrics in rows:
                     writer.writerow([spec, k, episode.seed, robot, *(_plain(metrics[m]) for m in METRICS),
                                      episode.steps])
@@ -241,7 +249,7 @@ def format_table(evaluations: dict[str, Evaluation]) -> str:
     widths = [max(len(str(row[c])) for row in [header] + lines) for c in range(len(header))]
     table = "\n".join("  ".join(str(cell).ljust(w) for cell, w in zip(row, widths)).rstrip()
                       for row in [header] + lines)
-    if any(e.settings["n_robots"] > 1 for e in evaluations.values()):
+    if any(e.settings.n_robots > 1 for e in evaluations.values()):
         table += ("\n(robot rows: steps until that robot's own map shows 90 % / 100 % of the dirt clean; "
                   "without a radio it rarely learns in time)")
     return table
@@ -259,7 +267,7 @@ def plot_progress(evaluations: dict[str, Evaluation], path: str | Path) -> None:
         for axis, curve in zip(axes, ("cleaned_fraction", "coverage")):
             mean, std = evaluation.mean_curve(curve)
             steps = np.arange(len(mean))
-            label = spec if evaluation.settings["action_mode"] == "discrete" else f"{spec} (0.1 s wheel steps)"
+            label = spec if evaluation.settings.action_mode == "discrete" else f"{spec} (0.1 s wheel steps)"
             line, = axis.plot(steps, mean, label=label)
             axis.fill_between(steps, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1),
                               color=line.get_color(), alpha=0.2)
@@ -272,7 +280,7 @@ def plot_progress(evaluations: dict[str, Evaluation], path: str | Path) -> None:
         axis.grid(alpha=0.3)
     axes[0].legend(fontsize="small")
     episodes = len(some.episodes)
-    figure.suptitle(f"{some.settings['n_robots']} robot(s), {episodes} episode(s) each, same seeds")
+    figure.suptitle(f"{some.settings.n_robots} robot(s), {episodes} episode(s) each, same seeds")
     figure.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -38,7 +38,8 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
 from swarm_clean.adapters import flat_observation_space, flatten_observation, robot_action_space
-from swarm_clean.runs import PPOConfig, RunDir, TrainConfig, episode_rows, plot_run, summarize
+from swarm_clean.config import PPOConfig, TrainConfig
+from swarm_clean.runs import RunDir, episode_rows, plot_run, summarize
 
 
 class MixturePolicy(ActorCriticPolicy):

@@ -11,7 +11,7 @@ Rendering never runs inside a training loop; training and evaluation call these 
     with render.FloorRenderer(env, (640, 480)) as renderer:
         image = renderer.frame()                         # (480, 640, 3) uint8, any time
 
-``team`` is one ``swarm_clean.policies.Policy`` per robot, or a ``--policy`` spec string; with the
+``team`` is one ``swarm_clean.policies.Policy`` per robot (``load_team`` reads a spec); with the
 same ``seed`` as ``make_env`` the video is exactly evaluation episode ``s`` (``evaluate``).
 Videos are MP4 (H.264, via imageio-ffmpeg) or GIF (kept in memory: short clips), chosen by the
 file's extension. Frames are taken at a fixed simulated rate while the robots move (``speed``
@@ -43,7 +43,8 @@ from tqdm import tqdm
 
 from swarm_clean import _gl
 from swarm_clean.arena import robot_color
-from swarm_clean.evaluate import EpisodeResult, run_episode
+from swarm_clean.configs import parse_pair
+from swarm_clean.evaluate import EpisodeResult, run_episode, team_list
 from swarm_clean.policies.base import Policy
 from swarm_clean.task import TileState
 
@@ -87,10 +88,8 @@ def parse_camera(camera: str, n_robots: int) -> str:
 
 def parse_size(value) -> tuple[int, int]:
     """(width, height) from 'WxH' or a pair; both must be even (H.264) and at most MAX_SIZE."""
-    try:
-        width, height = (int(v) for v in (value.lower().split("x") if isinstance(value, str) else value))
-    except (TypeError, ValueError):
-        raise ValueError(f"--size={value!r}: write the frame size as WIDTHxHEIGHT, e.g. 640x480") from None
+    text = "x".join(map(str, value)) if isinstance(value, (tuple, list)) else value
+    width, height = parse_pair(text, "--size", ("WIDTH", "HEIGHT"), "640x480")
     if not (2 <= width <= MAX_SIZE and 2 <= height <= MAX_SIZE) or width % 2 or height % 2:
         raise ValueError(f"--size={value!r}: width and height must be even numbers of pixels "
                          f"between 2 and {MAX_SIZE}, e.g. 640x480")
@@ -255,13 +254,13 @@ class _FrameGrabber:
         self.frames += 1
 
 
-def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None = None, episodes: int = 1,
+def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = None, episodes: int = 1,
            seed: int | None = None, camera: str = "top", size=(640, 480), fps: int = 30, speed: float = 4.0,
            progress: bool = True) -> Recording:
     """Plays ``episodes`` episodes (``evaluate.run_episode``, no learning) and writes them to one MP4 or GIF.
 
     Args:
-      policies: one Policy per robot, or a ``--policy`` spec string.
+      policies: one Policy per robot (``load_team(spec, n_robots)`` for a ``--policy`` spec).
       max_steps: steps per episode at most (default and upper bound: ``env.max_steps``); an
         episode also ends when no dirt is left.
       seed: episode k gives its policies seed ``seed + k`` (as ``evaluate`` does); a fresh
@@ -274,6 +273,7 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
     Returns:
       A Recording: the path, the number of frames and each episode's EpisodeResult.
     """
+    policies = team_list(policies)
     path = Path(path)
     if path.suffix.lower() not in VIDEO_EXTENSIONS:
         raise ValueError(f"video path {str(path)!r}: the file name must end in .mp4 or .gif")

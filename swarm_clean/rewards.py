@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
+
+from swarm_clean.configs import from_mapping, to_dict
 
 COMPONENTS = ("step", "out_of_bounds", "collision", "cleaned", "new_tile", "stuck", "shared_tile", "proximity")
 
@@ -42,10 +44,10 @@ class RewardConfig:
                              f"got {self.proximity_threshold}")
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "RewardConfig":
+    def from_dict(cls, values: Mapping[str, Any]) -> "RewardConfig":
         """Builds a config from a mapping; an unknown key is a ValueError naming it."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown reward key(s) {unknown}; valid keys are {sorted(known)}")
-        return cls(**values)
+        return from_mapping(cls, values, "reward")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The config as plain data (YAML/JSON friendly)."""
+        return to_dict(self)

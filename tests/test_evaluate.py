@@ -9,6 +9,7 @@ import pytest
 import swarm_clean as sc
 from swarm_clean import cli
 from swarm_clean.evaluate import METRICS, compare, evaluate, run_episode, steps_to
+from swarm_clean.policies import load_team
 
 SMALL = sc.ArenaSpec(6, 6, dirt="all", obstacles="reference")
 
@@ -65,7 +66,7 @@ def test_a_mixed_team_runs_and_reports_each_robot():
 
 def test_the_harness_picks_the_wheels_mode_braitenberg_declares():
     evaluation = evaluate("braitenberg", arena=sc.ArenaSpec(5, 5, obstacles="none"), max_steps=30, episodes=1)
-    assert evaluation.settings["action_mode"] == "wheels"
+    assert evaluation.settings.action_mode == "wheels"
     assert evaluation.episodes[0].steps == 30
 
 
@@ -74,7 +75,7 @@ def test_run_episode_refuses_a_team_that_does_not_fit_the_env():
     with pytest.raises(ValueError, match="1 policies for 2 robots"):
         run_episode(env, [sc.load_policy("grassfire")])
     with pytest.raises(ValueError, match="'wheels' mode but the env was built with action_mode='discrete'"):
-        run_episode(env, "braitenberg")
+        run_episode(env, load_team("braitenberg", 2))
 
 
 def test_a_malformed_action_names_the_robot_and_what_is_expected():
@@ -159,7 +160,7 @@ def test_compare_needs_two_policies(capsys):
 def ppo_run(tmp_path_factory):
     """A one-episode, 2-robot run on a 3 x 3 floor (seconds): enough to load its checkpoints."""
     from swarm_clean import ippo
-    from swarm_clean.runs import PPOConfig, TrainConfig
+    from swarm_clean.config import PPOConfig, TrainConfig
 
     config = TrainConfig(name="tiny", robots=2, arena=sc.ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=6, episodes=1, update="episode", ppo=PPOConfig(n_epochs=1, batch_size=4))
@@ -179,7 +180,7 @@ def test_a_ppo_run_is_evaluated_on_the_arena_and_team_it_trained_on(ppo_run, tmp
 def test_ppo_robots_join_mixed_teams_and_lend_one_robot_to_all(ppo_run):
     arena = sc.ArenaSpec(4, 4, dirt="all", obstacles="none")
     mixed = evaluate(f"0=ppo:{ppo_run},1=grassfire", max_steps=10, episodes=1, deterministic=True)
-    assert mixed.settings["n_robots"] == 2 and mixed.settings["arena"].rows == 3
+    assert mixed.settings.n_robots == 2 and mixed.settings.arena.rows == 3
     team = evaluate(f"ppo:{ppo_run}@1", arena=arena, n_robots=3, max_steps=10, episodes=1, deterministic=True)
     assert len(team.summary()["robots"]) == 3
     with pytest.raises(ValueError, match="has no robot 2; use ppo:.*@K"):

@@ -9,7 +9,8 @@ from swarm_clean import ippo
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.policies.base import EnvSpec
 from swarm_clean.policies.ppo import PPOPolicy, load_run
-from swarm_clean.runs import PPOConfig, RunDir, TrainConfig
+from swarm_clean.config import PPOConfig, TrainConfig
+from swarm_clean.runs import RunDir
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
 ACT_SPACE = spaces.Discrete(3)

@@ -13,6 +13,7 @@ import pytest
 from swarm_clean import FORWARD, TURN_LEFT, ArenaSpec, make_env, render
 from swarm_clean.cli import main
 from swarm_clean.evaluate import run_episode
+from swarm_clean.policies import load_team
 
 SIZE = (320, 240)
 # Robot 0 starts on (1, 1) facing +x; (2, 1) ahead of it is dirty under the reference rule.
@@ -118,8 +119,8 @@ def test_episodes_follow_one_another_in_one_video(tmp_path):
 
 
 def test_recording_does_not_change_the_episode(tmp_path):
-    plain = run_episode(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", seed=3)
-    filmed = render.record(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", tmp_path / "g.mp4",
+    plain = run_episode(make_env(ArenaSpec(), 2, seed=3, max_steps=6), load_team("grassfire", 2), seed=3)
+    filmed = render.record(make_env(ArenaSpec(), 2, seed=3, max_steps=6), load_team("grassfire", 2), tmp_path / "g.mp4",
                            seed=3, size=(64, 48), progress=False)
     assert filmed.episodes[0].stats == plain.stats
 

@@ -1,11 +1,11 @@
-"""TrainConfig (YAML, validation) and the run folder: checkpoints, metrics, summary, plots."""
+"""TrainConfig (YAML, validation, swarm_clean.config) and the run folder: checkpoints, metrics, summary, plots."""
 
 import pytest
 
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.rewards import COMPONENTS, RewardConfig
-from swarm_clean.runs import (METRIC_COLUMNS, EpsilonSchedule, PPOConfig, RunDir, TrainConfig, episode_rows,
-                              parse_update, plot_run, summarize)
+from swarm_clean.config import EpsilonSchedule, PPOConfig, TrainConfig, parse_update
+from swarm_clean.runs import METRIC_COLUMNS, RunDir, episode_rows, plot_run, summarize
 
 
 def test_defaults_are_reference_run_1():

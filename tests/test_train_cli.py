@@ -93,7 +93,7 @@ def _run_all():
 
 
 def test_experiment_configs_are_the_nine_reference_runs():
-    from swarm_clean.runs import TrainConfig
+    from swarm_clean.config import TrainConfig
 
     run_all = _run_all()
     configs = {p.stem: TrainConfig.from_yaml(p) for p in run_all.select([])}

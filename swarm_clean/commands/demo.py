@@ -42,7 +42,7 @@ def run(args) -> int:
     from swarm_clean.evaluate import compare, format_table, plot_progress, run_episode, write_json
     from swarm_clean.ippo import train
     from swarm_clean.policies import load_team
-    from swarm_clean.runs import TrainConfig
+    from swarm_clean.config import TrainConfig
 
     if not args.scale > 0:
         raise ValueError(f"--scale={args.scale} must be positive")

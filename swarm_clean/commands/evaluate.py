@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from swarm_clean.arena import ArenaSpec, arena_changes
-from swarm_clean.evaluate import compare, format_table, plot_progress, write_csv, write_json
-from swarm_clean.policies.registry import team_defaults
+from swarm_clean.commands._args import add_arena_arguments, arena_from_args
+from swarm_clean.config import EnvSettings
+from swarm_clean.evaluate import (compare, format_table, load_fitted_team, plot_progress, shared_settings, write_csv,
+                                  write_json)
 
 POLICY_HELP = ("a built-in (random, braitenberg, grassfire, boustrophedon), module:Class, path/to/file.py:Class, "
                "ppo:RUN_DIR, or a team 0=ppo:runs/x,1=grassfire")
@@ -17,12 +18,7 @@ def add_evaluation_arguments(parser) -> None:
     """The flags shared by ``evaluate`` and ``compare`` (all but the policies)."""
     parser.add_argument("--robots", type=int, default=None,
                         help="team size (default: the PPO run's, else 1)")
-    parser.add_argument("--arena", default=None, help="ROWSxCOLS (default: the PPO run's, else 10x10)")
-    parser.add_argument("--dirt", default=None,
-                        help="reference | all | none | a count (8) | a fraction (0.3) | tiles 'ix,iy;ix,iy' "
-                             "(default: the PPO run's, else reference)")
-    parser.add_argument("--obstacles", default=None, help="reference | none | a count | tiles 'ix,iy;ix,iy' "
-                                                           "(default: the PPO run's, else reference)")
+    add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
     parser.add_argument("--max-steps", type=int, default=None,
                         help="steps per episode (default: the PPO run's, else 1000)")
     parser.add_argument("--comm", default=None, metavar="MODE[,KEY=VALUE…]",
@@ -40,12 +36,14 @@ def add_evaluation_arguments(parser) -> None:
                              "coverage.png beside it")
 
 
-def arena_from_args(args, specs: list[str]) -> ArenaSpec | None:
-    """The ArenaSpec the flags ask for, over the PPO run's arena when given; None when no flag is set."""
-    if args.arena is None and args.dirt is None and args.obstacles is None:
-        return None
-    base = next((team_defaults(s)["arena"] for s in specs if team_defaults(s)), ArenaSpec())
-    return dataclasses.replace(base, **arena_changes(args.arena, args.dirt, args.obstacles))
+def settings_from_args(args, specs: list[str]) -> EnvSettings:
+    """The settings every team runs on: the first PPO run's (arena, team, steps, radio), else the
+    defaults, with the flags given applied over them."""
+    base = shared_settings(specs)
+    settings = base.replace(arena=arena_from_args(args, base.arena), n_robots=args.robots, max_steps=args.max_steps)
+    if args.comm is not None:
+        settings = dataclasses.replace(settings, comm=parse_comm_arg(args.comm))
+    return settings
 
 
 def parse_comm_arg(value: str | None):
@@ -91,15 +89,12 @@ def run_evaluation(args, specs: list[str]) -> int:
         raise ValueError(f"--episodes={args.episodes} must be at least 1")
     if args.video and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
         raise ValueError(f"--video={args.video!r} must end in .mp4 or .gif")
-    radio = {} if args.comm is None else {"comm": parse_comm_arg(args.comm)}
-    evaluations = compare(specs, arena=arena_from_args(args, specs), n_robots=args.robots,
-                          max_steps=args.max_steps, episodes=args.episodes, seed=args.seed,
-                          deterministic=args.deterministic, **radio)
-    settings = next(iter(evaluations.values())).settings
-    arena = settings["arena"]
-    radio = settings.get("comm")
-    print(f"{settings['n_robots']} robot(s) on {arena.rows}x{arena.cols} tiles, {args.episodes} episode(s) of "
-          f"at most {settings['max_steps']} steps, seeds {args.seed}..{args.seed + args.episodes - 1}, "
+    settings = settings_from_args(args, specs)
+    evaluations = compare(specs, settings=settings, episodes=args.episodes, seed=args.seed,
+                          deterministic=args.deterministic)
+    arena, radio = settings.arena, settings.comm
+    print(f"{settings.n_robots} robot(s) on {arena.rows}x{arena.cols} tiles, {args.episodes} episode(s) of "
+          f"at most {settings.max_steps} steps, seeds {args.seed}..{args.seed + args.episodes - 1}, "
           f"radio {'off' if radio is None else radio.mode}")
     print(format_table(evaluations))
     for path, write in ((args.json, write_json), (args.csv, write_csv), (args.plot, plot_progress)):
@@ -111,14 +106,12 @@ def run_evaluation(args, specs: list[str]) -> int:
     return 0
 
 
-def film_first_episode(spec: str, settings: dict, args) -> None:
+def film_first_episode(spec: str, settings: EnvSettings, args) -> None:
     """Re-plays the first evaluation episode of ``spec`` on camera, with the floor and coverage PNGs."""
     from swarm_clean import render
-    from swarm_clean.environment import make_env
-    from swarm_clean.policies import load_team
 
-    env = make_env(**settings, seed=args.seed)
-    team = load_team(spec, settings["n_robots"], deterministic=args.deterministic)
+    settings, team = load_fitted_team(spec, settings, deterministic=args.deterministic)
+    env = settings.make_env(seed=args.seed)
     recording = render.record(env, team, args.video, seed=args.seed, progress=True)
     pictures = render.save_episode_pictures(env, Path(args.video).parent)
     print(f"wrote {recording.path} ({recording.frames} frames), {pictures['floor']}, {pictures['coverage']}")

@@ -5,40 +5,25 @@ from __future__ import annotations
 import time
 
 from swarm_clean import render
-from swarm_clean.commands.evaluate import POLICY_HELP, arena_from_args
-from swarm_clean.evaluate import resolve_settings
-from swarm_clean.policies.registry import load_team, team_requirements
+from swarm_clean.commands._args import add_arena_arguments, arena_from_args, given_arena_flags
+from swarm_clean.commands.evaluate import POLICY_HELP
+from swarm_clean.evaluate import load_fitted_team, resolve_settings
 
 
 def env_and_team(args):
     """The environment and the team of policies the flags describe (--config, or arena and team flags)."""
     if args.config is not None:
-        given = [flag for flag, value in (("--robots", args.robots), ("--arena", args.arena),
-                                          ("--dirt", args.dirt), ("--obstacles", args.obstacles))
-                 if value is not None]
+        given = given_arena_flags(args) + (["--robots"] if args.robots is not None else [])
         if given:
             raise ValueError(f"--config sets the arena and the team; drop {', '.join(given)} or drop --config")
-        from swarm_clean.runs import TrainConfig
+        from swarm_clean.config import TrainConfig
 
-        config = TrainConfig.from_yaml(args.config)
-        settings = {"n_robots": config.robots, "observation": config.observation}
+        settings = TrainConfig.from_yaml(args.config).env_settings().replace(max_steps=args.max_steps)
     else:
-        if args.robots is not None and args.robots < 1:
-            raise ValueError(f"--robots={args.robots} must be at least 1")
-        settings = resolve_settings(args.policy, arena=arena_from_args(args, [args.policy]), n_robots=args.robots,
-                                    max_steps=args.max_steps)
-    team = load_team(args.policy, settings["n_robots"], deterministic=args.deterministic)
-    action_mode, observation = team_requirements(team)
-    if observation is not None and settings.get("observation", observation) != observation:
-        raise ValueError(f"policy {args.policy!r} needs observation={observation!r}, "
-                         f"but the {'config' if args.config else 'PPO run'} gives {settings['observation']!r}")
-    overrides = {"action_mode": action_mode, **({"observation": observation} if observation else {})}
-    if args.config is not None:
-        steps = {"max_steps": args.max_steps} if args.max_steps is not None else {}
-        return config.make_env(seed=args.seed, **overrides, **steps), team
-    from swarm_clean.environment import make_env
-
-    return make_env(**{**settings, **overrides}, seed=args.seed), team
+        settings = resolve_settings(args.policy, n_robots=args.robots, max_steps=args.max_steps)
+        settings = settings.replace(arena=arena_from_args(args, settings.arena))
+    settings, team = load_fitted_team(args.policy, settings, deterministic=args.deterministic)
+    return settings.make_env(seed=args.seed), team
 
 
 def run(args) -> int:
@@ -66,12 +51,9 @@ def register(subparsers) -> None:
                                                "step, the share of the dirt cleaned and the tiles per robot.")
     parser.add_argument("--policy", required=True, metavar="SPEC", help=POLICY_HELP)
     parser.add_argument("--config", metavar="FILE", help="a training config (YAML): its arena, team and episode "
-                                                         "length; replaces --robots/--arena/--dirt/--obstacles")
+                                                         "length; replaces --robots and the arena flags")
     parser.add_argument("--robots", type=int, default=None, help="team size (default: the PPO run's, else 1)")
-    parser.add_argument("--arena", default=None, help="ROWSxCOLS (default: the PPO run's, else 10x10)")
-    parser.add_argument("--dirt", default=None,
-                        help="reference | all | none | a count (8) | a fraction (0.3) | tiles 'ix,iy;ix,iy'")
-    parser.add_argument("--obstacles", default=None, help="reference | none | a count | tiles 'ix,iy;ix,iy'")
+    add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
     parser.add_argument("--max-steps", type=int, default=None,
                         help="steps per episode (default: the config's or PPO run's, else 1000)")
     parser.add_argument("--episodes", type=int, default=1, help="episodes, one after the other (default 1)")

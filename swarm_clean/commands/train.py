@@ -7,8 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from swarm_clean.arena import arena_changes
-from swarm_clean.runs import UPDATE_HELP, RunDir, TrainConfig, parse_update
+from swarm_clean.commands._args import add_arena_arguments, arena_changes
+from swarm_clean.config import UPDATE_HELP, TrainConfig, parse_update
+from swarm_clean.runs import RunDir
 
 
 def resolve_config(args) -> TrainConfig:
@@ -33,7 +34,7 @@ def resolve_config(args) -> TrainConfig:
             changes["update"] = parse_update(args.update)
         except ValueError:
             raise ValueError(f"--update={args.update!r}: use {UPDATE_HELP}") from None
-    arena = arena_changes(args.arena, args.dirt, args.obstacles)
+    arena = arena_changes(args)
     if arena:
         changes["arena"] = dataclasses.replace(config.arena, **arena)
     return dataclasses.replace(config, **changes) if changes else config
@@ -95,9 +96,7 @@ def register(subparsers) -> None:
                     "flags override the config.")
     parser.add_argument("--config", help="YAML TrainConfig (see experiments/*.yaml)")
     parser.add_argument("--robots", type=int, help="number of e-pucks")
-    parser.add_argument("--arena", help="grid as ROWSxCOLS, e.g. 10x10")
-    parser.add_argument("--dirt", help="reference | all | none | a count | a fraction | tiles 'ix,iy;ix,iy'")
-    parser.add_argument("--obstacles", help="reference | none | a count | tiles 'ix,iy;ix,iy'")
+    add_arena_arguments(parser, default="the config's")
     parser.add_argument("--steps", type=int, help="env steps per episode")
     parser.add_argument("--episodes", type=int, help="episodes in the run, in total (a resumed run does what is left)")
     parser.add_argument("--update", help=f"update schedule: {UPDATE_HELP}")

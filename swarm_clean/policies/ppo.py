@@ -24,7 +24,8 @@ from stable_baselines3 import PPO
 
 from swarm_clean.adapters import FLAT_KEYS, flatten_observation
 from swarm_clean.policies.base import EnvSpec
-from swarm_clean.runs import RunDir, TrainConfig
+from swarm_clean.config import TrainConfig
+from swarm_clean.runs import RunDir
 
 
 class PPOPolicy:

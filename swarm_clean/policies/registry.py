@@ -22,9 +22,7 @@ from typing import Any, Callable
 
 from swarm_clean.policies.base import Policy
 from swarm_clean.policies.baselines import BoustrophedonPolicy, BraitenbergPolicy, GrassfirePolicy, RandomPolicy
-
-ACTION_MODES = ("discrete", "wheels")
-OBSERVATIONS = ("local", "paper")
+from swarm_clean.task import ACTION_MODES, OBSERVATIONS
 
 BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
     "random": RandomPolicy,
@@ -159,8 +157,8 @@ def team_requirements(policies: list[Any]) -> tuple[str, str | None]:
     return modes.pop(), (observations.pop() if observations else None)
 
 
-def team_defaults(spec: str) -> dict[str, Any]:
-    """make_env settings a spec implies (a PPO run's arena, robots, steps, observation, radio), else {}.
+def implied_settings(spec: str):
+    """The ``EnvSettings`` a spec implies (a PPO run's: arena, robots, steps, observation, radio), else None.
 
     For a team, the first ``ppo:`` part in robot order decides.
     """
@@ -174,9 +172,8 @@ def team_defaults(spec: str) -> dict[str, Any]:
                 config = RunDir(run_dir).load_config()
             except ValueError as error:
                 raise ValueError(f"policy {parts[robot]!r}: {error}") from None
-            return {"arena": config.arena, "n_robots": config.robots, "max_steps": config.steps,
-                    "observation": config.observation, "comm": config.comm_config()}
-    return {}
+            return config.env_settings()
+    return None
 
 
 # --- internals ------------------------------------------------------------------------------------

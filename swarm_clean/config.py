@@ -1,0 +1,292 @@
+"""What runs are made from: the environment's settings, PPO's hyper-parameters and a training config.
+
+``EnvSettings`` holds every ``make_env`` argument but the seed, parsed once where the user gives
+them (CLI flags, a YAML file, Python) and passed down; ``TrainConfig`` is a whole training run
+(one YAML file under experiments/), and gives its ``EnvSettings``. All of them are read from plain
+data with ``from_dict`` (unknown keys are a ValueError naming them) and written with ``to_dict``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from swarm_clean.arena import ArenaSpec
+from swarm_clean.comm import CommConfig
+from swarm_clean.configs import check_number, from_mapping, to_dict
+from swarm_clean.rewards import RewardConfig
+from swarm_clean.task import ACTION_MODES, OBSERVATIONS
+
+UPDATE_HELP = "'episode', 'step' or 'every:N' (N env steps, N >= 1)"
+
+
+def _comm(value) -> CommConfig | None:
+    return None if value is None else CommConfig.from_dict(value)
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """Everything ``make_env`` is built from but the seed.
+
+    ``action_mode`` / ``observation`` None: as the team's policies declare (else "discrete" /
+    "local"); see ``swarm_clean.evaluate.fit_team``.
+    """
+
+    arena: ArenaSpec = field(default_factory=ArenaSpec)
+    n_robots: int = 1
+    action_mode: str | None = None
+    observation: str | None = None
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    comm: CommConfig | None = None
+    max_steps: int = 1000
+    wheel_period: float = 0.1
+    patch_radius: int = 2
+
+    def __post_init__(self):
+        owner = "settings"
+        for name, cls in (("arena", ArenaSpec), ("reward", RewardConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{owner}.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
+        if self.comm is not None and not isinstance(self.comm, CommConfig):
+            object.__setattr__(self, "comm", _comm(self.comm))
+        if self.action_mode is not None and self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode={self.action_mode!r} is not one of {list(ACTION_MODES)}")
+        if self.observation is not None and self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation={self.observation!r} is not one of {list(OBSERVATIONS)}")
+        check_number(owner, "n_robots", self.n_robots, minimum=1, integer=True)
+        check_number(owner, "max_steps", self.max_steps, minimum=1, integer=True)
+        check_number(owner, "wheel_period", self.wheel_period, minimum=0, exclusive_minimum=True, maximum=60)
+        check_number(owner, "patch_radius", self.patch_radius, minimum=0, integer=True)
+        n_free = len(self.arena.layout().free_tiles())
+        if self.n_robots > n_free:
+            raise ValueError(f"n_robots={self.n_robots} is more than the {n_free} free tiles of the arena")
+
+    def make_env(self, seed: int | None = None, **extra):
+        """A fresh environment with these settings; ``extra`` (start_poses, motion) goes to ``make_env``."""
+        from swarm_clean.environment import make_env
+
+        return make_env(self.arena, self.n_robots, action_mode=self.action_mode or "discrete",
+                        observation=self.observation or "local", reward=self.reward, comm=self.comm,
+                        max_steps=self.max_steps, wheel_period=self.wheel_period,
+                        patch_radius=self.patch_radius, seed=seed, **extra)
+
+    def replace(self, **changes) -> "EnvSettings":
+        """A copy with ``changes``; a change that is None keeps the current value."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "EnvSettings":
+        """Settings from a mapping; an unknown key is a ValueError naming it."""
+        return from_mapping(cls, values, "settings", arena=ArenaSpec.from_dict, reward=RewardConfig.from_dict,
+                            comm=_comm)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as plain data; ``from_dict`` reads them back."""
+        return to_dict(self)
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """One robot's PPO hyper-parameters: the reference's (Table I), SB3's defaults for the rest."""
+
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    net_arch: tuple[int, ...] = (128, 128)  # hidden layers (ReLU) of the actor and of the critic
+    n_epochs: int = 10
+    batch_size: int = 64
+    gae_lambda: float = 0.95
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    normalize_advantage: bool = True
+    target_kl: float | None = None
+
+    def __post_init__(self):
+        owner = "ppo"
+        check_number(owner, "learning_rate", self.learning_rate, minimum=0, exclusive_minimum=True)
+        check_number(owner, "gamma", self.gamma, minimum=0, maximum=1)
+        check_number(owner, "clip_range", self.clip_range, minimum=0, exclusive_minimum=True)
+        check_number(owner, "ent_coef", self.ent_coef, minimum=0)
+        check_number(owner, "n_epochs", self.n_epochs, minimum=1, integer=True)
+        check_number(owner, "batch_size", self.batch_size, minimum=2, integer=True)
+        check_number(owner, "gae_lambda", self.gae_lambda, minimum=0, maximum=1)
+        check_number(owner, "vf_coef", self.vf_coef, minimum=0)
+        check_number(owner, "max_grad_norm", self.max_grad_norm, minimum=0, exclusive_minimum=True)
+        if not isinstance(self.normalize_advantage, bool):
+            raise ValueError(f"ppo.normalize_advantage must be true or false, got {self.normalize_advantage!r}")
+        if self.target_kl is not None:
+            check_number(owner, "target_kl", self.target_kl, minimum=0, exclusive_minimum=True)
+        layers = self.net_arch
+        if (not isinstance(layers, (list, tuple)) or not layers
+                or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in layers)):
+            raise ValueError(f"ppo.net_arch must be a list of positive layer widths, e.g. [128, 128], got {layers!r}")
+        object.__setattr__(self, "net_arch", tuple(layers))
+
+
+@dataclass(frozen=True)
+class EpsilonSchedule:
+    """The reference's extra epsilon-greedy exploration: epsilon = max(end, start * decay**episode).
+
+    Applied as a mixture inside each robot's policy, (1 - epsilon) * pi + epsilon * uniform, both
+    when acting and in PPO's probability ratio, so the update stays on-policy (see swarm_clean.ippo).
+    """
+
+    start: float = 0.9
+    end: float = 0.05
+    decay: float = 0.995
+
+    def __post_init__(self):
+        for name in ("start", "end", "decay"):
+            check_number("epsilon", name, getattr(self, name), minimum=0, maximum=1)
+        if self.end > self.start:
+            raise ValueError(f"epsilon.end={self.end} must not exceed epsilon.start={self.start}")
+
+    def value(self, episode: int) -> float:
+        """Epsilon during ``episode`` (1-based)."""
+        return max(self.end, self.start * self.decay ** (episode - 1))
+
+
+def parse_update(value) -> str:
+    """Normalises an update schedule ('episode', 'step', 'every:N' or {'every': N}) to its string form."""
+    if isinstance(value, Mapping) and set(value) == {"every"}:
+        value = f"every:{value['every']}"
+    if value in ("episode", "step"):
+        return value
+    if isinstance(value, str) and value.startswith("every:"):
+        try:
+            interval = int(value.split(":", 1)[1])
+        except ValueError:
+            interval = 0
+        if interval >= 1:
+            return f"every:{interval}"
+    raise ValueError(f"update={value!r} is not a schedule; use {UPDATE_HELP}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run is made from. The defaults are the reference's run 1.
+
+    ``steps`` is the episode length (env steps, one primitive per robot each); ``episodes`` the
+    run's total. ``update``: 'episode' (each learner updates once at the episode's end on all its
+    transitions), 'step' (after every action) or 'every:N' (every N steps, and at the episode's
+    end on what is left). ``comm``: the radio (a CommConfig, or its mapping in YAML), None for off.
+    ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
+    """
+
+    name: str = "reference_run1"
+    description: str = ""
+    robots: int = 1
+    arena: ArenaSpec = field(default_factory=ArenaSpec)
+    steps: int = 1000
+    episodes: int = 300
+    update: str = "episode"
+    observation: str = "local"
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    comm: CommConfig | None = None
+    epsilon: EpsilonSchedule | None = field(default_factory=EpsilonSchedule)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    seed: int = 0
+    checkpoint_every: int = 10
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name or "/" in self.name:
+            raise ValueError(f"name must be a non-empty string without '/', got {self.name!r}")
+        if not isinstance(self.description, str):
+            raise ValueError(f"description must be a string, got {self.description!r}")
+        check_number("config", "robots", self.robots, minimum=1, integer=True)
+        check_number("config", "steps", self.steps, minimum=1, integer=True)
+        check_number("config", "episodes", self.episodes, minimum=1, integer=True)
+        check_number("config", "seed", self.seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
+        check_number("config", "checkpoint_every", self.checkpoint_every, minimum=1, integer=True)
+        object.__setattr__(self, "update", parse_update(self.update))
+        for name, cls in (("arena", ArenaSpec), ("reward", RewardConfig), ("ppo", PPOConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
+        if self.epsilon is not None and not isinstance(self.epsilon, EpsilonSchedule):
+            raise ValueError(f"epsilon must be an EpsilonSchedule or None, got {self.epsilon!r}")
+        if self.comm is not None and not isinstance(self.comm, CommConfig):
+            object.__setattr__(self, "comm", _comm(self.comm))
+        self.env_settings()  # checks the observation and that the robots fit the arena
+
+    @property
+    def update_interval(self) -> int | None:
+        """Env steps between updates inside an episode; None for once per episode."""
+        if self.update == "episode":
+            return None
+        if self.update == "step":
+            return 1
+        return int(self.update.split(":")[1])
+
+    def episode_seed(self, episode: int) -> int:
+        """The env seed of ``episode`` (1-based): fixed by the run's seed, so a resumed run replays it."""
+        return int(np.random.SeedSequence([self.seed, episode]).generate_state(1)[0])
+
+    def env_settings(self) -> EnvSettings:
+        """The settings of the env this config trains on (discrete actions)."""
+        return EnvSettings(arena=self.arena, n_robots=self.robots, action_mode="discrete",
+                           observation=self.observation, reward=self.reward, comm=self.comm,
+                           max_steps=self.steps)
+
+    def make_env(self, seed: int | None = None, **overrides):
+        """The multi-robot env this config trains on; ``overrides`` replace EnvSettings fields
+        (e.g. ``max_steps``) or go to ``make_env`` (``start_poses``, ``motion``)."""
+        names = {f.name for f in dataclasses.fields(EnvSettings)}
+        settings = dataclasses.replace(self.env_settings(), **{k: v for k, v in overrides.items() if k in names})
+        return settings.make_env(seed=seed, **{k: v for k, v in overrides.items() if k not in names})
+
+    def scaled(self, factor: float) -> "TrainConfig":
+        """A quick-look copy: episodes, steps, the update interval and checkpoint_every times ``factor``.
+
+        Epsilon decays per episode, so its decay is raised to 1/factor: the scaled run explores as
+        the full run does over the same share of its episodes.
+        """
+        check_number("scale", "factor", factor, minimum=0, exclusive_minimum=True, maximum=1000)
+        update = self.update
+        if self.update_interval not in (None, 1):
+            update = f"every:{max(1, round(self.update_interval * factor))}"
+        epsilon = self.epsilon
+        if epsilon is not None:
+            epsilon = dataclasses.replace(epsilon, decay=epsilon.decay ** (1.0 / factor))
+        return dataclasses.replace(self, episodes=max(1, round(self.episodes * factor)),
+                                   steps=max(1, round(self.steps * factor)), update=update, epsilon=epsilon,
+                                   checkpoint_every=max(1, round(self.checkpoint_every * factor)))
+
+    # --- (de)serialisation ------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "TrainConfig":
+        """Builds a config from a mapping (e.g. parsed YAML); an unknown key or bad value is a ValueError naming it."""
+        return from_mapping(
+            cls, values, "config", arena=ArenaSpec.from_dict, reward=RewardConfig.from_dict, comm=_comm,
+            ppo=lambda v: from_mapping(PPOConfig, v, "ppo"),
+            epsilon=lambda v: None if v is None else from_mapping(EpsilonSchedule, v, "epsilon"))
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike) -> "TrainConfig":
+        """Loads a YAML config file; errors name the file and the key."""
+        path = Path(path)
+        if path.is_dir():
+            raise ValueError(f"config file {path} is a folder; give the YAML file inside it (e.g. {path}/config.yaml)")
+        if not path.is_file():
+            raise ValueError(f"config file {path} does not exist")
+        try:
+            values = yaml.safe_load(path.read_text()) or {}
+            return cls.from_dict(values)
+        except yaml.YAMLError as error:
+            raise ValueError(f"{path}: not valid YAML: {error}") from None
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"{path}: {error}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The config as plain data (YAML friendly); ``from_dict`` reads it back."""
+        return to_dict(self)
+
+    def to_yaml(self) -> str:
+        """The config as YAML text."""
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
