@@ -22,6 +22,7 @@ from swarm_clean.comm import CommConfig
 from swarm_clean.configs import check_number, from_mapping, to_dict
 from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS
+from swarm_clean.tilemaps import PERCEPTION
 
 UPDATE_HELP = "'episode', 'step' or 'every:N' (N env steps, N >= 1)"
 
@@ -47,6 +48,8 @@ class EnvSettings:
     max_steps: int = 1000
     wheel_period: float = 0.1
     patch_radius: int = 2
+    perception: str = "cross"
+    compass: bool = False
 
     def __post_init__(self):
         owner = "settings"
@@ -63,6 +66,10 @@ class EnvSettings:
         check_number(owner, "max_steps", self.max_steps, minimum=1, integer=True)
         check_number(owner, "wheel_period", self.wheel_period, minimum=0, exclusive_minimum=True, maximum=60)
         check_number(owner, "patch_radius", self.patch_radius, minimum=0, integer=True)
+        if self.perception not in PERCEPTION:
+            raise ValueError(f"perception={self.perception!r} is not one of {list(PERCEPTION)}")
+        if not isinstance(self.compass, bool):
+            raise ValueError(f"compass must be true or false, got {self.compass!r}")
         n_free = len(self.arena.layout().free_tiles())
         if self.n_robots > n_free:
             raise ValueError(f"n_robots={self.n_robots} is more than the {n_free} free tiles of the arena")
@@ -74,7 +81,8 @@ class EnvSettings:
         return make_env(self.arena, self.n_robots, action_mode=self.action_mode or "discrete",
                         observation=self.observation or "local", reward=self.reward, comm=self.comm,
                         max_steps=self.max_steps, wheel_period=self.wheel_period,
-                        patch_radius=self.patch_radius, seed=seed, **extra)
+                        patch_radius=self.patch_radius, perception=self.perception, compass=self.compass,
+                        seed=seed, **extra)
 
     def replace(self, **changes) -> "EnvSettings":
         """A copy with ``changes``; a change that is None keeps the current value."""
@@ -177,6 +185,8 @@ class TrainConfig:
     run's total. ``update``: 'episode' (each learner updates once at the episode's end on all its
     transitions), 'step' (after every action) or 'every:N' (every N steps, and at the episode's
     end on what is left). ``comm``: the radio (a CommConfig, or its mapping in YAML), None for off.
+    ``perception``: "cross" or "tile" (see ``swarm_clean.tilemaps``); ``compass``: add the
+    ``nearest_target`` observation (``swarm_clean.compass``).
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
     """
 
@@ -190,6 +200,8 @@ class TrainConfig:
     observation: str = "local"
     reward: RewardConfig = field(default_factory=RewardConfig)
     comm: CommConfig | None = None
+    perception: str = "cross"
+    compass: bool = False
     epsilon: EpsilonSchedule | None = field(default_factory=EpsilonSchedule)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
@@ -232,7 +244,7 @@ class TrainConfig:
         """The settings of the env this config trains on (discrete actions)."""
         return EnvSettings(arena=self.arena, n_robots=self.robots, action_mode="discrete",
                            observation=self.observation, reward=self.reward, comm=self.comm,
-                           max_steps=self.steps)
+                           max_steps=self.steps, perception=self.perception, compass=self.compass)
 
     def make_env(self, seed: int | None = None, **overrides):
         """The multi-robot env this config trains on; ``overrides`` replace EnvSettings fields
