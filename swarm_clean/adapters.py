@@ -29,6 +29,17 @@ def flatten_observation(observation: dict) -> np.ndarray:
     return np.concatenate(parts)
 
 
+def observation_layout(observation_spec) -> list[tuple[str, tuple[int, ...], int]]:
+    """(key, shape, offset) of each entry of ``flatten_observation``'s vector, in order, for one robot's spec dict."""
+    layout, offset = [], 0
+    for key in FLAT_KEYS:
+        if key in observation_spec:
+            shape = tuple(int(n) for n in observation_spec[key].shape)
+            layout.append((key, shape, offset))
+            offset += int(np.prod(shape))
+    return layout
+
+
 def flat_observation_space(env) -> spaces.Box:
     """The Box space of ``flatten_observation`` vectors for one robot of ``env``."""
     spec = env.observation_spec()[0]

@@ -99,9 +99,38 @@ class EnvSettings:
         return to_dict(self)
 
 
+POLICY_TYPES = ("mlp", "cnn", "relational")
+
+
+@dataclass(frozen=True)
+class RelationalConfig:
+    """The attention part of ``ppo.policy: relational``: MHDPA blocks over the patch's entities.
+
+    ``width`` is every entity's size (and the pooled output's); it must divide into ``heads``.
+    """
+
+    blocks: int = 2
+    heads: int = 2
+    width: int = 64
+
+    def __post_init__(self):
+        owner = "ppo.relational"
+        check_number(owner, "blocks", self.blocks, minimum=1, maximum=4, integer=True)
+        check_number(owner, "heads", self.heads, minimum=1, integer=True)
+        check_number(owner, "width", self.width, minimum=1, integer=True)
+        if self.width % self.heads:
+            raise ValueError(f"ppo.relational.width={self.width} must be a multiple of heads={self.heads}")
+
+
 @dataclass(frozen=True)
 class PPOConfig:
-    """One robot's PPO hyper-parameters: the reference's (Table I), SB3's defaults for the rest."""
+    """One robot's PPO hyper-parameters: the reference's (Table I), SB3's defaults for the rest.
+
+    ``policy``: the network before the actor and critic layers (``net_arch``): "mlp" (the
+    flat observation, the reference), "cnn" (a CNN over the map patch plus the robot's scalar
+    inputs) or "relational" (the CNN's cells as entities for ``relational``'s attention blocks);
+    see ``swarm_clean.networks``. ``conv_channels``: the CNN's 3 x 3 layers.
+    """
 
     learning_rate: float = 3e-4
     gamma: float = 0.99
@@ -115,9 +144,22 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
     target_kl: float | None = None
+    policy: str = "mlp"
+    conv_channels: tuple[int, ...] = (16, 32)
+    relational: RelationalConfig = field(default_factory=RelationalConfig)
 
     def __post_init__(self):
         owner = "ppo"
+        if self.policy not in POLICY_TYPES:
+            raise ValueError(f"ppo.policy={self.policy!r} is not one of {list(POLICY_TYPES)}")
+        channels = self.conv_channels
+        if (not isinstance(channels, (list, tuple)) or not channels
+                or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in channels)):
+            raise ValueError(f"ppo.conv_channels must be a list of positive channel counts, e.g. [16, 32], "
+                             f"got {channels!r}")
+        object.__setattr__(self, "conv_channels", tuple(channels))
+        if not isinstance(self.relational, RelationalConfig):
+            object.__setattr__(self, "relational", from_mapping(RelationalConfig, self.relational, "ppo.relational"))
         check_number(owner, "learning_rate", self.learning_rate, minimum=0, exclusive_minimum=True)
         check_number(owner, "gamma", self.gamma, minimum=0, maximum=1)
         check_number(owner, "clip_range", self.clip_range, minimum=0, exclusive_minimum=True)
@@ -226,6 +268,9 @@ class TrainConfig:
         if self.comm is not None and not isinstance(self.comm, CommConfig):
             object.__setattr__(self, "comm", _comm(self.comm))
         self.env_settings()  # checks the observation and that the robots fit the arena
+        if self.ppo.policy != "mlp" and self.observation != "local":
+            raise ValueError(f"ppo.policy={self.ppo.policy!r} reads the robot's map patch, which only "
+                             f"observation 'local' gives (got {self.observation!r}); use ppo.policy 'mlp'")
 
     @property
     def update_interval(self) -> int | None:

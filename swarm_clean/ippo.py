@@ -37,13 +37,14 @@ from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
-from swarm_clean.adapters import flat_observation_space, flatten_observation, robot_action_space
+from swarm_clean import networks
+from swarm_clean.adapters import flat_observation_space, flatten_observation, observation_layout, robot_action_space
 from swarm_clean.config import PPOConfig, TrainConfig
 from swarm_clean.runs import RunDir, episode_rows, plot_run, summarize
 
 
 class MixturePolicy(ActorCriticPolicy):
-    """SB3's MLP actor-critic whose action distribution is (1 - epsilon) * pi + epsilon * uniform."""
+    """SB3's actor-critic (extractor: swarm_clean.networks); actions from (1 - epsilon) * pi + epsilon * uniform."""
 
     epsilon: float = 0.0
 
@@ -80,10 +81,13 @@ class RobotLearner:
 
     @classmethod
     def create(cls, observation_space: gymnasium.Space, action_space: gymnasium.Space,
-               ppo: PPOConfig) -> "RobotLearner":
-        """A fresh learner (weights drawn from torch's global generator)."""
-        policy_kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)),
-                             activation_fn=torch.nn.ReLU)
+               ppo: PPOConfig, layout=None) -> "RobotLearner":
+        """A fresh learner (weights drawn from torch's global generator).
+
+        ``layout``: the observation layout (``adapters.observation_layout``), which the "cnn" and
+        "relational" policies split the flat observation with.
+        """
+        policy_kwargs = networks.policy_kwargs(ppo, layout)
         with warnings.catch_warnings():
             # n_steps only sizes SB3's own buffer, which is replaced by one per update.
             warnings.filterwarnings("ignore", message=".*mini-batch size.*")
@@ -232,7 +236,8 @@ def create_learners(config: TrainConfig) -> list[RobotLearner]:
     """One fresh learner per robot, for the spaces of the env ``config`` describes."""
     env = config.make_env(seed=0)
     observation_space, action_space = flat_observation_space(env), robot_action_space(env)
-    return [RobotLearner.create(observation_space, action_space, config.ppo) for _ in range(config.robots)]
+    layout = observation_layout(env.observation_spec()[0])
+    return [RobotLearner.create(observation_space, action_space, config.ppo, layout) for _ in range(config.robots)]
 
 
 def _save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> Path:

@@ -118,7 +118,25 @@ def film_first_episode(spec: str, settings: EnvSettings, args) -> None:
 
 
 def run(args) -> int:
-    return run_evaluation(args, args.policy)
+    if args.attention and Path(args.attention).suffix != ".npz":
+        raise ValueError(f"--attention={args.attention!r} must end in .npz")
+    # Recorded first so that a team without attention fails before the evaluation runs.
+    record = record_attention(args.policy[0], settings_from_args(args, args.policy), args) if args.attention else None
+    status = run_evaluation(args, args.policy)
+    if record is not None:
+        from swarm_clean import attention
+
+        npz = attention.save(record, args.attention)
+        png = attention.plot(record, npz.with_suffix(".png"))
+        print(f"wrote {npz} ({len(record['tiles'])} steps of attention weights) and {png}")
+    return status
+
+
+def record_attention(spec: str, settings: EnvSettings, args) -> dict:
+    """The attention weights of ``spec``'s first evaluation episode (see ``swarm_clean.attention``)."""
+    from swarm_clean import attention
+
+    return attention.record_episode(spec, settings, seed=args.seed, deterministic=args.deterministic)
 
 
 def register(subparsers) -> None:
@@ -126,4 +144,7 @@ def register(subparsers) -> None:
     parser.add_argument("--policy", action="append", required=True, metavar="SPEC",
                         help=POLICY_HELP + "; repeat to compare several on the same seeds")
     add_evaluation_arguments(parser)
+    parser.add_argument("--attention", metavar="OUT.npz",
+                        help="also keep the first policy's attention weights (ppo.policy relational) over its "
+                             "first episode, and draw them over the floor in OUT.png")
     parser.set_defaults(run=run)
