@@ -203,6 +203,43 @@ class EpsilonSchedule:
         return max(self.end, self.start * self.decay ** (episode - 1))
 
 
+EXPERTS = ("grassfire", "boustrophedon")
+SHARING = ("independent", "shared")
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """PRIMAL-style imitation: in some episodes a planner drives and every actor clones its actions.
+
+    The first ``episodes`` episodes are imitation episodes; after them each episode is one with
+    probability ``mix`` (drawn from the run's seed and the episode number). In an imitation episode
+    ``expert`` ("grassfire" or "boustrophedon") drives every robot; afterwards each network adds
+    its robots' (observation, expert action) pairs to its memory of the latest ``memory`` pairs and
+    takes ``epochs`` passes of cross-entropy minibatch steps over it, with PPO's optimiser, batch
+    size and gradient clipping (see ``swarm_clean.imitation``). The critic is not trained on them.
+    """
+
+    expert: str = "grassfire"
+    episodes: int = 10
+    mix: float = 0.0
+    epochs: int = 4
+    memory: int = 4096
+
+    def __post_init__(self):
+        if self.expert not in EXPERTS:
+            raise ValueError(f"imitation.expert={self.expert!r} is not one of {list(EXPERTS)}")
+        check_number("imitation", "episodes", self.episodes, minimum=0, integer=True)
+        check_number("imitation", "mix", self.mix, minimum=0, maximum=1)
+        check_number("imitation", "epochs", self.epochs, minimum=1, integer=True)
+        check_number("imitation", "memory", self.memory, minimum=1, integer=True)
+
+    def is_imitation_episode(self, episode: int, seed: int) -> bool:
+        """Whether ``episode`` (1-based) of a run seeded ``seed`` is driven by the expert."""
+        if episode <= self.episodes:
+            return True
+        return self.mix > 0 and np.random.default_rng([seed, episode, 0x1417]).random() < self.mix
+
+
 def parse_update(value) -> str:
     """Normalises an update schedule ('episode', 'step', 'every:N' or {'every': N}) to its string form."""
     if isinstance(value, Mapping) and set(value) == {"every"}:
@@ -230,6 +267,9 @@ class TrainConfig:
     ``perception``: "cross" or "tile" (see ``swarm_clean.tilemaps``); ``compass``: add the
     ``nearest_target`` observation (``swarm_clean.compass``).
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
+    ``sharing``: "independent" (one network and optimiser per robot, the reference) or "shared"
+    (one for the whole team, each robot acting on its own observation). ``imitation``: an
+    ``ImitationConfig`` (or its mapping) for expert-driven behaviour-cloning episodes, None for off.
     """
 
     name: str = "reference_run1"
@@ -248,6 +288,8 @@ class TrainConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
     checkpoint_every: int = 10
+    sharing: str = "independent"
+    imitation: ImitationConfig | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -267,6 +309,13 @@ class TrainConfig:
             raise ValueError(f"epsilon must be an EpsilonSchedule or None, got {self.epsilon!r}")
         if self.comm is not None and not isinstance(self.comm, CommConfig):
             object.__setattr__(self, "comm", _comm(self.comm))
+        if self.sharing not in SHARING:
+            raise ValueError(f"sharing={self.sharing!r} is not one of {list(SHARING)}")
+        if self.imitation is not None and not isinstance(self.imitation, ImitationConfig):
+            object.__setattr__(self, "imitation", from_mapping(ImitationConfig, self.imitation, "imitation"))
+        if self.imitation is not None and self.observation != "local":
+            raise ValueError(f"imitation's experts plan on the private map, which only observation 'local' gives "
+                             f"(got {self.observation!r})")
         self.env_settings()  # checks the observation and that the robots fit the arena
         if self.ppo.policy != "mlp" and self.observation != "local":
             raise ValueError(f"ppo.policy={self.ppo.policy!r} reads the robot's map patch, which only "
