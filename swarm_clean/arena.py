@@ -1,7 +1,8 @@
 """Tile arenas: the spec a user writes, the layout it resolves to, and the MJCF it generates.
 
 Tiles are ``(ix, iy)`` with ix along +x (``cols`` of them) and iy along +y (``rows``), (0, 0) at the
-(-x, -y) corner; the floor is centred on the world origin.
+(-x, -y) corner; the floor is centred on the world origin. A spec is either a rectangle with
+dirt and obstacle rules, or a room drawn as text (``ArenaSpec.from_map``, see ``floorplan``).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 from dm_control import mjcf
 
 from swarm_clean import epuck
+from swarm_clean.floorplan import FloorPlan, base_heading, merged_rectangles, parse_map
 
 Tile = tuple[int, int]
 TileSpec = Union[str, int, float, Sequence[Sequence[int]]]
@@ -49,6 +51,8 @@ class ArenaSpec:
     ``"reference"`` (the reference rule: 32 dirty tiles on 10 x 10), ``"all"`` or ``"none"``.
     ``obstacles``: a list of tiles, a count, ``"reference"`` or ``"none"``.
     Random choices use ``seed`` (0 when None), so a spec always gives the same floor.
+    ``map``: a room drawn as text (see ``from_map``); with it, rows, cols, dirt and obstacles
+    are read from the map.
     """
 
     rows: int = 10
@@ -57,8 +61,11 @@ class ArenaSpec:
     dirt: TileSpec = "reference"
     obstacles: TileSpec = "reference"
     seed: int | None = None
+    map: str | None = None
 
     def __post_init__(self):
+        if self.map is not None:
+            self._take_map()
         for name in ("rows", "cols"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
@@ -72,6 +79,34 @@ class ArenaSpec:
         if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))):
             raise ValueError(f"ArenaSpec.seed must be an integer or None, got {self.seed!r}")
         self.layout()  # validates dirt and obstacles
+
+    @classmethod
+    def from_map(cls, text: str, tile_size: float = 0.2, *, require_base: bool = False) -> "ArenaSpec":
+        """A room drawn as text, one character per tile (``floorplan``: '.', 'd', 'B', '#', 'o', space).
+
+        Bad maps (unknown characters, a base off the room's edge, unreachable dirt, floor open to
+        the outside, no base with ``require_base``) are ValueErrors naming the row and column.
+        """
+        spec = cls(tile_size=tile_size, map=text)
+        if require_base and not spec._plan.bases:
+            raise ValueError(f"map has no charging base: put a 'B' on a floor tile by a wall "
+                             f"(rows 1..{spec.rows}, columns 1..{spec.cols})")
+        return spec
+
+    def _take_map(self) -> None:
+        """Reads rows, cols, dirt and obstacles from ``map``; fields given apart must agree with it."""
+        plan = parse_map(self.map)
+        derived = dict(rows=plan.rows, cols=plan.cols, dirt=sorted(plan.dirt), obstacles=sorted(plan.obstacles))
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        for name, value in derived.items():
+            given = getattr(self, name)
+            same = given == value or (isinstance(value, list) and isinstance(given, (list, tuple))
+                                      and {tuple(t) for t in given} == set(value))
+            if given != defaults[name] and not same:
+                raise ValueError(f"ArenaSpec.{name}={given!r} disagrees with the map; with map= the {name} "
+                                 "come from the map: leave the field out")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_plan", plan)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> "ArenaSpec":
@@ -89,6 +124,8 @@ class ArenaSpec:
     def to_dict(self) -> dict[str, Any]:
         """The spec as plain data (YAML/JSON friendly)."""
         out = dataclasses.asdict(self)
+        if out["map"] is None:
+            del out["map"]
         for key in ("dirt", "obstacles"):
             if not isinstance(out[key], (str, int, float)):
                 out[key] = [list(map(int, t)) for t in out[key]]
@@ -96,6 +133,10 @@ class ArenaSpec:
 
     def layout(self) -> "ArenaLayout":
         """Resolves the spec into concrete tiles (validated)."""
+        if self.map is not None:
+            plan: FloorPlan = self._plan
+            return ArenaLayout(self, plan.obstacles, plan.dirt, walls=plan.walls, outside=plan.outside,
+                               bases=plan.bases)
         rng = np.random.RandomState(0 if self.seed is None else self.seed)
         all_tiles = [(ix, iy) for ix in range(self.cols) for iy in range(self.rows)]
         obstacles = self._resolve("obstacles", self.obstacles, all_tiles, rng, exclude=set())
@@ -166,11 +207,24 @@ class ArenaSpec:
 
 @dataclass(frozen=True)
 class ArenaLayout:
-    """A resolved arena: which tiles are obstacles and which start dirty, plus tile geometry."""
+    """A resolved arena: which tiles are obstacles, walls or outside, which start dirty, the bases.
+
+    ``obstacles`` are the low boxes; ``walls`` the full-height wall tiles and ``outside`` the
+    tiles beyond the room (maps only). No robot stands on any of the three: ``blocked``.
+    ``bases`` are the charging-base tiles, in the map's reading order.
+    """
 
     spec: ArenaSpec
     obstacles: frozenset = field(default_factory=frozenset)
     dirt: frozenset = field(default_factory=frozenset)
+    walls: frozenset = field(default_factory=frozenset)
+    outside: frozenset = field(default_factory=frozenset)
+    bases: tuple = ()
+
+    @property
+    def blocked(self) -> frozenset:
+        """Tiles no robot can stand on: obstacles, walls and outside."""
+        return self.obstacles | self.walls | self.outside
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -184,15 +238,30 @@ class ArenaLayout:
 
     def free_tiles(self) -> list[Tile]:
         """Tiles a robot may stand on, in (ix, iy) order."""
+        blocked = self.blocked
         return [(ix, iy) for ix in range(self.spec.cols) for iy in range(self.spec.rows)
-                if (ix, iy) not in self.obstacles]
+                if (ix, iy) not in blocked]
 
     def obstacle_mask(self) -> np.ndarray:
-        """Bool array [ix, iy], True on obstacle tiles."""
+        """Bool array [ix, iy], True where no robot can stand (obstacles, walls, outside)."""
         mask = np.zeros(self.shape, dtype=bool)
-        for t in self.obstacles:
+        for t in self.blocked:
             mask[t] = True
         return mask
+
+    def wall_mask(self) -> np.ndarray:
+        """Bool array [ix, iy], True on full-height wall tiles."""
+        mask = np.zeros(self.shape, dtype=bool)
+        for t in self.walls:
+            mask[t] = True
+        return mask
+
+    def base_heading(self, tile: Tile) -> int:
+        """Heading (degrees, a multiple of 90) from base ``tile``'s wall into the room."""
+        heading = base_heading(tile, ~self.obstacle_mask())
+        if heading is None:
+            raise ValueError(f"tile {tile} is not on the room's edge with floor in front")
+        return heading
 
     def dirt_mask(self) -> np.ndarray:
         """Bool array [ix, iy], True on tiles dirty at the start of an episode."""
@@ -260,6 +329,7 @@ def build_mjcf(layout: ArenaLayout, n_robots: int = 0, *, tile_geoms: bool = Fal
         x, y = layout.tile_center(ix, iy)
         wb.add("geom", name=f"obstacle_{ix}_{iy}", type="box", pos=(x, y, OBSTACLE_HEIGHT / 2),
                size=(ts / 2, ts / 2, OBSTACLE_HEIGHT / 2), material="obstacle", contype=0, conaffinity=2)
+    _add_map_geoms(wb, layout)
     if tile_geoms:
         dirt = layout.dirt_mask()
         for ix in range(spec.cols):
@@ -284,6 +354,32 @@ def build_mjcf(layout: ArenaLayout, n_robots: int = 0, *, tile_geoms: bool = Fal
         frame.pos = (x, y, 0.0)
         frame.add("freejoint", name="root")
     return root
+
+
+def _add_map_geoms(worldbody, layout: ArenaLayout) -> None:
+    """Walls as merged full-height boxes; outside and base tiles as flat visual-only boxes."""
+    ts = layout.spec.tile_size
+    w, h = layout.size
+
+    def box(ix0, iy0, ix1, iy1, z_half):
+        centre = ((ix0 + ix1) * ts / 2 - w / 2, (iy0 + iy1) * ts / 2 - h / 2, z_half)
+        return centre, ((ix1 - ix0) * ts / 2, (iy1 - iy0) * ts / 2, z_half)
+
+    for k, rect in enumerate(merged_rectangles(layout.wall_mask())):
+        pos, size = box(*rect, WALL_HEIGHT / 2)
+        worldbody.add("geom", name=f"wall_map_{k}", type="box", pos=pos, size=size, material="wall",
+                      contype=0, conaffinity=2)
+    outside = np.zeros(layout.shape, dtype=bool)
+    for t in layout.outside:
+        outside[t] = True
+    for k, rect in enumerate(merged_rectangles(outside)):
+        pos, size = box(*rect, 0.001)
+        worldbody.add("geom", name=f"outside_{k}", type="box", pos=pos, size=size, rgba=(0.25, 0.25, 0.28, 1),
+                      contype=0, conaffinity=0)
+    for k, (ix, iy) in enumerate(layout.bases):
+        pos, size = box(ix, iy, ix + 1, iy + 1, 0.001)
+        worldbody.add("geom", name=f"base_{k}", type="box", pos=pos, size=(size[0] * 0.9, size[1] * 0.9, size[2]),
+                      rgba=(0.95, 0.85, 0.2, 1), contype=0, conaffinity=0)
 
 
 def parse_tiles_arg(value: str, name: str) -> TileSpec:

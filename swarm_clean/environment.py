@@ -69,8 +69,8 @@ def _validate_start_poses(start_poses, layout, n_robots):
         if not layout.in_grid(int(ix), int(iy)):
             raise ValueError(f"start_poses tile ({ix}, {iy}) lies outside the "
                              f"{layout.spec.cols}x{layout.spec.rows} grid")
-        if (ix, iy) in layout.obstacles:
-            raise ValueError(f"start_poses tile ({ix}, {iy}) is an obstacle tile")
+        if (ix, iy) in layout.blocked:
+            raise ValueError(f"start_poses tile ({ix}, {iy}) is an obstacle, wall or outside tile")
         if (ix, iy) in seen:
             raise ValueError(f"start_poses puts two robots on tile ({ix}, {iy})")
         if heading % 90 != 0:
