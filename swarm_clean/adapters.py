@@ -2,7 +2,7 @@
 
 Both wrap ``make_env`` unchanged. Observations are flattened to float32 vectors by
 ``flatten_observation``: position (m), heading, IR and the local map patch, scaled to about
-[-1, 1]. The integer tile repeats the position and the private map grows with the arena, so both
+[-1, 1], and with a battery or LiDAR on, the battery, the base offset, docked and the beams. The integer tile repeats the position and the private map grows with the arena, so both
 are left out; the patch carries what the robot knows around it.
 """
 
@@ -18,8 +18,9 @@ from pettingzoo import ParallelEnv
 from swarm_clean import epuck
 from swarm_clean.environment import make_env
 
-FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map")
-_SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0}
+FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map", "battery", "base", "docked", "lidar")
+# LiDAR and base distances are metres within a room of a few metres: halved, they stay near [0, 1].
+_SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0, "base": 0.5, "lidar": 0.5}
 
 
 def flatten_observation(observation: dict) -> np.ndarray:

@@ -15,8 +15,9 @@ Range is in tiles: the Euclidean distance between the two robots' tile centres d
 tile size, as in the paper (robots at tiles (a, b) and (p, q) hear each other when
 sqrt((a-p)^2 + (b-q)^2) <= r).
 
-The merge rule. A private map holds TileState values, ordered UNKNOWN < DIRTY < CLEAN < OBSTACLE,
-and the receiver keeps, tile by tile, the larger of its own and the received value. So unknown
+The merge rule. A private map holds TileState values, ordered UNKNOWN < FREE < DIRTY < CLEAN <
+OBSTACLE (``tilemaps.MERGE_ORDER``; FREE is floor a LiDAR saw, its dirt unknown), and the
+receiver keeps, tile by tile, the larger of its own and the received value. So unknown
 tiles are filled in, obstacles are a union, and a tile that anyone saw clean is clean even if the
 receiver's own (older or newer) look said DIRTY: dirt never comes back, so a DIRTY entry can only
 be out of date. This is the paper's ``R_i(g) = min(R_i(g), R_j(g))`` on the reward map, where a

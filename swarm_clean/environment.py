@@ -83,7 +83,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, comm=None,
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
              motion: MotionConfig | None = None, wheel_period: float = 0.1,
-             patch_radius: int = 2, perception: str = "cross", features=()) -> CleaningEnvironment:
+             patch_radius: int = 2, perception: str = "cross", battery=None, lidar=None,
+             features=()) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -99,8 +100,12 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         restarts them all.
       perception: the tiles a robot perceives around its own: "cross" (its tile and the 4
         adjacent ones) or "tile" (its own tile only).
+      battery: None or a ``swarm_clean.battery.BatteryConfig`` (the arena needs a base, 'B');
+        with it and no ``start_poses``, robots start on their bases facing into the room.
+      lidar: None or a ``swarm_clean.lidar.LidarConfig``: a LiDAR ring per robot that also maps
+        what it sees into the robot's private map.
       features: extra ``swarm_clean.features.Feature`` instances (your own sensors, channels,
-        reward terms), run after the built-in ones (the radio).
+        reward terms), run after the built-in ones (LiDAR, battery, radio, in that order).
     """
     arena = ArenaSpec() if arena is None else arena
     if not isinstance(arena, ArenaSpec):
@@ -123,12 +128,24 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     n_free = len(layout.free_tiles())
     if n_robots > n_free:
         raise ValueError(f"n_robots={n_robots} is more than the {n_free} free tiles of the arena")
+    if battery is not None and start_poses is None and layout.bases:
+        from swarm_clean.battery import start_poses as base_start_poses
+
+        start_poses = base_start_poses(layout, n_robots)
     poses = _validate_start_poses(start_poses, layout, n_robots)
     extra = tuple(features)
     for feature in extra:
         if not isinstance(feature, Feature):
             raise ValueError(f"features must be swarm_clean.features.Feature instances, got {type(feature).__name__}")
     features = []
+    if lidar is not None:
+        from swarm_clean.lidar import make_lidar
+
+        features.append(make_lidar(lidar, n_robots, layout))
+    if battery is not None:
+        from swarm_clean.battery import make_battery
+
+        features.append(make_battery(battery, n_robots, layout))
     if comm is not None:
         from swarm_clean.comm import make_channel
 

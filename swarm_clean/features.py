@@ -4,12 +4,17 @@ The task runs a generic step -- start the motion, drive it, perceive, score -- a
 feature it was built with at a few fixed points, in the order the features were given:
 
 - ``episode_start(task, physics)``: the episode was reset (robots placed, maps cleared).
+- ``halted(task)``: before the motion starts: which robots' actions have no effect this step
+  (they stand still: a depleted battery). Any feature may halt a robot.
 - ``after_motion(task, physics)``: this step's motion is done, the robots have perceived the
   tiles around them; the feature updates its own state (the radio exchanges maps here).
 - ``observe(task, physics, robot)``: entries it adds to robot ``robot``'s observation, by key,
   matching ``observation_spec(task)``.
 - ``reward(task, events)``: reward components it adds, by name (those in ``components``), each an (n_robots,) array;
   they are summed into the robots' rewards and reported with the core components.
+- ``terminates(task)``: after scoring: True ends the episode now, False keeps it going past the
+  core rule (no dirt left: a vacuum must still return to its base), None has no opinion. The
+  episode ends when any feature says True, or when none says False and no dirt is left.
 - ``stats()``: its episode statistics, shown as ``stats()[name]``.
 - ``reseed(seed)``: restart its random stream from ``seed`` (``None``: fresh entropy).
 
@@ -19,7 +24,7 @@ A new capability is one module with one Feature subclass and one config dataclas
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -38,6 +43,14 @@ class Feature:
 
     def episode_start(self, task: "CleaningTask", physics: "CleaningPhysics") -> None:
         """Called after every reset of the episode."""
+
+    def halted(self, task: "CleaningTask") -> Sequence[bool] | None:
+        """(n_robots,) True for robots whose actions have no effect this step; None: no robot."""
+        return None
+
+    def terminates(self, task: "CleaningTask") -> bool | None:
+        """True: the episode ends now; False: it goes on even with no dirt left; None: no opinion."""
+        return None
 
     def after_motion(self, task: "CleaningTask", physics: "CleaningPhysics") -> None:
         """Called once per env step, after the motion and the robots' perception."""

@@ -92,6 +92,11 @@ class PrimitiveController:
             self.phase.append(_DRIVE if action == FORWARD else _TURN)
         self.elapsed = 0.0
 
+    def hold(self, robots) -> None:
+        """Ends the primitives of ``robots`` (indices) now: they stand still for the rest of the step."""
+        for i in robots:
+            self.phase[i] = _DONE
+
     @property
     def done(self) -> bool:
         """True when every robot's primitive has ended."""

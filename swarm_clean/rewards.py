@@ -21,6 +21,13 @@ class RewardConfig:
     ``out_of_bounds`` when it is blocked by the outer wall. ``stuck`` is paid every step from the
     ``stuck_steps``-th consecutive step on the same tile. ``proximity`` (0 = off) is paid in a
     step where any IR reading rose above ``proximity_threshold`` raw units.
+
+    The last five are the robot vacuum's terms (the seed's chapter 5.3), scored by the battery
+    feature (``swarm_clean.battery``) and 0 unless set (``vacuum()`` sets them): ``return_bonus``
+    x the clean fraction once a robot is back on its base with the work done or its battery low;
+    ``base_nudge`` x the tiles it came closer to its base (``base_nudge_low_battery`` when the
+    battery is critical) while it should head home; ``linger`` every step it should be home and
+    is not; ``depletion`` when its battery runs out.
     """
 
     step: float = -0.1
@@ -33,6 +40,11 @@ class RewardConfig:
     shared_tile: float = -1.0
     proximity: float = 0.0
     proximity_threshold: float = 1500.0
+    return_bonus: float = 0.0
+    base_nudge: float = 0.0
+    base_nudge_low_battery: float = 0.0
+    linger: float = 0.0
+    depletion: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -44,6 +56,14 @@ class RewardConfig:
         if not 0 < self.proximity_threshold <= 4095:
             raise ValueError(f"RewardConfig.proximity_threshold must lie in (0, 4095] raw IR units, "
                              f"got {self.proximity_threshold}")
+
+    @classmethod
+    def vacuum(cls, **changes) -> "RewardConfig":
+        """The seed's vacuum terms (+10 x clean fraction on return, +1 (+2 when critical) per tile
+        nearer the base, -0.25 per step lingering, -10 on depletion) on the reference's table."""
+        values = dict(return_bonus=10.0, base_nudge=1.0, base_nudge_low_battery=2.0, linger=-0.25, depletion=-10.0)
+        values.update(changes)
+        return cls(**values)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> "RewardConfig":

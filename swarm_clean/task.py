@@ -55,6 +55,8 @@ class CleaningTask(base.Task):
             raise ValueError(f"features must have distinct names, got {names}")
         self.maps = TileMaps(layout, n_robots, perception=perception, patch_radius=patch_radius)
         self._scoring_features = [f for f in self.features if f.components]
+        self._halting_features = [f for f in self.features if type(f).halted is not Feature.halted]
+        self._ending_features = [f for f in self.features if type(f).terminates is not Feature.terminates]
         # The reward components in reporting order: the core table's, then each feature's.
         self.components = COMPONENTS + tuple(name for f in self._scoring_features for name in f.components)
         self._controller = PrimitiveController(n_robots, motion)
@@ -103,6 +105,14 @@ class CleaningTask(base.Task):
             if speeds.shape != (self.n_robots, 2) or not np.isfinite(speeds).all():
                 raise ValueError(f"wheel actions must be a finite ({self.n_robots}, 2) array of "
                                  f"[left, right] rad/s, got shape {speeds.shape}")
+        halted = []
+        for feature in self._halting_features:
+            mask = feature.halted(self)
+            halted.extend([] if mask is None else np.flatnonzero(mask).tolist())
+        if self.action_mode == "discrete":
+            self._controller.hold(halted)
+        else:
+            speeds[halted] = 0.0
             physics.set_wheel_speeds(speeds)
 
     def run_motion(self, physics: CleaningPhysics, on_tick=None, tick_steps: int = 5) -> None:
@@ -179,8 +189,12 @@ class CleaningTask(base.Task):
         return self._reward.copy()
 
     def get_termination(self, physics: CleaningPhysics):
-        """0.0 (a terminal discount) once no dirt is left, else None."""
-        return 0.0 if not self.maps.dirty_remaining else None
+        """0.0 (a terminal discount) when a feature ends the episode, or once no dirt is left unless
+        a feature keeps it going (``Feature.terminates``); else None."""
+        votes = [f.terminates(self) for f in self._ending_features]
+        if True in votes or (False not in votes and not self.maps.dirty_remaining):
+            return 0.0
+        return None
 
     def action_spec(self, physics: CleaningPhysics):
         """Discrete: (n,) ints in 0..2. Wheels: (n, 2) rad/s within the e-puck's limit."""

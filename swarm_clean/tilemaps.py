@@ -23,12 +23,22 @@ _TIME_BITS = 32  # merge keys pack (state, learned_at + 1) into one int64
 
 
 class TileState(enum.IntEnum):
-    """What a tile is, in a robot's private map (UNKNOWN: never perceived)."""
+    """What a tile is, in a robot's private map (UNKNOWN: never perceived).
+
+    FREE: floor whose dirt the robot has not sensed (a LiDAR saw it from afar). Merges rank the
+    states UNKNOWN < FREE < DIRTY < CLEAN < OBSTACLE (``MERGE_ORDER``), not by value.
+    """
 
     UNKNOWN = 0
     DIRTY = 1
     CLEAN = 2
     OBSTACLE = 3
+    FREE = 4
+
+
+MERGE_ORDER = (TileState.UNKNOWN, TileState.FREE, TileState.DIRTY, TileState.CLEAN, TileState.OBSTACLE)
+_RANK = np.argsort(np.array(MERGE_ORDER)).astype(np.int64)  # state value -> its place in MERGE_ORDER
+_STATE = np.array(MERGE_ORDER, dtype=np.int8)  # place -> state value
 
 
 class TileMaps:
@@ -128,8 +138,8 @@ class TileMaps:
 
         ``received[r, s]`` says receiver ``r`` got sender ``s``'s map. Every receiver keeps, tile
         by tile, the larger (state, learned_at) of its own and the received entries: states are
-        ordered UNKNOWN < DIRTY < CLEAN < OBSTACLE, so unknown tiles are filled in, obstacles are
-        a union and a tile anyone saw clean is clean (dirt never comes back). Received entries
+        ordered UNKNOWN < FREE < DIRTY < CLEAN < OBSTACLE, so unknown tiles are filled in, obstacles
+        are a union and a tile anyone saw clean is clean (dirt never comes back). Received entries
         observed before step ``oldest`` are ignored.
         """
         merge_maps(self.knowledge, self.learned_at, received, oldest)
@@ -143,14 +153,14 @@ def merge_maps(knowledge: np.ndarray, learned_at: np.ndarray, received: np.ndarr
     if receivers.size == 0:
         return
     sent_time = learned_at[senders].astype(np.int64)
-    sent = (knowledge[senders].astype(np.int64) << _TIME_BITS) | (sent_time + 1)
+    sent = (_RANK[knowledge[senders]] << _TIME_BITS) | (sent_time + 1)
     if oldest is not None:
         sent[sent_time < oldest] = 0
     links = received[np.ix_(receivers, senders)][:, :, None, None]
     incoming = np.where(links, sent[None], 0).max(axis=1)
-    own = (knowledge[receivers].astype(np.int64) << _TIME_BITS) | (learned_at[receivers].astype(np.int64) + 1)
+    own = (_RANK[knowledge[receivers]] << _TIME_BITS) | (learned_at[receivers].astype(np.int64) + 1)
     merged = np.maximum(own, incoming)
-    knowledge[receivers] = merged >> _TIME_BITS
+    knowledge[receivers] = _STATE[merged >> _TIME_BITS]
     learned_at[receivers] = (merged & ((1 << _TIME_BITS) - 1)) - 1
 
 

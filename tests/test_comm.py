@@ -9,7 +9,7 @@ import swarm_clean as sc
 from swarm_clean.comm import CommConfig, make_channel
 from swarm_clean.tilemaps import TileState
 
-UNKNOWN, DIRTY, CLEAN, OBSTACLE = (int(s) for s in TileState)
+UNKNOWN, DIRTY, CLEAN, OBSTACLE = (int(s) for s in (TileState.UNKNOWN, TileState.DIRTY, TileState.CLEAN, TileState.OBSTACLE))
 
 
 def _channel(config, tiles, shape=(6, 6), seed=0):

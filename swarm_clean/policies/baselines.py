@@ -118,8 +118,9 @@ class GrassfirePolicy(_MapFollower):
         passable, tile, direction = self._passable(observation)
         knowledge = observation["private_map"]
         action = plan_first_action(passable, tile, direction, knowledge == int(TileState.DIRTY))
-        if action is None:
-            action = plan_first_action(passable, tile, direction, knowledge == int(TileState.UNKNOWN))
+        if action is None:  # then floor whose dirt it has not sensed (FREE: seen by a LiDAR)
+            unsensed = (knowledge == int(TileState.UNKNOWN)) | (knowledge == int(TileState.FREE))
+            action = plan_first_action(passable, tile, direction, unsensed)
         return self._remember(tile, direction, TURN_LEFT if action is None else action)
 
 
