@@ -11,7 +11,10 @@ Occupancy mapping (the seed's chapter 3.4.3): along each beam, tiles the robot's
 holds as UNKNOWN become ``TileState.FREE`` (floor, dirt not yet seen) up to ``margin`` before the
 reading; the tile ``margin`` beyond a reading that hit a wall or an obstacle becomes OBSTACLE
 unless the robot's own ground sensing has seen it as floor. Hits on robots mark nothing: they
-move. Entries are stamped with the env step, like perception.
+move. Entries are stamped with the env step, like perception. The tile of a hit is found by
+stepping ``margin`` from the measured point into the surface, along its normal (MuJoCo reports
+it; a real robot estimates it from neighbouring beams): a beam that clips a box's corner then
+still marks the box, not the floor beside it.
 """
 
 from __future__ import annotations
@@ -91,6 +94,7 @@ class Lidar(Feature):
         self._truth_blocked = layout.obstacle_mask()
         self.distances = np.full((n_robots, config.beams), float(config.range))
         self.hit_static = np.zeros((n_robots, config.beams), dtype=bool)
+        self.normals = np.zeros((n_robots, config.beams, 2))
 
     # --- task feature hooks --------------------------------------------------------------------
     def episode_start(self, task, physics) -> None:
@@ -135,34 +139,38 @@ class Lidar(Feature):
         return {"cells_mapped": self.cells_mapped.tolist(), "mapping_accuracy": accuracy}
 
     # --- the scan ------------------------------------------------------------------------------
-    def scan(self, physics) -> tuple[np.ndarray, np.ndarray]:
-        """(n, beams) noisy distances (m) from each robot's centre, and (n, beams) True where a wall or obstacle was hit."""
+    def scan(self, physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, beams) noisy distances (m) from each robot's centre, (n, beams) True where a wall or
+        obstacle was hit, and (n, beams, 2) the surface normals (x, y) there."""
         config = self.config
         model, data = physics.model.ptr, physics.data.ptr
         geom_body = model.geom_bodyid
         distances = np.full((self.n_robots, config.beams), float(config.range))
         static = np.zeros((self.n_robots, config.beams), dtype=bool)
+        normals = np.zeros((self.n_robots, config.beams, 2))
         geomid = np.zeros(1, dtype=np.int32)
         reach = config.range - _START
-        point, direction = np.zeros(3), np.zeros(3)
+        point, direction, normal = np.zeros(3), np.zeros(3), np.zeros(3)
         point[2] = HEIGHT
         for i, (x, y, yaw) in enumerate(physics.pose_list()):
             for k, angle in enumerate((self.angles + yaw).tolist()):
                 c, s = math.cos(angle), math.sin(angle)
                 point[0], point[1] = x + _START * c, y + _START * s
                 direction[0], direction[1] = c, s
-                found = mujoco.mj_ray(model, data, point, direction, None, 1, -1, geomid)
+                found = mujoco.mj_ray(model, data, point, direction, None, 1, -1, geomid, normal)
                 if 0.0 <= found <= reach:
                     distances[i, k] = _START + found
-                    static[i, k] = geom_body[geomid[0]] == 0  # world-body geoms: walls and obstacles
+                    if geom_body[geomid[0]] == 0:  # world-body geoms: walls and obstacles
+                        static[i, k] = True
+                        normals[i, k] = normal[0], normal[1]
         if config.noise > 0:
             hit = distances < config.range
             distances[hit] += config.noise * self.random.standard_normal(int(hit.sum()))
             np.clip(distances, 0.0, config.range, out=distances)
-        return distances, static
+        return distances, static, normals
 
     def _scan_and_map(self, task, physics) -> None:
-        self.distances, self.hit_static = self.scan(physics)
+        self.distances, self.hit_static, self.normals = self.scan(physics)
         self._knowledge = task.maps.knowledge
         if self.config.mapping:
             self._map(task, np.array(physics.pose_list()))
@@ -184,7 +192,7 @@ class Lidar(Feature):
             points = np.array([x, y]) + dirs[:, None, :] * along[..., None]  # (beams, samples, 2)
             cells = np.floor((points[open_] + half) * per_tile).astype(np.int64)
             hit = self.hit_static[i]
-            ends = np.array([x, y]) + dirs[hit] * (reach[hit] + self.margin)[:, None]
+            ends = np.array([x, y]) + dirs[hit] * reach[hit][:, None] - self.margin * self.normals[i, hit]
             hit_cells = np.floor((ends + half) * per_tile).astype(np.int64)
             own, stamp, marked = knowledge[i], learned_at[i], self.mapped[i]
             for group, new_state, overwrite in ((cells, free, (unknown,)), (hit_cells, obstacle, (unknown, free))):

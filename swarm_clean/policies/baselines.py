@@ -1,5 +1,9 @@
 """Classic controllers to compare learners against: random, Braitenberg, grassfire, boustrophedon.
 
+With a battery (``observation["battery"]``, ``["base"]``), ``GrassfireReturnPolicy`` and
+``BoustrophedonReturnPolicy`` go back to their base when their work is done or their battery
+falls to a margin computed from the way home, charge there and carry on.
+
 Grassfire and boustrophedon plan on what the robot itself knows: its tile, its heading and its
 private map (``observation["private_map"]``, filled by its own perception and, when a radio is on,
 by what it heard). Unknown tiles are assumed passable until seen.
@@ -38,15 +42,23 @@ def plan_first_action(passable: np.ndarray, tile: tuple[int, int], direction: in
       direction: the robot's heading index (see ``heading_index``).
       targets: bool [ix, iy], the tiles to reach; the robot's own tile is never a target.
     """
+    plan = plan_path(passable, tile, direction, targets)
+    return None if plan is None else plan[0]
+
+
+def plan_path(passable: np.ndarray, tile: tuple[int, int], direction: int,
+              targets: np.ndarray) -> tuple[int, int] | None:
+    """(first action, number of actions) of a shortest path to any target tile (``plan_first_action``), or None."""
     cols, rows = passable.shape
     start = (tile[0], tile[1], direction)
-    first_action = {start: None}
+    first_action = {start: (None, 0)}
     frontier = collections.deque([start])
     while frontier:
         state = frontier.popleft()
         x, y, d = state
+        action_here, length = first_action[state]
         if (x, y) != tile and targets[x, y]:
-            return first_action[state]
+            return action_here, length
         dx, dy = DIRECTIONS[d]
         successors = ((FORWARD, (x + dx, y + dy, d)), (TURN_LEFT, (x, y, (d + 1) % 4)),
                       (TURN_RIGHT, (x, y, (d - 1) % 4)))
@@ -54,7 +66,7 @@ def plan_first_action(passable: np.ndarray, tile: tuple[int, int], direction: in
             nxt = (nx, ny, nd)
             if nxt in first_action or not (0 <= nx < cols and 0 <= ny < rows) or not passable[nx, ny]:
                 continue
-            first_action[nxt] = action if first_action[state] is None else first_action[state]
+            first_action[nxt] = (action if action_here is None else action_here, length + 1)
             frontier.append(nxt)
     return None
 
@@ -116,12 +128,17 @@ class GrassfirePolicy(_MapFollower):
     def act(self, observation: dict) -> int:
         """The first action of a shortest path to the nearest believed-dirty (else unknown) tile."""
         passable, tile, direction = self._passable(observation)
+        action = self._explore(observation, passable, tile, direction)
+        return self._remember(tile, direction, TURN_LEFT if action is None else action)
+
+    def _explore(self, observation: dict, passable: np.ndarray, tile, direction: int) -> int | None:
+        """Towards the nearest believed-dirty tile, else unsensed floor; None when there is none."""
         knowledge = observation["private_map"]
         action = plan_first_action(passable, tile, direction, knowledge == int(TileState.DIRTY))
         if action is None:  # then floor whose dirt it has not sensed (FREE: seen by a LiDAR)
             unsensed = (knowledge == int(TileState.UNKNOWN)) | (knowledge == int(TileState.FREE))
             action = plan_first_action(passable, tile, direction, unsensed)
-        return self._remember(tile, direction, TURN_LEFT if action is None else action)
+        return action
 
 
 class BoustrophedonPolicy(_MapFollower):
@@ -142,6 +159,11 @@ class BoustrophedonPolicy(_MapFollower):
     def act(self, observation: dict) -> int:
         """The first action towards the next lane tile the robot has not stood on yet."""
         passable, tile, direction = self._passable(observation)
+        action = self._explore(observation, passable, tile, direction)
+        return self._remember(tile, direction, TURN_LEFT if action is None else action)
+
+    def _explore(self, observation: dict, passable: np.ndarray, tile, direction: int) -> int | None:
+        """Towards the next lane tile not yet stood on; None when the sweep is over."""
         if not self._order:
             self._order = self.sweep_order(tile)
         self._visited.add(tile)
@@ -158,9 +180,9 @@ class BoustrophedonPolicy(_MapFollower):
                 known_passable = knowledge != int(TileState.OBSTACLE)
                 action = plan_first_action(known_passable, tile, direction, targets)
             if action is not None:
-                return self._remember(tile, direction, action)
+                return action
             self._next += 1  # walled in by obstacles: skip it
-        return self._remember(tile, direction, TURN_LEFT)
+        return None
 
     def sweep_order(self, start: tuple[int, int]) -> list[tuple[int, int]]:
         """Every tile in sweep order: this robot's band of rows first, from the end nearer ``start``."""
@@ -227,3 +249,107 @@ class BraitenbergPolicy:
         forward = self.cruise * (1.0 - front)
         left, right = forward - self.turn_gain * turn, forward + self.turn_gain * turn
         return np.clip([left, right], -epuck.MAX_WHEEL_SPEED, epuck.MAX_WHEEL_SPEED)
+
+
+class _ReturnToBase:
+    """Mixin for the map planners: heads home by BFS on the private map when done or short of charge.
+
+    The margin is ``safety`` x (actions on the shortest known way home) x (the battery the robot
+    has used per step so far, measured from its own readings) + ``reserve``. Docked after a
+    low-battery return, it turns in place (charging) until full, then carries on; docked with
+    its work done it stays (the battery feature then counts it as returned). After ``patience``
+    blocked FORWARDs in a row (robots pressing into each other) it gives way: it turns, and a
+    sweep drops the lane tile it was heading for.
+    """
+
+    safety = 1.5
+    reserve = 0.05
+    full = 0.98
+    patience = 3
+
+    def __init__(self, blocked_steps: int = 12):
+        # Longer than the plain planners' 3 steps: a robot docked for good never moves off its base.
+        super().__init__(blocked_steps)
+
+    def reset(self, robot_id, env_spec) -> None:
+        """Forgets the previous episode."""
+        super().reset(robot_id, env_spec)
+        if "battery" not in env_spec.observation_spec:
+            raise ValueError(f"{type(self).__name__} needs a battery: make_env(battery=sc.BatteryConfig(), ...) "
+                             "on an arena with a base ('B')")
+        self._base = None
+        self._homing = False
+        self._done = False
+        self._last_battery = None
+        self._used, self._moving_steps = 0.0, 0
+        self._stalls = 0
+
+    def act(self, observation: dict) -> int:
+        """The next action: explore (the planner's), or the first action of the way home."""
+        last = self._last
+        passable, tile, direction = self._passable(observation)
+        stalled = last is not None and last[2] == FORWARD and last[0] == tile
+        self._stalls = self._stalls + 1 if stalled else 0
+        if self._stalls >= self.patience:
+            self._stalls = 0
+            self._give_way()
+            return self._remember(tile, direction, TURN_LEFT if (self.robot_id + self._step) % 2 else TURN_RIGHT)
+        battery, docked = float(observation["battery"][0]), bool(observation["docked"][0])
+        if self._base is None:
+            self._base = self._base_tile(observation)
+        self._meter(battery, docked)
+        home = np.zeros_like(passable)
+        home[self._base] = True
+        way = self._way(observation, passable, tile, direction, home)
+        if docked:
+            if self._done or (self._homing and battery < self.full):
+                return self._remember(tile, direction, TURN_LEFT)
+            self._homing = False
+        elif way is not None and battery < self.safety * way[1] * self._per_step() + self.reserve:
+            self._homing = True
+        if not self._homing and not self._done:
+            action = self._explore(observation, passable, tile, direction)
+            if action is not None:
+                return self._remember(tile, direction, action)
+            self._done = True
+        return self._remember(tile, direction, TURN_LEFT if way is None else way[0])
+
+    def _give_way(self) -> None:
+        """Called when the robot gives way to another; planners may drop their current goal."""
+
+    def _way(self, observation, passable, tile, direction, home) -> tuple[int, int] | None:
+        if tuple(tile) == self._base:
+            return None
+        way = plan_path(passable, tile, direction, home)
+        if way is None:  # perhaps only a passing robot is in the way: try the map alone
+            way = plan_path(observation["private_map"] != int(TileState.OBSTACLE), tile, direction, home)
+        return way
+
+    def _base_tile(self, observation) -> tuple[int, int]:
+        """The base's tile, from the robot's position and the base's offset in its frame."""
+        sin, cos = observation["heading"]
+        dx, dy = observation["base"][:2]
+        xy = observation["position"] + np.array([cos * dx - sin * dy, sin * dx + cos * dy])
+        return tuple(int(v) for v in self.env_spec.layout.tile_of(xy))
+
+    def _meter(self, battery: float, docked: bool) -> None:
+        if self._last_battery is not None and not docked and battery < self._last_battery:
+            self._used += self._last_battery - battery
+            self._moving_steps += 1
+        self._last_battery = battery
+
+    def _per_step(self) -> float:
+        """Battery used per step away from the base so far (a cautious 0.01 before the first)."""
+        return self._used / self._moving_steps if self._moving_steps else 0.01
+
+
+class GrassfireReturnPolicy(_ReturnToBase, GrassfirePolicy):
+    """Grassfire that returns to its base: ``grassfire+return``."""
+
+
+class BoustrophedonReturnPolicy(_ReturnToBase, BoustrophedonPolicy):
+    """Boustrophedon that returns to its base: ``boustrophedon+return``."""
+
+    def _give_way(self) -> None:
+        """Drops the lane tile it was heading for (another robot holds it)."""
+        self._next += 1

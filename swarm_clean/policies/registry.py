@@ -1,7 +1,8 @@
 """Policy specs: the strings ``--policy`` accepts, and the policies they load.
 
 A spec is one of
-- a built-in name: ``random``, ``braitenberg``, ``grassfire``, ``boustrophedon``;
+- a built-in name: ``random``, ``braitenberg``, ``grassfire``, ``boustrophedon``, ``grassfire+return``,
+  ``boustrophedon+return``;
 - ``module:Class`` (an importable module) or ``path/to/file.py:Class`` (any file);
 - ``ppo:RUN_DIR`` (robot i gets the run's robot i), or ``ppo:RUN_DIR@K`` (every robot gets robot K);
 - a team: ``0=ppo:runs/x,1=grassfire`` or ``0-3=grassfire,4=random``, every robot assigned once.
@@ -21,7 +22,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from swarm_clean.policies.base import Policy
-from swarm_clean.policies.baselines import BoustrophedonPolicy, BraitenbergPolicy, GrassfirePolicy, RandomPolicy
+from swarm_clean.policies.baselines import (BoustrophedonPolicy, BoustrophedonReturnPolicy, BraitenbergPolicy,
+                                            GrassfirePolicy, GrassfireReturnPolicy, RandomPolicy)
 
 ACTION_MODES = ("discrete", "wheels")
 OBSERVATIONS = ("local", "paper")
@@ -31,6 +33,8 @@ BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
     "braitenberg": BraitenbergPolicy,
     "grassfire": GrassfirePolicy,
     "boustrophedon": BoustrophedonPolicy,
+    "grassfire+return": GrassfireReturnPolicy,  # these two need a battery (make_env(battery=...))
+    "boustrophedon+return": BoustrophedonReturnPolicy,
 }
 
 _ASSIGNMENT = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?=(.*)$")
