@@ -6,6 +6,7 @@ whatever else the machine runs; on an idle machine they match wall time.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 
@@ -80,11 +81,63 @@ def bench_case(n_robots: int, arena: ArenaSpec, steps: int, seed: int = 0) -> di
     }
 
 
+def bench_vacuum(n_robots: int, steps: int, seed: int = 0, repeats: int = 3) -> dict:
+    """The vacuum on a level-4 room: env steps/s with a battery, without and with a 36-beam LiDAR (mapping on).
+
+    Both envs take the same random actions from the same state, so they simulate the same motion
+    (the LiDAR changes no physics); the battery is made large enough that nobody stops. Each
+    variant runs ``repeats`` times, alternating, and keeps its fastest run: the machine is shared.
+    ``lidar_overhead`` compares those two runs; ``lidar_share`` is measured inside the LiDAR run
+    (CPU time in the LiDAR's scans and mapping over the rest of the env's), which a loaded
+    machine disturbs less.
+    """
+    from swarm_clean import rooms
+    from swarm_clean.battery import BatteryConfig
+    from swarm_clean.lidar import Lidar, LidarConfig
+
+    class TimedLidar(Lidar):
+        """The LiDAR, adding up the CPU time of its scans and mapping."""
+
+        cpu = 0.0
+
+        def after_motion(self, task, physics):
+            start = time.process_time()
+            super().after_motion(task, physics)
+            self.cpu += time.process_time() - start
+
+    arena = rooms.generate(4, seed, bases=n_robots)
+    layout = arena.layout()
+    actions = np.random.RandomState(seed).choice(3, size=(steps, n_robots), p=[0.6, 0.2, 0.2])
+    best, share = {}, math.inf
+    for _ in range(repeats):
+        for name in ("without", "with"):
+            lidar = [TimedLidar(LidarConfig(beams=36), n_robots, layout)] if name == "with" else []
+            env = make_env(arena, n_robots, battery=BatteryConfig(capacity=1e9), features=lidar,
+                           max_steps=10**9, seed=seed)
+            env.reset()
+            if lidar:
+                lidar[0].cpu = 0.0
+            cpu = time.process_time()
+            for action in actions:
+                env.step(action)
+            elapsed = time.process_time() - cpu
+            best[name] = min(best.get(name, math.inf), elapsed)
+            if lidar:
+                share = min(share, lidar[0].cpu / (elapsed - lidar[0].cpu))
+    mapped = env.task.stats()["lidar"]
+    return {"robots": n_robots, "tiles": f"{arena.cols}x{arena.rows}", "env_steps": steps,
+            "env_steps_per_s_without_lidar": steps / best["without"], "env_steps_per_s_with_lidar": steps / best["with"],
+            "lidar_overhead": best["with"] / best["without"] - 1.0, "lidar_share": share,
+            "cells_mapped": mapped["cells_mapped"], "mapping_accuracy": mapped["mapping_accuracy"]}
+
+
 def run_benchmark(steps: int = 200, seed: int = 0) -> dict:
-    """All core cases plus the memory of one 6-robot env; figures are for one core of this machine."""
-    results = {"machine": f"{os.cpu_count()} CPU(s)", "cases": {}}
+    """All core cases, the vacuum cases and the memory of one 6-robot env; figures are for one core of this machine."""
+    results = {"machine": f"{os.cpu_count()} CPU(s)", "cases": {}, "vacuum": {}}
     for name, n, arena in CASES:
         results["cases"][name] = bench_case(n, arena, steps, seed)
+    for n in (1, 3):
+        results["vacuum"][f"{n} robot{'s' if n > 1 else ''} level 4"] = bench_vacuum(n, steps, seed)
     base = rss_mb()
     env = make_env(ArenaSpec(rows=20, cols=20), 6, seed=seed)
     env.reset()

@@ -1,9 +1,12 @@
 """A LiDAR ring on every robot, and the occupancy mapping it feeds into the robot's private map.
 
 ``beams`` rays, evenly spread over 360 degrees, beam 0 straight ahead and counter-clockwise from
-there, cast with MuJoCo's ``mj_ray`` once per env step (after the motion, not every physics
+there, cast from the robot's centre once per env step (after the motion, not every physics
 step) at ``HEIGHT`` above the floor: below the top of the 0.04 m obstacles, so the ring sees
-walls, obstacles and other robots; horizontal rays never meet the floor. A reading is the
+walls, obstacles and other robots; horizontal rays never meet the floor. Walls and obstacles
+(the arena's geom group 0) are found by MuJoCo's ``mj_multiRay``, one call per robot; other
+robots by the exact intersection of the ray with their shells' circles (the robot's own wheels
+would shadow rays cast from its centre through MuJoCo, and these are the same cylinders). A reading is the
 distance from the robot's centre to the first surface, plus Gaussian noise of ``noise`` metres
 from the feature's own seeded stream, clipped to [0, range]; nothing within range reads ``range``.
 
@@ -34,7 +37,7 @@ from swarm_clean.features import Feature
 from swarm_clean.tilemaps import TileState
 
 HEIGHT = 0.033  # m, the IR ring's height: under the obstacles' 0.04 m tops
-_START = epuck.BODY_RADIUS + 0.002  # rays start just outside the shell, so they never hit their own robot
+_ARENA_GROUP = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # walls, obstacles, floor; robots are groups 1 and 3
 
 
 @dataclass(frozen=True)
@@ -54,8 +57,9 @@ class LidarConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
                     or value < 0:
                 raise ValueError(f"LidarConfig.{name} must be a finite number >= 0 (metres), got {value!r}")
-        if not self.range > _START:
-            raise ValueError(f"LidarConfig.range must exceed the robot's radius ({_START:.3f} m), got {self.range}")
+        if not self.range > epuck.BODY_RADIUS:
+            raise ValueError(f"LidarConfig.range must exceed the robot's radius ({epuck.BODY_RADIUS} m), "
+                             f"got {self.range}")
         if not isinstance(self.mapping, (bool, np.bool_)):
             raise ValueError(f"LidarConfig.mapping must be true or false, got {self.mapping!r}")
 
@@ -92,6 +96,8 @@ class Lidar(Feature):
         # Sample points along a beam for the free cells: 4 per tile side.
         self._samples = np.arange(0.0, config.range, layout.spec.tile_size / 4)
         self._truth_blocked = layout.obstacle_mask()
+        self._beam_robot = np.repeat(np.arange(n_robots), config.beams).reshape(n_robots, config.beams)
+        self._sample_robot = np.repeat(self._beam_robot[:, :, None], self._samples.size, axis=2)
         self.distances = np.full((n_robots, config.beams), float(config.range))
         self.hit_static = np.zeros((n_robots, config.beams), dtype=bool)
         self.normals = np.zeros((n_robots, config.beams, 2))
@@ -100,7 +106,6 @@ class Lidar(Feature):
     def episode_start(self, task, physics) -> None:
         """Clears the counters; the robots take their first scan where they stand."""
         self.mapped = np.zeros((self.n_robots,) + self.layout.shape, dtype=bool)
-        self.cells_mapped = np.zeros(self.n_robots, dtype=np.int64)
         self._scan_and_map(task, physics)
 
     def after_motion(self, task, physics) -> None:
@@ -136,33 +141,42 @@ class Lidar(Feature):
                 continue
             believed = self._knowledge[i][mapped] == int(TileState.OBSTACLE)
             accuracy.append(float((believed == self._truth_blocked[mapped]).mean()))
-        return {"cells_mapped": self.cells_mapped.tolist(), "mapping_accuracy": accuracy}
+        return {"cells_mapped": self.mapped.sum(axis=(1, 2)).tolist(), "mapping_accuracy": accuracy}
 
     # --- the scan ------------------------------------------------------------------------------
     def scan(self, physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(n, beams) noisy distances (m) from each robot's centre, (n, beams) True where a wall or
         obstacle was hit, and (n, beams, 2) the surface normals (x, y) there."""
-        config = self.config
+        config, n, beams = self.config, self.n_robots, self.config.beams
         model, data = physics.model.ptr, physics.data.ptr
-        geom_body = model.geom_bodyid
-        distances = np.full((self.n_robots, config.beams), float(config.range))
-        static = np.zeros((self.n_robots, config.beams), dtype=bool)
-        normals = np.zeros((self.n_robots, config.beams, 2))
-        geomid = np.zeros(1, dtype=np.int32)
-        reach = config.range - _START
-        point, direction, normal = np.zeros(3), np.zeros(3), np.zeros(3)
-        point[2] = HEIGHT
-        for i, (x, y, yaw) in enumerate(physics.pose_list()):
-            for k, angle in enumerate((self.angles + yaw).tolist()):
-                c, s = math.cos(angle), math.sin(angle)
-                point[0], point[1] = x + _START * c, y + _START * s
-                direction[0], direction[1] = c, s
-                found = mujoco.mj_ray(model, data, point, direction, None, 1, -1, geomid, normal)
-                if 0.0 <= found <= reach:
-                    distances[i, k] = _START + found
-                    if geom_body[geomid[0]] == 0:  # world-body geoms: walls and obstacles
-                        static[i, k] = True
-                        normals[i, k] = normal[0], normal[1]
+        poses = np.array(physics.pose_list())
+        angles = self.angles[None, :] + poses[:, 2:3]
+        dirs = np.stack([np.cos(angles), np.sin(angles)], axis=2)  # (n, beams, 2)
+        vectors = np.zeros((beams, 3))
+        geomid = np.zeros(beams, dtype=np.int32)
+        found = np.zeros(beams)
+        normal3 = np.zeros((beams, 3))
+        distances = np.full((n, beams), float(config.range))
+        normals = np.zeros((n, beams, 2))
+        for i, (x, y, _) in enumerate(poses.tolist()):
+            vectors[:, :2] = dirs[i]
+            mujoco.mj_multiRay(model, data, np.array([x, y, HEIGHT]), vectors.ravel(), _ARENA_GROUP, 1, -1,
+                               geomid, found, normal3.ravel(), beams, config.range)
+            hit = (found >= 0) & (found <= config.range)
+            distances[i, hit] = found[hit]
+            normals[i] = normal3[:, :2]
+        static = distances < config.range
+        if n > 1:  # other robots' shells: circles of BODY_RADIUS around their centres
+            offsets = poses[None, :, :2] - poses[:, None, :2]  # (n, n, 2): robot j seen from robot i
+            along = np.einsum("ibk,ijk->ibj", dirs, offsets)  # (n, beams, n)
+            miss2 = (offsets ** 2).sum(axis=2)[:, None, :] - along ** 2
+            inside = epuck.BODY_RADIUS ** 2 - miss2
+            reach = np.where((inside >= 0) & (along > 0), along - np.sqrt(np.maximum(inside, 0.0)), np.inf)
+            reach[np.arange(n), :, np.arange(n)] = np.inf  # not itself
+            nearest = reach.min(axis=2)
+            robot_first = nearest < distances
+            distances = np.where(robot_first, nearest, distances)
+            static &= ~robot_first
         if config.noise > 0:
             hit = distances < config.range
             distances[hit] += config.noise * self.random.standard_normal(int(hit.sum()))
@@ -177,36 +191,32 @@ class Lidar(Feature):
 
     def _map(self, task, poses: np.ndarray) -> None:
         """Marks FREE along every beam and OBSTACLE at wall/obstacle hits, in each robot's private map."""
-        maps, step = task.maps, task.step_index
-        knowledge, learned_at = maps.knowledge, maps.learned_at
+        maps = task.maps
         cols, rows = self.layout.shape
-        half = np.array(self.layout.size) / 2
         per_tile = 1.0 / self.layout.spec.tile_size
-        unknown, free, obstacle = int(TileState.UNKNOWN), int(TileState.FREE), int(TileState.OBSTACLE)
-        for i, (x, y, yaw) in enumerate(poses):
-            angles = self.angles + yaw
-            dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (beams, 2)
-            reach = self.distances[i]
-            along = self._samples[None, :]  # (1, samples)
-            open_ = along <= (reach - self.margin)[:, None]  # (beams, samples)
-            points = np.array([x, y]) + dirs[:, None, :] * along[..., None]  # (beams, samples, 2)
-            cells = np.floor((points[open_] + half) * per_tile).astype(np.int64)
-            hit = self.hit_static[i]
-            ends = np.array([x, y]) + dirs[hit] * reach[hit][:, None] - self.margin * self.normals[i, hit]
-            hit_cells = np.floor((ends + half) * per_tile).astype(np.int64)
-            own, stamp, marked = knowledge[i], learned_at[i], self.mapped[i]
-            for group, new_state, overwrite in ((cells, free, (unknown,)), (hit_cells, obstacle, (unknown, free))):
-                inside = (group[:, 0] >= 0) & (group[:, 0] < cols) & (group[:, 1] >= 0) & (group[:, 1] < rows)
-                ix, iy = group[inside, 0], group[inside, 1]
-                change = np.isin(own[ix, iy], overwrite)
-                ix, iy = ix[change], iy[change]
-                if ix.size:
-                    own[ix, iy] = new_state
-                    stamp[ix, iy] = step
-                    fresh = ~marked[ix, iy]
-                    marked[ix, iy] = True
-                    self.cells_mapped[i] += int(np.unique(ix[fresh] * rows + iy[fresh]).size)
-
+        angles = self.angles[None, :] + poses[:, 2:3]
+        dirs = np.stack([np.cos(angles), np.sin(angles)], axis=2)  # (n, beams, 2)
+        origin = (poses[:, None, :2] + np.array(self.layout.size) / 2) * per_tile  # in tiles
+        # Free: points along each beam up to margin before its reading; hits: margin into the surface.
+        open_ = self._samples[None, None, :] <= (self.distances - self.margin)[:, :, None]  # (n, beams, samples)
+        along = origin[:, :, None, :] + dirs[:, :, None, :] * (self._samples * per_tile)[None, None, :, None]
+        hit = self.hit_static
+        ends = origin + (dirs * self.distances[:, :, None] - self.margin * self.normals) * per_tile
+        n_free = int(open_.sum())
+        tiles = np.floor(np.concatenate([along[open_], ends[hit]])).astype(np.int64)
+        robots = np.concatenate([self._sample_robot[open_], self._beam_robot[hit]])
+        inside = (tiles[:, 0] >= 0) & (tiles[:, 0] < cols) & (tiles[:, 1] >= 0) & (tiles[:, 1] < rows)
+        cells = (robots * cols + tiles[:, 0]) * rows + tiles[:, 1]
+        knowledge, learned_at, mapped = maps.knowledge.reshape(-1), maps.learned_at.reshape(-1), self.mapped.reshape(-1)
+        free_cells, hit_cells = cells[:n_free][inside[:n_free]], cells[n_free:][inside[n_free:]]
+        free_cells = free_cells[knowledge[free_cells] == int(TileState.UNKNOWN)]
+        knowledge[free_cells] = int(TileState.FREE)
+        current = knowledge[hit_cells]
+        hit_cells = hit_cells[(current == int(TileState.UNKNOWN)) | (current == int(TileState.FREE))]
+        knowledge[hit_cells] = int(TileState.OBSTACLE)
+        for changed in (free_cells, hit_cells):
+            learned_at[changed] = task.step_index
+            mapped[changed] = True
 
 def make_lidar(config: LidarConfig | Mapping[str, Any], n_robots: int, layout: ArenaLayout) -> Lidar:
     """The LiDAR ``make_env(lidar=...)`` installs; ``config`` may be a LidarConfig or its mapping."""

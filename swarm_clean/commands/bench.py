@@ -19,6 +19,14 @@ def run(args) -> int:
               f"{row['raw_sim_s_per_wall_s']:11.0f}x {row['raw_over_env']:8.2f} {row['python_share']:12.0%}")
     print("speeds are simulated seconds per CPU second of one core (x real time); 'bare mj_step' evaluates "
           "every sensor on every step, the env only once per control period")
+    print(f"{'vacuum case':20s} {'steps/s no LiDAR':>16s} {'with LiDAR':>10s} {'A/B cost':>8s} "
+          f"{'LiDAR share':>11s} {'mapping accuracy':>16s}")
+    for name, row in results["vacuum"].items():
+        accuracy = sum(row["mapping_accuracy"]) / len(row["mapping_accuracy"])
+        print(f"{name:20s} {row['env_steps_per_s_without_lidar']:16.1f} {row['env_steps_per_s_with_lidar']:10.1f} "
+              f"{row['lidar_overhead']:8.0%} {row['lidar_share']:11.0%} {accuracy:16.1%}")
+    print("vacuum: battery on, a generated level-4 room; LiDAR 36 beams with occupancy mapping. A/B cost: the "
+          "fastest run with over without; LiDAR share: its CPU time over the rest of the env's in the same run")
     print(f"memory: {results['rss_mb_process_with_6_robot_env']:.0f} MB RSS for the process with one 6-robot env "
           f"({results['rss_mb_added_by_6_robot_env']:.1f} MB for the env itself)")
     if args.json:
