@@ -5,26 +5,43 @@ from __future__ import annotations
 import dm_env
 import numpy as np
 from dm_control.rl import control
+from dm_env import specs
 
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.motion import MotionConfig
 from swarm_clean.physics import CleaningPhysics
 from swarm_clean.rewards import RewardConfig
-from swarm_clean.task import ACTION_MODES, OBSERVATIONS, CleaningTask
+from swarm_clean.task import ACTION_MODES, OBSERVATIONS, CleaningTask, radio_random
+
+# What the bound physics keeps besides its MjData (views into it); close() drops them with the data.
+_PHYSICS_VIEWS = ("_raw_model", "_raw_data", "_option", "_qpos", "_ctrl", "_sensordata")
+
+
+class ClosedEnvironmentError(RuntimeError):
+    """The environment was closed; its physics is gone."""
 
 
 class CleaningEnvironment(control.Environment):
     """A dm_env environment: every robot acts at once; one step runs one primitive per robot.
 
     Episodes end (discount 0) when no dirt is left and are truncated (discount 1) at ``max_steps``.
+    Rewards are one float per robot (``reward_spec``). ``pickle`` and ``copy.deepcopy`` copy the
+    whole current state (physics, task, random streams, radio): the copy continues the episode.
     """
 
     def __init__(self, physics: CleaningPhysics, task: CleaningTask, max_steps: int):
         super().__init__(physics, task)
         self.max_steps = max_steps
+        self.closed = False
+
+    def reset(self) -> dm_env.TimeStep:
+        """Starts an episode; returns its FIRST TimeStep."""
+        self._check_open()
+        return super().reset()
 
     def step(self, action) -> dm_env.TimeStep:
         """Runs one primitive (or one wheel period) for every robot; returns the next TimeStep."""
+        self._check_open()
         if self._reset_next_step:
             return self.reset()
         self._task.before_step(action, self._physics)
@@ -41,10 +58,76 @@ class CleaningEnvironment(control.Environment):
             return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
         return dm_env.TimeStep(dm_env.StepType.MID, reward, 1.0, observation)
 
+    def reward_spec(self) -> specs.Array:
+        """(n_robots,) float64: each robot's individual reward."""
+        return specs.Array((self._task.n_robots,), np.float64, name="reward")
+
+    def close(self) -> None:
+        """Frees the physics (MuJoCo model and data); stepping or resetting afterwards raises ClosedEnvironmentError."""
+        if self.closed:
+            return
+        self.closed = True
+        self._physics.free()
+        for name in _PHYSICS_VIEWS:
+            self._physics.__dict__.pop(name, None)
+
+    def __setstate__(self, state: dict) -> None:
+        # dm_control pickles a Physics as its MjData alone: the named accessors are bound again here.
+        self.__dict__.update(state)
+        if not self.closed:
+            self._physics.bind(self._task.layout, self._task.n_robots)
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise ClosedEnvironmentError("this environment was closed (close() frees its physics); "
+                                         "build a new one with make_env(...)")
+
     @property
     def n_robots(self) -> int:
         """Number of robots in the arena."""
         return self._task.n_robots
+
+
+class SingleAgentEnvironment(CleaningEnvironment):
+    """One robot with plain specs, for dm_env converters (Shimmy, torchrl): ``make_env(single_agent=True)``.
+
+    Observations are that robot's OrderedDict, rewards a float64 scalar, and actions an int in
+    0..2 (a ``DiscreteArray``) or its two wheel speeds, shape (2,).
+    """
+
+    def reset(self) -> dm_env.TimeStep:
+        """Starts an episode; returns its FIRST TimeStep."""
+        return self._one(super().reset())
+
+    def step(self, action) -> dm_env.TimeStep:
+        """Runs the robot's primitive (or wheel period); returns the next TimeStep."""
+        if self._reset_next_step:
+            return self.reset()
+        if self._task.action_mode == "discrete":
+            team = np.asarray(action).reshape(1)
+        else:
+            team = np.asarray(action, dtype=float).reshape(1, 2)
+        return self._one(super().step(team))
+
+    def action_spec(self):
+        """Discrete: a DiscreteArray of 3 primitives. Wheels: (2,) rad/s within the e-puck's limit."""
+        team = super().action_spec()
+        if self._task.action_mode == "discrete":
+            return specs.DiscreteArray(3, dtype=np.int64, name=team.name)
+        return specs.BoundedArray((2,), team.dtype, team.minimum, team.maximum, name=team.name)
+
+    def observation_spec(self):
+        """The robot's OrderedDict of specs."""
+        return super().observation_spec()[0]
+
+    def reward_spec(self) -> specs.Array:
+        """A float64 scalar."""
+        return specs.Array((), np.float64, name="reward")
+
+    @staticmethod
+    def _one(timestep: dm_env.TimeStep) -> dm_env.TimeStep:
+        reward = None if timestep.reward is None else np.float64(timestep.reward[0])
+        return timestep._replace(observation=timestep.observation[0], reward=reward)
 
 
 def _validate_start_poses(start_poses, layout, n_robots):
@@ -72,7 +155,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, comm=None,
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
              motion: MotionConfig | None = None, wheel_period: float = 0.1,
-             patch_radius: int = 2) -> CleaningEnvironment:
+             patch_radius: int = 2, single_agent: bool = False) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -84,7 +167,9 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         reference's normalised grid position).
       comm: None (no radio) or a ``swarm_clean.comm.CommConfig``.
       start_poses: [(ix, iy, heading_deg), ...] or None for random free tiles and headings.
-      seed: seeds every random choice (start poses, sensor noise, radio).
+      seed: seeds every random choice (start poses, sensor noise, radio); ``env.task.reseed(s)``
+        later gives the streams of ``seed=s`` again.
+      single_agent: with n_robots=1, a ``SingleAgentEnvironment``: plain dict specs, scalar reward.
     """
     arena = ArenaSpec() if arena is None else arena
     if not isinstance(arena, ArenaSpec):
@@ -105,18 +190,22 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     n_free = len(layout.free_tiles())
     if n_robots > n_free:
         raise ValueError(f"n_robots={n_robots} is more than the {n_free} free tiles of the arena")
+    if single_agent not in (True, False):
+        raise ValueError(f"single_agent must be true or false, got {single_agent!r}")
+    if single_agent and n_robots != 1:
+        raise ValueError(f"single_agent=True drives one robot; got n_robots={n_robots} "
+                         "(leave single_agent out for a team)")
     poses = _validate_start_poses(start_poses, layout, n_robots)
     random = np.random.RandomState(seed)
     channel = None
     if comm is not None:
         from swarm_clean.comm import make_channel
 
-        # The radio draws from its own stream, so turning it on leaves start poses and sensor noise as they were.
-        radio_seed = np.random.SeedSequence(None if seed is None else [seed, 1])
-        channel = make_channel(comm, n_robots, layout, np.random.RandomState(np.random.MT19937(radio_seed)))
+        channel = make_channel(comm, n_robots, layout, radio_random(seed))
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),
                         wheel_period=wheel_period, patch_radius=patch_radius, start_poses=poses,
                         channel=channel, random=random)
-    return CleaningEnvironment(physics, task, int(max_steps))
+    kind = SingleAgentEnvironment if single_agent else CleaningEnvironment
+    return kind(physics, task, int(max_steps))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import collections
 import enum
 import math
+import warnings
 
 import numpy as np
 from dm_control.rl import control
@@ -23,6 +24,11 @@ from swarm_clean.rewards import COMPONENTS, RewardConfig
 ACTION_MODES = ("discrete", "wheels")
 OBSERVATIONS = ("local", "paper")
 _NEIGHBOURS = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))  # a robot perceives its tile and these
+
+
+def radio_random(seed: int | None) -> np.random.RandomState:
+    """The radio's own stream for env seed ``seed`` (apart from the task's, so the radio leaves poses and noise as they were)."""
+    return np.random.RandomState(np.random.MT19937(np.random.SeedSequence(None if seed is None else [seed, 1])))
 
 
 class TileState(enum.IntEnum):
@@ -51,7 +57,9 @@ class CleaningTask(control.Task):
         self.patch_radius = patch_radius
         self.start_poses = start_poses
         self.channel = channel
-        self.random = random if random is not None else np.random.RandomState()
+        # dm_control's convention: ``random`` reads ``_random``, the attribute Shimmy and torchrl replace to seed.
+        self._random = random if random is not None else np.random.RandomState()
+        self._warned_clip = False
         self._controller = PrimitiveController(n_robots, motion)
         self._obstacles = layout.obstacle_mask()
         self._initial_dirt = layout.dirt_mask()
@@ -63,6 +71,17 @@ class CleaningTask(control.Task):
         # frames here). Splitting mj_step calls changes nothing in the rollout, rendered or not.
         self.on_tick = None
         self.tick_steps = 5
+
+    @property
+    def random(self) -> np.random.RandomState:
+        """The stream of start poses and IR noise (dm_control's ``Task.random``, stored in ``_random``)."""
+        return self._random
+
+    def reseed(self, seed: int | None) -> None:
+        """Rebuilds every random stream from ``seed`` as ``make_env(seed=seed)`` does: start poses, IR noise, radio."""
+        self._random = np.random.RandomState(seed)
+        if self.channel is not None:
+            self.channel.random = radio_random(seed)
 
     # --- lifecycle --------------------------------------------------------------------------
     def initialize_episode(self, physics: CleaningPhysics) -> None:
@@ -112,6 +131,12 @@ class CleaningTask(control.Task):
             if speeds.shape != (self.n_robots, 2) or not np.isfinite(speeds).all():
                 raise ValueError(f"wheel actions must be a finite ({self.n_robots}, 2) array of "
                                  f"[left, right] rad/s, got shape {speeds.shape}")
+            # float32 action spaces round the limit up by ~1e-7: that much is not worth a warning.
+            if not self._warned_clip and np.abs(speeds).max() > epuck.MAX_WHEEL_SPEED * (1 + 1e-6):
+                self._warned_clip = True
+                warnings.warn(f"wheel speeds beyond the e-puck's limit of {epuck.MAX_WHEEL_SPEED} rad/s are "
+                              f"clipped to it (got {np.abs(speeds).max():.3g}); this warning is shown once per env",
+                              UserWarning, stacklevel=3)
             physics.set_wheel_speeds(speeds)
 
     def run_motion(self, physics: CleaningPhysics) -> None:
