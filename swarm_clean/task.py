@@ -83,6 +83,12 @@ class CleaningTask(control.Task):
         if self.channel is not None:
             self.channel.random = radio_random(seed)
 
+    def __setstate__(self, state: dict) -> None:
+        # A copy (pickle, deepcopy) gets its own arrays; reward_totals must be views of its _components again.
+        self.__dict__.update(state)
+        if "_components" in state:
+            self.reward_totals = dict(zip(COMPONENTS, self._components))
+
     # --- lifecycle --------------------------------------------------------------------------
     def initialize_episode(self, physics: CleaningPhysics) -> None:
         """Places the robots and resets dirt, private maps and counters."""
