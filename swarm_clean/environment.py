@@ -71,11 +71,14 @@ class CleaningEnvironment(control.Environment):
         for name in _PHYSICS_VIEWS:
             self._physics.__dict__.pop(name, None)
 
+    def __getstate__(self) -> dict:
+        self._check_open()  # a closed env has no physics left to copy
+        return self.__dict__.copy()
+
     def __setstate__(self, state: dict) -> None:
         # dm_control pickles a Physics as its MjData alone: the named accessors are bound again here.
         self.__dict__.update(state)
-        if not self.closed:
-            self._physics.bind(self._task.layout, self._task.n_robots)
+        self._physics.bind(self._task.layout, self._task.n_robots)
 
     def _check_open(self) -> None:
         if self.closed:
@@ -103,11 +106,12 @@ class SingleAgentEnvironment(CleaningEnvironment):
         """Runs the robot's primitive (or wheel period); returns the next TimeStep."""
         if self._reset_next_step:
             return self.reset()
-        if self._task.action_mode == "discrete":
-            team = np.asarray(action).reshape(1)
-        else:
-            team = np.asarray(action, dtype=float).reshape(1, 2)
-        return self._one(super().step(team))
+        action = np.asarray(action)
+        size = 1 if self._task.action_mode == "discrete" else 2
+        if action.size != size:
+            wanted = "one int in {0, 1, 2}" if size == 1 else "two wheel speeds [left, right] in rad/s"
+            raise ValueError(f"the single robot's action must be {wanted}, got {action.tolist()!r}")
+        return self._one(super().step(action.reshape((1,) if size == 1 else (1, 2))))
 
     def action_spec(self):
         """Discrete: a DiscreteArray of 3 primitives. Wheels: (2,) rad/s within the e-puck's limit."""
@@ -162,7 +166,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
       arena: the floor (default: the reference 10 x 10 arena).
       n_robots: e-pucks, placed on distinct free tiles.
       action_mode: "discrete" (0 FORWARD, 1 TURN_LEFT, 2 TURN_RIGHT per robot) or "wheels"
-        ((n, 2) wheel speeds in rad/s held for ``wheel_period`` seconds).
+        ((n, 2) wheel speeds in rad/s held for ``wheel_period`` seconds; speeds beyond the
+        e-puck's limit are clipped to it, with one warning per env).
       observation: "local" (tile, position, heading, IR, private-map patch) or "paper" (the
         reference's normalised grid position).
       comm: None (no radio) or a ``swarm_clean.comm.CommConfig``.

@@ -100,6 +100,8 @@ def test_single_agent_env_has_plain_specs_and_refuses_a_team():
     timestep = env.step(2)  # a fresh env starts an episode first
     assert timestep.first()
     assert np.ndim(env.step(2).reward) == 0
+    with pytest.raises(ValueError, match="one int"):
+        env.step([0, 1, 0])
     with pytest.raises(ValueError, match="single_agent"):
         sc.make_env(SMALL, 2, single_agent=True)
 
@@ -149,6 +151,8 @@ def test_close_frees_the_physics_and_a_closed_env_says_so():
         env.step(np.array([0]))
     with pytest.raises(ClosedEnvironmentError, match="make_env"):
         env.reset()
+    with pytest.raises(ClosedEnvironmentError):
+        copy.deepcopy(env)  # nothing left to copy: said at copy time
     for adapter in (sc.gym_env(arena=SMALL, max_steps=5), sc.parallel_env(arena=SMALL, n_robots=2, max_steps=5)):
         adapter.reset(seed=0)
         adapter.close()
