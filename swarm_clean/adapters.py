@@ -29,9 +29,9 @@ from swarm_clean import epuck
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.environment import make_env
 from swarm_clean.rewards import RewardConfig
-from swarm_clean.task import TileState
+from swarm_clean.tilemaps import TileState
 
-FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map")
+FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map", "nearest_target")
 _SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0}
 RENDER_FPS = 4  # one frame per env step (a primitive takes about a second of simulated time)
 RENDER_SIZE = (320, 240)

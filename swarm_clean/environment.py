@@ -8,10 +8,12 @@ from dm_control.rl import control
 from dm_env import specs
 
 from swarm_clean.arena import ArenaSpec
+from swarm_clean.features import Feature
 from swarm_clean.motion import MotionConfig
 from swarm_clean.physics import CleaningPhysics
 from swarm_clean.rewards import RewardConfig
-from swarm_clean.task import ACTION_MODES, OBSERVATIONS, CleaningTask, radio_random
+from swarm_clean.task import ACTION_MODES, OBSERVATIONS, CleaningTask
+from swarm_clean.tilemaps import PERCEPTION
 
 # What the bound physics keeps besides its MjData (views into it); close() drops them with the data.
 _PHYSICS_VIEWS = ("_raw_model", "_raw_data", "_option", "_qpos", "_ctrl", "_sensordata")
@@ -25,8 +27,8 @@ class CleaningEnvironment(control.Environment):
     """A dm_env environment: every robot acts at once; one step runs one primitive per robot.
 
     Episodes end (discount 0) when no dirt is left and are truncated (discount 1) at ``max_steps``.
-    Rewards are one float per robot (``reward_spec``). ``pickle`` and ``copy.deepcopy`` copy the
-    whole current state (physics, task, random streams, radio): the copy continues the episode.
+    ``pickle`` and ``copy.deepcopy`` copy the whole current state (physics, task, random streams,
+    features such as the radio): the copy carries on the episode.
     """
 
     def __init__(self, physics: CleaningPhysics, task: CleaningTask, max_steps: int):
@@ -39,13 +41,17 @@ class CleaningEnvironment(control.Environment):
         self._check_open()
         return super().reset()
 
-    def step(self, action) -> dm_env.TimeStep:
-        """Runs one primitive (or one wheel period) for every robot; returns the next TimeStep."""
+    def step(self, action, *, on_tick=None, tick_steps: int = 5) -> dm_env.TimeStep:
+        """Runs one primitive (or one wheel period) for every robot; returns the next TimeStep.
+
+        ``on_tick(physics)``, if given, is called after every ``tick_steps`` physics steps of
+        the motion (a renderer takes its frames there); it changes nothing in the rollout.
+        """
         self._check_open()
         if self._reset_next_step:
             return self.reset()
         self._task.before_step(action, self._physics)
-        self._task.run_motion(self._physics)
+        self._task.run_motion(self._physics, on_tick, tick_steps)
         self._task.after_step(self._physics)
         reward = self._task.get_reward(self._physics)
         observation = self._task.get_observation(self._physics)
@@ -59,7 +65,7 @@ class CleaningEnvironment(control.Environment):
         return dm_env.TimeStep(dm_env.StepType.MID, reward, 1.0, observation)
 
     def reward_spec(self) -> specs.Array:
-        """(n_robots,) float64: each robot's individual reward."""
+        """Rewards are individual: one float per robot, (n_robots,)."""
         return specs.Array((self._task.n_robots,), np.float64, name="reward")
 
     def close(self) -> None:
@@ -102,7 +108,7 @@ class SingleAgentEnvironment(CleaningEnvironment):
         """Starts an episode; returns its FIRST TimeStep."""
         return self._one(super().reset())
 
-    def step(self, action) -> dm_env.TimeStep:
+    def step(self, action, *, on_tick=None, tick_steps: int = 5) -> dm_env.TimeStep:
         """Runs the robot's primitive (or wheel period); returns the next TimeStep."""
         if self._reset_next_step:
             return self.reset()
@@ -111,7 +117,8 @@ class SingleAgentEnvironment(CleaningEnvironment):
         if action.size != size:
             wanted = "one int in {0, 1, 2}" if size == 1 else "two wheel speeds [left, right] in rad/s"
             raise ValueError(f"the single robot's action must be {wanted}, got {action.tolist()!r}")
-        return self._one(super().step(action.reshape((1,) if size == 1 else (1, 2))))
+        team = action.reshape((1,) if size == 1 else (1, 2))
+        return self._one(super().step(team, on_tick=on_tick, tick_steps=tick_steps))
 
     def action_spec(self):
         """Discrete: a DiscreteArray of 3 primitives. Wheels: (2,) rad/s within the e-puck's limit."""
@@ -159,7 +166,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, comm=None,
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
              motion: MotionConfig | None = None, wheel_period: float = 0.1,
-             patch_radius: int = 2, single_agent: bool = False) -> CleaningEnvironment:
+             patch_radius: int = 2, perception: str = "cross", compass: bool = False,
+             features=(), single_agent: bool = False) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -172,9 +180,16 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         reference's normalised grid position).
       comm: None (no radio) or a ``swarm_clean.comm.CommConfig``.
       start_poses: [(ix, iy, heading_deg), ...] or None for random free tiles and headings.
-      seed: seeds every random choice (start poses, sensor noise, radio); ``env.task.reseed(s)``
-        later gives the streams of ``seed=s`` again.
-      single_agent: with n_robots=1, a ``SingleAgentEnvironment``: plain dict specs, scalar reward.
+      seed: seeds every random choice (start poses, sensor noise, radio); ``env.task.reseed``
+        restarts them all.
+      perception: the tiles a robot perceives around its own: "cross" (its tile and the 4
+        adjacent ones) or "tile" (its own tile only).
+      compass: add the ``nearest_target`` observation (``swarm_clean.compass``): the way to the
+        nearest tile the robot believes dirty or unknown.
+      features: extra ``swarm_clean.features.Feature`` instances (your own sensors, channels,
+        reward terms), run after the built-in ones (the radio).
+      single_agent: with n_robots=1, a ``SingleAgentEnvironment``: plain dict specs, scalar
+        reward, for dm_control converters (Shimmy, torchrl).
     """
     arena = ArenaSpec() if arena is None else arena
     if not isinstance(arena, ArenaSpec):
@@ -191,6 +206,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         raise ValueError(f"wheel_period must be positive seconds, got {wheel_period!r}")
     if isinstance(patch_radius, bool) or not isinstance(patch_radius, int) or patch_radius < 0:
         raise ValueError(f"patch_radius must be a non-negative integer, got {patch_radius!r}")
+    if perception not in PERCEPTION:
+        raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
     layout = arena.layout()
     n_free = len(layout.free_tiles())
     if n_robots > n_free:
@@ -201,16 +218,26 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         raise ValueError(f"single_agent=True drives one robot; got n_robots={n_robots} "
                          "(leave single_agent out for a team)")
     poses = _validate_start_poses(start_poses, layout, n_robots)
-    random = np.random.RandomState(seed)
-    channel = None
+    extra = tuple(features)
+    for feature in extra:
+        if not isinstance(feature, Feature):
+            raise ValueError(f"features must be swarm_clean.features.Feature instances, got {type(feature).__name__}")
+    if not isinstance(compass, (bool, np.bool_)):
+        raise ValueError(f"compass must be true or false, got {compass!r}")
+    features = []
     if comm is not None:
         from swarm_clean.comm import make_channel
 
-        channel = make_channel(comm, n_robots, layout, radio_random(seed))
+        features.append(make_channel(comm, n_robots, layout))
+    if compass:
+        from swarm_clean.compass import TargetCompass
+
+        features.append(TargetCompass(layout))
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),
-                        wheel_period=wheel_period, patch_radius=patch_radius, start_poses=poses,
-                        channel=channel, random=random)
+                        wheel_period=wheel_period, patch_radius=patch_radius, perception=perception,
+                        start_poses=poses, features=tuple(features) + extra)
+    task.reseed(seed)
     kind = SingleAgentEnvironment if single_agent else CleaningEnvironment
     return kind(physics, task, int(max_steps))

@@ -11,7 +11,7 @@ Rendering never runs inside a training loop; training and evaluation call these 
     with render.FloorRenderer(env, (640, 480)) as renderer:
         image = renderer.frame()                         # (480, 640, 3) uint8, any time
 
-``team`` is one ``swarm_clean.policies.Policy`` per robot, or a ``--policy`` spec string; with the
+``team`` is one ``swarm_clean.policies.Policy`` per robot (``load_team`` reads a spec); with the
 same ``seed`` as ``make_env`` the video is exactly evaluation episode ``s`` (``evaluate``).
 Videos are MP4 (H.264, via imageio-ffmpeg) or GIF (kept in memory: short clips), chosen by the
 file's extension. Frames are taken at a fixed simulated rate while the robots move (``speed``
@@ -43,9 +43,10 @@ from tqdm import tqdm
 
 from swarm_clean import _gl
 from swarm_clean.arena import robot_color
-from swarm_clean.evaluate import EpisodeResult, run_episode
+from swarm_clean.configs import parse_pair
+from swarm_clean.evaluate import EpisodeResult, run_episode, team_list
 from swarm_clean.policies.base import Policy
-from swarm_clean.task import TileState
+from swarm_clean.tilemaps import TileState
 
 DIRTY_RGBA = np.array([0.10, 0.08, 0.06, 1.0], dtype=np.float32)
 TILE_FILL = 0.94  # a dirty patch covers this fraction of its tile's side, so the grid stays visible
@@ -87,10 +88,8 @@ def parse_camera(camera: str, n_robots: int) -> str:
 
 def parse_size(value) -> tuple[int, int]:
     """(width, height) from 'WxH' or a pair; both must be even (H.264) and at most MAX_SIZE."""
-    try:
-        width, height = (int(v) for v in (value.lower().split("x") if isinstance(value, str) else value))
-    except (TypeError, ValueError):
-        raise ValueError(f"--size={value!r}: write the frame size as WIDTHxHEIGHT, e.g. 640x480") from None
+    text = "x".join(map(str, value)) if isinstance(value, (tuple, list)) else value
+    width, height = parse_pair(text, "--size", ("WIDTH", "HEIGHT"), "640x480")
     if not (2 <= width <= MAX_SIZE and 2 <= height <= MAX_SIZE) or width % 2 or height % 2:
         raise ValueError(f"--size={value!r}: width and height must be even numbers of pixels "
                          f"between 2 and {MAX_SIZE}, e.g. 640x480")
@@ -103,10 +102,11 @@ class FloorRenderer:
     Use it as a context manager (or call ``close``): it owns a GL context.
     """
 
-    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True):
+    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True, max_steps: int | None = None):
         self.width, self.height = parse_size(size)
         self.camera = parse_camera(camera, env.n_robots)
         self.env = env
+        self.max_steps = max_steps  # the overlay's "step k/max_steps" (default: env.max_steps)
         self._overlay = _Overlay(self.width, self.height) if overlay else None
         layout = env.task.layout
         cols, rows = layout.shape
@@ -142,11 +142,11 @@ class FloorRenderer:
         self._add_dirt(scene)
         image = self._renderer.render()
         if self._overlay is not None:
-            self._overlay.draw(image, self.env.task.stats(), self.env.max_steps)
+            self._overlay.draw(image, self.env.task, self.max_steps or self.env.max_steps)
         return image
 
     def _add_dirt(self, scene: mujoco.MjvScene) -> None:
-        dirty = np.argwhere(self.env.task.tile_states() == TileState.DIRTY)
+        dirty = np.argwhere(self.env.task.maps.dirt)
         for ix, iy in dirty:
             geom = scene.geoms[scene.ngeom]
             mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, self._tile_size, self._tile_pos[ix, iy],
@@ -179,10 +179,10 @@ class _Overlay:
         self._shown = None
         self._colour = self._alpha = None
 
-    def draw(self, image: np.ndarray, stats: dict, max_steps: int) -> None:
-        """Writes the overlay into ``image`` in place."""
-        shown = (stats["steps"], max_steps, stats["dirty_initial"], stats["dirty_remaining"],
-                 tuple(stats["cleaned_per_robot"]))
+    def draw(self, image: np.ndarray, task, max_steps: int) -> None:
+        """Writes the overlay of ``task``'s progress into ``image`` in place."""
+        maps = task.maps
+        shown = (task.step_index, max_steps, maps.dirty_initial, maps.dirty_remaining, tuple(maps.cleaned.tolist()))
         if shown != self._shown:
             self._shown = shown
             self._colour, self._alpha = self._text_layer(*shown)
@@ -242,7 +242,7 @@ class _FrameGrabber:
         while time >= self.next_time:  # a frame interval shorter than a tick repeats the frame
             self.write(image)
             self.next_time += self.interval
-        self.bar.update(self.steps_before + self.renderer.env.task.stats()["steps"] - self.bar.n)
+        self.bar.update(self.steps_before + self.renderer.env.task.step_index - self.bar.n)
 
     def start_episode(self, steps_before: int) -> None:
         """Restarts the clock (the next tick gives the episode's first frame) after ``steps_before`` steps."""
@@ -255,13 +255,13 @@ class _FrameGrabber:
         self.frames += 1
 
 
-def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None = None, episodes: int = 1,
+def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = None, episodes: int = 1,
            seed: int | None = None, camera: str = "top", size=(640, 480), fps: int = 30, speed: float = 4.0,
            progress: bool = True) -> Recording:
     """Plays ``episodes`` episodes (``evaluate.run_episode``, no learning) and writes them to one MP4 or GIF.
 
     Args:
-      policies: one Policy per robot, or a ``--policy`` spec string.
+      policies: one Policy per robot (``load_team(spec, n_robots)`` for a ``--policy`` spec).
       max_steps: steps per episode at most (default and upper bound: ``env.max_steps``); an
         episode also ends when no dirt is left.
       seed: episode k gives its policies seed ``seed + k`` (as ``evaluate`` does); a fresh
@@ -274,6 +274,7 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
     Returns:
       A Recording: the path, the number of frames and each episode's EpisodeResult.
     """
+    policies = team_list(policies)
     path = Path(path)
     if path.suffix.lower() not in VIDEO_EXTENSIONS:
         raise ValueError(f"video path {str(path)!r}: the file name must end in .mp4 or .gif")
@@ -287,24 +288,18 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
         raise ValueError(f"--speed={speed!r} must be a positive number of simulated seconds per video second")
     interval = speed / fps
-    task = env.task
-    saved = (env.max_steps, task.on_tick, task.tick_steps)
+    max_steps = min(int(max_steps), env.max_steps)
+    tick_steps = _tick_steps(interval, env.physics.timestep(), env.task.motion.control_period)
     results = []
-    with FloorRenderer(env, size, camera) as renderer, _open_video(path, fps) as video, \
-            tqdm(total=min(max_steps, env.max_steps) * episodes, unit="step", desc=path.name,
-                 disable=not progress, leave=False) as bar:
+    with FloorRenderer(env, size, camera, max_steps=max_steps) as renderer, _open_video(path, fps) as video, \
+            tqdm(total=max_steps * episodes, unit="step", desc=path.name, disable=not progress, leave=False) as bar:
         grabber = _FrameGrabber(renderer, video, interval, bar)
-        env.max_steps = min(int(max_steps), env.max_steps)
-        task.on_tick = grabber
-        task.tick_steps = _tick_steps(interval, env.physics.timestep(), task.motion.control_period)
-        try:
-            for k in range(episodes):
-                grabber.start_episode(steps_before=env.max_steps * k)
-                results.append(run_episode(env, policies, seed=None if seed is None else seed + k))
-                grabber.write(renderer.frame())  # the final state, with the last step's overlay
-                bar.update(env.max_steps * (k + 1) - bar.n)
-        finally:
-            env.max_steps, task.on_tick, task.tick_steps = saved
+        for k in range(episodes):
+            grabber.start_episode(steps_before=max_steps * k)
+            results.append(run_episode(env, policies, seed=None if seed is None else seed + k, max_steps=max_steps,
+                                       on_tick=grabber, tick_steps=tick_steps))
+            grabber.write(renderer.frame())  # the final state, with the last step's overlay
+            bar.update(max_steps * (k + 1) - bar.n)
     return Recording(path=path, frames=grabber.frames, fps=fps, episodes=results)
 
 

@@ -62,7 +62,7 @@ def _team_rollout(env, steps=6):
     for k in range(steps):
         timestep = env.step(np.array([k % 3] * env.n_robots))
         out += [timestep.reward, timestep.observation[0]["proximity"]]
-    out.append(np.array(list(env.task.stats()["comm"].values()) if env.task.channel else []))
+    out.append(np.array(list(env.task.stats()["comm"].values()) if env.task.feature("comm") else []))
     return out
 
 

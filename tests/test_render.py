@@ -13,6 +13,7 @@ import pytest
 from swarm_clean import FORWARD, TURN_LEFT, ArenaSpec, make_env, render
 from swarm_clean.cli import main
 from swarm_clean.evaluate import run_episode
+from swarm_clean.policies import load_team
 
 SIZE = (320, 240)
 # Robot 0 starts on (1, 1) facing +x; (2, 1) ahead of it is dirty under the reference rule.
@@ -96,7 +97,7 @@ def test_short_mp4_has_one_frame_per_fixed_slice_of_simulated_time(tmp_path):
     assert frames == int(np.floor((simulated - 0.1) / (speed / fps) + 1e-6)) + 2
     assert frames > 3 * 3  # many frames per decision: the motion is smooth
     assert recording.episodes[0].steps == 3
-    assert env.max_steps == 50 and env.task.on_tick is None  # record leaves the env as it found it
+    assert env.max_steps == 50  # record leaves the env as it found it (no hooks left on it)
 
 
 def test_gif_by_extension(tmp_path):
@@ -118,8 +119,8 @@ def test_episodes_follow_one_another_in_one_video(tmp_path):
 
 
 def test_recording_does_not_change_the_episode(tmp_path):
-    plain = run_episode(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", seed=3)
-    filmed = render.record(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", tmp_path / "g.mp4",
+    plain = run_episode(make_env(ArenaSpec(), 2, seed=3, max_steps=6), load_team("grassfire", 2), seed=3)
+    filmed = render.record(make_env(ArenaSpec(), 2, seed=3, max_steps=6), load_team("grassfire", 2), tmp_path / "g.mp4",
                            seed=3, size=(64, 48), progress=False)
     assert filmed.episodes[0].stats == plain.stats
 
