@@ -6,6 +6,8 @@
     python experiments/run_all.py experiments/comm_ppo_2robots_rt_aloha.yaml   # any config file
     python experiments/run_all.py --seeds 3 --ray          # 3 seeds each, as tasks on a local Ray instance
     python experiments/run_all.py --seeds 5 --ray ray://head:10001   # ... on a Ray cluster
+    python experiments/run_all.py --full --jobs 2 --resume  # the full-scale suite, in resumable chunks
+    python experiments/run_all.py --prune experiments/results/full   # keep only each run's latest checkpoint
 
 Each (config, seed) trains in its own process into OUT/<name>[-scaleF]/seed_<S>/ (a normal run
 folder: metrics.csv, plots, summary.json); ``--resume`` continues folders that have checkpoints.
@@ -19,6 +21,7 @@ import argparse
 import concurrent.futures
 import json
 import multiprocessing
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -110,6 +113,44 @@ def run_ray(jobs: list[tuple], address: str | None, n_jobs: int, resume: bool):
         yield job, future
 
 
+# The full-scale suite (issue 15): all nine runs, and runs 1, 6 and 7 with 3 seeds each.
+FULL_SUITE = (("run1", 3), ("run2", 1), ("run3", 1), ("run4", 1), ("run5", 1), ("run6", 3), ("run7", 3),
+              ("run8", 1), ("run9", 1))
+FULL_OUT = HERE / "results" / "full"
+
+
+def full_jobs(out: Path) -> list[tuple]:
+    """The jobs of the full suite, the smallest budget (episodes x steps x robots) first: the suite
+    spans several sessions, and finished runs report something after each."""
+    import yaml
+
+    def budget(job: tuple) -> int:
+        values = yaml.safe_load(Path(job[0]).read_text()) or {}
+        return int(values.get("episodes", 300)) * int(values.get("steps", 1000)) * int(values.get("robots", 1))
+
+    jobs = []
+    for name, seeds in FULL_SUITE:
+        jobs += jobs_for(select([name]), out, 1.0, seeds)
+    return sorted(jobs, key=budget)
+
+
+def prune(out: Path) -> list[Path]:
+    """Removes every checkpoint but the newest of each run folder below ``out``; returns what it removed.
+
+    A folder's newest checkpoint is all ``--resume`` needs, so a pruned tree is small enough to
+    commit and continue from a fresh clone.
+    """
+    from swarm_clean.runs import RunDir
+
+    removed = []
+    for config in sorted(out.rglob("config.yaml")):
+        run = RunDir(config.parent)
+        for old in run.checkpoints()[:-1]:
+            shutil.rmtree(old)
+            removed.append(old)
+    return removed
+
+
 def results_table(results: list[dict]) -> str:
     """A markdown table: per run, the last-10 % mean reward and tiles cleaned of each robot."""
     lines = ["| run | seed | episodes | mean steps/episode | reward per robot (last 10 %) | tiles per robot "
@@ -135,15 +176,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resume", action="store_true", help="continue run folders that have checkpoints")
     parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                         help="submit the runs as Ray tasks (a local instance, or the cluster at ADDRESS)")
+    parser.add_argument("--full", action="store_true",
+                        help=f"the full-scale suite (runs 1, 6, 7 with 3 seeds) into {FULL_OUT.relative_to(HERE.parent)}")
+    parser.add_argument("--prune", metavar="DIR", help="keep only the newest checkpoint of every run below DIR, then exit")
     args = parser.parse_args(argv)
+    if args.prune:
+        removed = prune(Path(args.prune))
+        print(f"removed {len(removed)} older checkpoint(s) below {args.prune}", file=sys.stderr)
+        return 0
     if args.jobs < 1 or args.seeds < 1 or not args.scale > 0:
         parser.error("--jobs and --seeds must be >= 1 and --scale > 0")
-    try:
-        configs = select(args.names)
-    except ValueError as error:
-        parser.error(str(error))
-    out = Path(args.out)
-    jobs = jobs_for(configs, out, args.scale, args.seeds)
+    if args.full:
+        if args.names or args.scale != 1.0 or args.seeds != 1:
+            parser.error("--full runs the fixed full-scale suite; leave out names, --scale and --seeds")
+        out = FULL_OUT if args.out == parser.get_default("out") else Path(args.out)
+        jobs = full_jobs(out)
+    else:
+        try:
+            configs = select(args.names)
+        except ValueError as error:
+            parser.error(str(error))
+        out = Path(args.out)
+        jobs = jobs_for(configs, out, args.scale, args.seeds)
     print(f"{len(jobs)} run(s) into {out}, {'Ray' if args.ray is not None else f'{args.jobs} process(es)'}",
           file=sys.stderr)
     start = time.perf_counter()
