@@ -183,6 +183,12 @@ class ArenaLayout:
         return [(ix, iy) for ix in range(self.spec.cols) for iy in range(self.spec.rows)
                 if (ix, iy) not in self.obstacles]
 
+    def check_team(self, n_robots: int) -> None:
+        """Raises ValueError unless ``n_robots`` robots fit on distinct free tiles."""
+        n_free = len(self.free_tiles())
+        if n_robots > n_free:
+            raise ValueError(f"n_robots={n_robots} is more than the {n_free} free tiles of the arena")
+
     def obstacle_mask(self) -> np.ndarray:
         """Bool array [ix, iy], True on obstacle tiles."""
         mask = np.zeros(self.shape, dtype=bool)

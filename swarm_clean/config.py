@@ -70,9 +70,7 @@ class EnvSettings:
             raise ValueError(f"perception={self.perception!r} is not one of {list(PERCEPTION)}")
         if not isinstance(self.compass, bool):
             raise ValueError(f"compass must be true or false, got {self.compass!r}")
-        n_free = len(self.arena.layout().free_tiles())
-        if self.n_robots > n_free:
-            raise ValueError(f"n_robots={self.n_robots} is more than the {n_free} free tiles of the arena")
+        self.arena.layout().check_team(self.n_robots)
 
     def make_env(self, seed: int | None = None, **extra):
         """A fresh environment with these settings; ``extra`` (start_poses, motion) goes to ``make_env``."""

@@ -123,9 +123,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     if perception not in PERCEPTION:
         raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
     layout = arena.layout()
-    n_free = len(layout.free_tiles())
-    if n_robots > n_free:
-        raise ValueError(f"n_robots={n_robots} is more than the {n_free} free tiles of the arena")
+    layout.check_team(n_robots)
     poses = _validate_start_poses(start_poses, layout, n_robots)
     extra = tuple(features)
     for feature in extra:
