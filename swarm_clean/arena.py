@@ -7,14 +7,14 @@ dirt and obstacle rules, or a room drawn as text (``ArenaSpec.from_map``, see ``
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-from typing import Any, Sequence, Union
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping, Sequence, Union
 
 import numpy as np
 from dm_control import mjcf
 
 from swarm_clean import epuck
+from swarm_clean.configs import from_mapping, parse_pair, to_dict
 from swarm_clean.floorplan import FloorPlan, base_heading, merged_rectangles, parse_map
 
 Tile = tuple[int, int]
@@ -36,6 +36,10 @@ ROBOT_COLORS = (
     (0.10, 0.75, 0.80, 1), (0.90, 0.40, 0.65, 1), (0.55, 0.45, 0.25, 1), (0.45, 0.60, 0.10, 1),
     (0.30, 0.30, 0.60, 1), (0.80, 0.75, 0.15, 1),
 )
+
+
+def _tile_tuples(value):
+    return [tuple(t) for t in value] if isinstance(value, list) else value
 
 
 def robot_color(i: int) -> tuple[float, float, float, float]:
@@ -97,7 +101,7 @@ class ArenaSpec:
         """Reads rows, cols, dirt and obstacles from ``map``; fields given apart must agree with it."""
         plan = parse_map(self.map)
         derived = dict(rows=plan.rows, cols=plan.cols, dirt=sorted(plan.dirt), obstacles=sorted(plan.obstacles))
-        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        defaults = {f.name: f.default for f in fields(self)}
         for name, value in derived.items():
             given = getattr(self, name)
             same = given == value or (isinstance(value, list) and isinstance(given, (list, tuple))
@@ -109,26 +113,18 @@ class ArenaSpec:
         object.__setattr__(self, "_plan", plan)
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "ArenaSpec":
+    def from_dict(cls, values: Mapping[str, Any]) -> "ArenaSpec":
         """Builds a spec from a config mapping; an unknown key is a ValueError naming it."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown arena key(s) {unknown}; valid keys are {sorted(known)}")
-        values = dict(values)
-        for key in ("dirt", "obstacles"):
-            if isinstance(values.get(key), list):
-                values[key] = [tuple(t) for t in values[key]]
-        return cls(**values)
+        return from_mapping(cls, values, "arena", dirt=_tile_tuples, obstacles=_tile_tuples)
 
     def to_dict(self) -> dict[str, Any]:
         """The spec as plain data (YAML/JSON friendly)."""
-        out = dataclasses.asdict(self)
+        out = to_dict(self)
         if out["map"] is None:
             del out["map"]
         for key in ("dirt", "obstacles"):
             if not isinstance(out[key], (str, int, float)):
-                out[key] = [list(map(int, t)) for t in out[key]]
+                out[key] = [list(map(int, t)) for t in getattr(self, key)]
         return out
 
     def layout(self) -> "ArenaLayout":
@@ -242,6 +238,12 @@ class ArenaLayout:
         return [(ix, iy) for ix in range(self.spec.cols) for iy in range(self.spec.rows)
                 if (ix, iy) not in blocked]
 
+    def check_team(self, n_robots: int) -> None:
+        """Raises ValueError unless ``n_robots`` robots fit on distinct free tiles."""
+        n_free = len(self.free_tiles())
+        if n_robots > n_free:
+            raise ValueError(f"n_robots={n_robots} is more than the {n_free} free tiles of the arena")
+
     def obstacle_mask(self) -> np.ndarray:
         """Bool array [ix, iy], True where no robot can stand (obstacles, walls, outside)."""
         mask = np.zeros(self.shape, dtype=bool)
@@ -334,7 +336,7 @@ def build_mjcf(layout: ArenaLayout, n_robots: int = 0, *, tile_geoms: bool = Fal
         dirt = layout.dirt_mask()
         for ix in range(spec.cols):
             for iy in range(spec.rows):
-                if (ix, iy) in layout.obstacles:
+                if (ix, iy) in layout.blocked:
                     continue
                 x, y = layout.tile_center(ix, iy)
                 rgba = (0.08, 0.08, 0.08, 1) if dirt[ix, iy] else (0.97, 0.97, 0.97, 1)
@@ -407,24 +409,6 @@ def parse_tiles_arg(value: str, name: str) -> TileSpec:
                          "or tiles 'ix,iy;ix,iy'") from None
 
 
-def arena_changes(arena: str | None = None, dirt: str | None = None, obstacles: str | None = None) -> dict:
-    """ArenaSpec fields from the CLI's --arena RxC / --dirt / --obstacles values; unset ones are left out."""
-    changes = {}
-    if arena is not None:
-        changes["rows"], changes["cols"] = parse_grid_arg(arena)
-    if dirt is not None:
-        changes["dirt"] = parse_tiles_arg(dirt, "dirt")
-    if obstacles is not None:
-        changes["obstacles"] = parse_tiles_arg(obstacles, "obstacles")
-    return changes
-
-
-def parse_grid_arg(value: str) -> tuple[int, int]:
-    """Parses --arena 'RxC' into (rows, cols)."""
-    try:
-        rows, cols = (int(v) for v in value.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"--arena={value!r}: write the grid as ROWSxCOLS, e.g. 10x10") from None
-    if rows <= 0 or cols <= 0:
-        raise ValueError(f"--arena={value!r}: rows and cols must be positive")
-    return rows, cols
+def parse_grid_arg(value: str, flag: str = "--arena") -> tuple[int, int]:
+    """Parses a grid 'ROWSxCOLS' (e.g. --arena 10x10) into (rows, cols)."""
+    return parse_pair(value, flag, ("ROWS", "COLS"), "10x10")

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
+
+from swarm_clean.configs import from_mapping, to_dict
 
 
 
@@ -20,7 +22,8 @@ class RewardConfig:
     ``collision`` is paid when a move is blocked by an obstacle or another robot (a real contact),
     ``out_of_bounds`` when it is blocked by the outer wall. ``stuck`` is paid every step from the
     ``stuck_steps``-th consecutive step on the same tile. ``proximity`` (0 = off) is paid in a
-    step where any IR reading rose above ``proximity_threshold`` raw units.
+    step where any IR reading rose above ``proximity_threshold`` raw units. ``finish`` (0 = off,
+    as in the reference) is paid to every robot in the step the last dirty tile is cleaned.
 
     The last five are the robot vacuum's terms (the seed's chapter 5.3), scored by the battery
     feature (``swarm_clean.battery``) and 0 unless set (``vacuum()`` sets them): ``return_bonus``
@@ -40,6 +43,7 @@ class RewardConfig:
     shared_tile: float = -1.0
     proximity: float = 0.0
     proximity_threshold: float = 1500.0
+    finish: float = 0.0
     return_bonus: float = 0.0
     base_nudge: float = 0.0
     base_nudge_low_battery: float = 0.0
@@ -66,13 +70,13 @@ class RewardConfig:
         return cls(**values)
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "RewardConfig":
+    def from_dict(cls, values: Mapping[str, Any]) -> "RewardConfig":
         """Builds a config from a mapping; an unknown key is a ValueError naming it."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown reward key(s) {unknown}; valid keys are {sorted(known)}")
-        return cls(**values)
+        return from_mapping(cls, values, "reward")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The config as plain data (YAML/JSON friendly)."""
+        return to_dict(self)
 
 
 @dataclass
@@ -87,6 +91,7 @@ class StepEvents:
     same_tile_steps: list[int]  # consecutive steps that ended on the same tile, this one included
     shared_tile: list[bool]  # ended the step on a tile another robot is on
     near: list[bool]  # an IR reading rose above the proximity threshold
+    finished: bool = False  # the last dirty tile was cleaned in this step (a team event)
 
     @classmethod
     def empty(cls, n_robots: int) -> "StepEvents":
@@ -111,6 +116,7 @@ TERMS: dict[str, Callable[[RewardConfig, StepEvents], list[float]]] = {
     "stuck": lambda c, e: _paid([s >= c.stuck_steps for s in e.same_tile_steps], c.stuck),
     "shared_tile": lambda c, e: _paid(e.shared_tile, c.shared_tile),
     "proximity": lambda c, e: _paid(e.near, c.proximity),
+    "finish": lambda c, e: [c.finish if e.finished else 0.0] * len(e.wall),
 }
 COMPONENTS = tuple(TERMS)
 
