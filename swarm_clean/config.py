@@ -18,8 +18,10 @@ import numpy as np
 import yaml
 
 from swarm_clean.arena import ArenaSpec
+from swarm_clean.battery import BatteryConfig
 from swarm_clean.comm import CommConfig
 from swarm_clean.configs import check_number, from_mapping, to_dict
+from swarm_clean.lidar import LidarConfig
 from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS
 from swarm_clean.tilemaps import PERCEPTION
@@ -50,9 +52,17 @@ class EnvSettings:
     patch_radius: int = 2
     perception: str = "cross"
     compass: bool = False
+    battery: BatteryConfig | None = None
+    lidar: LidarConfig | None = None
 
     def __post_init__(self):
         owner = "settings"
+        for name, cls in (("battery", BatteryConfig), ("lidar", LidarConfig)):
+            value = getattr(self, name)
+            if isinstance(value, Mapping):
+                object.__setattr__(self, name, cls.from_dict(value))
+            elif value is not None and not isinstance(value, cls):
+                raise ValueError(f"{owner}.{name} must be a mapping of {cls.__name__} fields or null, got {value!r}")
         for name, cls in (("arena", ArenaSpec), ("reward", RewardConfig)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{owner}.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
@@ -80,7 +90,7 @@ class EnvSettings:
                         observation=self.observation or "local", reward=self.reward, comm=self.comm,
                         max_steps=self.max_steps, wheel_period=self.wheel_period,
                         patch_radius=self.patch_radius, perception=self.perception, compass=self.compass,
-                        seed=seed, **extra)
+                        battery=self.battery, lidar=self.lidar, seed=seed, **extra)
 
     def replace(self, **changes) -> "EnvSettings":
         """A copy with ``changes``; a change that is None keeps the current value."""
@@ -113,9 +123,12 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
     target_kl: float | None = None
+    policy: str = "mlp"  # or "multi_encoder": CNNs over the map patch and the LiDAR (swarm_clean.encoders)
 
     def __post_init__(self):
         owner = "ppo"
+        if self.policy not in ("mlp", "multi_encoder"):
+            raise ValueError(f"ppo.policy={self.policy!r} is not one of ['mlp', 'multi_encoder']")
         check_number(owner, "learning_rate", self.learning_rate, minimum=0, exclusive_minimum=True)
         check_number(owner, "gamma", self.gamma, minimum=0, maximum=1)
         check_number(owner, "clip_range", self.clip_range, minimum=0, exclusive_minimum=True)
@@ -186,6 +199,8 @@ class TrainConfig:
     ``perception``: "cross" or "tile" (see ``swarm_clean.tilemaps``); ``compass``: add the
     ``nearest_target`` observation (``swarm_clean.compass``).
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
+    ``battery`` / ``lidar``: the robot vacuum's (BatteryConfig / LidarConfig, or their mappings),
+    None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
     """
 
     name: str = "reference_run1"
@@ -204,6 +219,9 @@ class TrainConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
     checkpoint_every: int = 10
+    battery: BatteryConfig | None = None
+    lidar: LidarConfig | None = None
+    patch_radius: int = 2
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -242,7 +260,8 @@ class TrainConfig:
         """The settings of the env this config trains on (discrete actions)."""
         return EnvSettings(arena=self.arena, n_robots=self.robots, action_mode="discrete",
                            observation=self.observation, reward=self.reward, comm=self.comm,
-                           max_steps=self.steps, perception=self.perception, compass=self.compass)
+                           max_steps=self.steps, perception=self.perception, compass=self.compass,
+                           battery=self.battery, lidar=self.lidar, patch_radius=self.patch_radius)
 
     def make_env(self, seed: int | None = None, **overrides):
         """The multi-robot env this config trains on; ``overrides`` replace EnvSettings fields
@@ -275,6 +294,8 @@ class TrainConfig:
         return from_mapping(
             cls, values, "config", arena=ArenaSpec.from_dict, reward=RewardConfig.from_dict, comm=_comm,
             ppo=lambda v: from_mapping(PPOConfig, v, "ppo"),
+            battery=lambda v: None if v is None else BatteryConfig.from_dict(v),
+            lidar=lambda v: None if v is None else LidarConfig.from_dict(v),
             epsilon=lambda v: None if v is None else from_mapping(EpsilonSchedule, v, "epsilon"))
 
     @classmethod

@@ -37,6 +37,7 @@ from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
+from swarm_clean import encoders
 from swarm_clean.adapters import flat_observation_space, flatten_observation, robot_action_space
 from swarm_clean.config import PPOConfig, TrainConfig
 from swarm_clean.runs import RunDir, episode_rows, plot_run, summarize
@@ -80,10 +81,14 @@ class RobotLearner:
 
     @classmethod
     def create(cls, observation_space: gymnasium.Space, action_space: gymnasium.Space,
-               ppo: PPOConfig) -> "RobotLearner":
-        """A fresh learner (weights drawn from torch's global generator)."""
+               ppo: PPOConfig, segments=None) -> "RobotLearner":
+        """A fresh learner (weights drawn from torch's global generator).
+
+        ``segments`` (``encoders.flat_segments`` of the env's spec) lays out the flat observation
+        for ``ppo.policy: multi_encoder``.
+        """
         policy_kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)),
-                             activation_fn=torch.nn.ReLU)
+                             activation_fn=torch.nn.ReLU, **encoders.policy_kwargs(ppo.policy, segments))
         with warnings.catch_warnings():
             # n_steps only sizes SB3's own buffer, which is replaced by one per update.
             warnings.filterwarnings("ignore", message=".*mini-batch size.*")
@@ -232,7 +237,8 @@ def create_learners(config: TrainConfig) -> list[RobotLearner]:
     """One fresh learner per robot, for the spaces of the env ``config`` describes."""
     env = config.make_env(seed=0)
     observation_space, action_space = flat_observation_space(env), robot_action_space(env)
-    return [RobotLearner.create(observation_space, action_space, config.ppo) for _ in range(config.robots)]
+    segments = encoders.flat_segments(env.observation_spec()[0])
+    return [RobotLearner.create(observation_space, action_space, config.ppo, segments) for _ in range(config.robots)]
 
 
 def _save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> Path:
