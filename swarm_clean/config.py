@@ -17,10 +17,12 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from swarm_clean import rooms
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.battery import BatteryConfig
 from swarm_clean.comm import CommConfig
 from swarm_clean.configs import check_number, from_mapping, to_dict
+from swarm_clean.curriculum import CurriculumConfig
 from swarm_clean.lidar import LidarConfig
 from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS
@@ -201,6 +203,9 @@ class TrainConfig:
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
     ``battery`` / ``lidar``: the robot vacuum's (BatteryConfig / LidarConfig, or their mappings),
     None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
+    ``curriculum``: a CurriculumConfig (or its mapping): episodes then run on generated rooms of
+    the unlocked level instead of ``arena``, which then only gives the tile size
+    (``swarm_clean.curriculum``; needs a battery).
     """
 
     name: str = "reference_run1"
@@ -222,6 +227,7 @@ class TrainConfig:
     battery: BatteryConfig | None = None
     lidar: LidarConfig | None = None
     patch_radius: int = 2
+    curriculum: CurriculumConfig | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -241,6 +247,13 @@ class TrainConfig:
             raise ValueError(f"epsilon must be an EpsilonSchedule or None, got {self.epsilon!r}")
         if self.comm is not None and not isinstance(self.comm, CommConfig):
             object.__setattr__(self, "comm", _comm(self.comm))
+        if self.curriculum is not None:
+            if isinstance(self.curriculum, Mapping):
+                object.__setattr__(self, "curriculum", CurriculumConfig.from_dict(self.curriculum))
+            if not isinstance(self.curriculum, CurriculumConfig):
+                raise ValueError(f"curriculum must be a mapping of CurriculumConfig fields, got {self.curriculum!r}")
+            if self.battery is None:
+                raise ValueError("curriculum needs a battery (its success is a return to the base): add battery: {}")
         self.env_settings()  # checks the observation and that the robots fit the arena
 
     @property
@@ -258,7 +271,10 @@ class TrainConfig:
 
     def env_settings(self) -> EnvSettings:
         """The settings of the env this config trains on (discrete actions)."""
-        return EnvSettings(arena=self.arena, n_robots=self.robots, action_mode="discrete",
+        arena = self.arena
+        if self.curriculum is not None:  # the first level's first room; episodes draw their own
+            arena = rooms.generate(self.curriculum.levels[0], 0, bases=self.robots, tile_size=self.arena.tile_size)
+        return EnvSettings(arena=arena, n_robots=self.robots, action_mode="discrete",
                            observation=self.observation, reward=self.reward, comm=self.comm,
                            max_steps=self.steps, perception=self.perception, compass=self.compass,
                            battery=self.battery, lidar=self.lidar, patch_radius=self.patch_radius)
@@ -296,6 +312,7 @@ class TrainConfig:
             ppo=lambda v: from_mapping(PPOConfig, v, "ppo"),
             battery=lambda v: None if v is None else BatteryConfig.from_dict(v),
             lidar=lambda v: None if v is None else LidarConfig.from_dict(v),
+            curriculum=lambda v: None if v is None else CurriculumConfig.from_dict(v),
             epsilon=lambda v: None if v is None else from_mapping(EpsilonSchedule, v, "epsilon"))
 
     @classmethod

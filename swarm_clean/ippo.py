@@ -40,6 +40,7 @@ from tqdm import tqdm
 from swarm_clean import encoders
 from swarm_clean.adapters import flat_observation_space, flatten_observation, robot_action_space
 from swarm_clean.config import PPOConfig, TrainConfig
+from swarm_clean.curriculum import Curriculum
 from swarm_clean.runs import RunDir, episode_rows, plot_run, summarize
 
 
@@ -197,7 +198,7 @@ class Timings:
         try:
             yield
         finally:
-            self.seconds[name] += time.perf_counter() - start
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
 
 
 def run_episode(env, learners: list[RobotLearner], update_interval: int | None, timings: Timings,
@@ -231,6 +232,16 @@ def run_episode(env, learners: list[RobotLearner], update_interval: int | None, 
             on_step(step)
         if timestep.last():
             return env.task.stats()
+
+
+def test_episode(env, learners: list[RobotLearner]) -> dict:
+    """Runs one episode with every robot acting on its policy and nothing learnt; returns ``env.task.stats()``."""
+    timestep = env.reset()
+    while not timestep.last():
+        actions = [int(learner.model.predict(flatten_observation(obs), deterministic=False)[0])
+                   for learner, obs in zip(learners, timestep.observation)]
+        timestep = env.step(np.array(actions))
+    return env.task.stats()
 
 
 def create_learners(config: TrainConfig) -> list[RobotLearner]:
@@ -301,6 +312,11 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
     run.write_config(config)
     torch.set_num_threads(1)
     learners, state = _start(config, run, resume)
+    curriculum = None
+    if config.curriculum is not None:
+        curriculum = Curriculum(config.curriculum, config.robots, config.seed, config.arena.tile_size)
+        if state.get("curriculum"):
+            curriculum.restore(state["curriculum"])
     timings = Timings(state["timings"])
     for i, learner in enumerate(learners):
         learner.set_tensorboard(run.tensorboard_dir(i))
@@ -317,7 +333,8 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
     try:
         for episode in range(state["episodes_done"] + 1, config.episodes + 1):
             with timings("simulation"):
-                env = config.make_env(seed=config.episode_seed(episode))
+                room = {} if curriculum is None else {"arena": curriculum.arena(episode)}
+                env = config.make_env(seed=config.episode_seed(episode), **room)
             for learner in learners:
                 learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(episode)
             stats = run_episode(env, learners, config.update_interval, timings,
@@ -329,6 +346,12 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
                 learner.log_episode(episode, row)
             state.update(episodes_done=episode, env_steps=state["env_steps"] + stats["steps"],
                          wall_time=wall_time, timings=timings.seconds)
+            if curriculum is not None and curriculum.due(episode):
+                with timings("evaluation"):
+                    rate = curriculum.evaluate(lambda arena: test_episode(config.make_env(seed=0, arena=arena),
+                                                                          learners))
+                curriculum.record(episode, rate)
+                state["curriculum"] = curriculum.state()
             if episode % config.checkpoint_every == 0 or episode == config.episodes:
                 _save_checkpoint(run, learners, state)
             bar.set_postfix(reward=f"{np.mean(stats['reward_per_robot']):.1f}",
@@ -354,5 +377,7 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
         summary.update(name=config.name, interrupted=interrupted)
         run.write_summary(summary)
         plot_run(run, config.robots)
+        if curriculum is not None:
+            curriculum.write(run.path)
     summary["run_dir"] = str(run.path)
     return summary

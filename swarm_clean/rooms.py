@@ -12,6 +12,7 @@ The hand-written maps live in ``assets/maps/*.txt`` (``map_names``, ``load_map``
 from __future__ import annotations
 
 import importlib.resources
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -32,12 +33,33 @@ def generate(level: int, seed: int = 0, *, bases: int = 1, tile_size: float = 0.
     rng = np.random.RandomState(np.random.SeedSequence([level, int(seed)]).generate_state(1))
     for _ in range(_ATTEMPTS):
         grid = _LAYOUTS[level](rng)
-        if _place_bases(grid, bases, rng):
+        if place_bases(grid, bases, rng):
             try:
                 return ArenaSpec.from_map(render(grid), tile_size=tile_size, require_base=True)
             except ValueError:  # furniture cut the room in two: draw again
                 continue
     raise ValueError(f"no level-{level} room with {bases} bases found in {_ATTEMPTS} draws; use fewer bases")
+
+
+def grid_of(spec: ArenaSpec) -> np.ndarray:
+    """The [line, column] character grid of a map spec."""
+    lines = [line.rstrip() for line in textwrap.dedent(spec.map.expandtabs()).split("\n") if line.strip()]
+    width = max(len(line) for line in lines)
+    return np.array([list(line.ljust(width)) for line in lines], dtype="<U1")
+
+
+def augment(spec: ArenaSpec, rng: np.random.RandomState, bases: int = 1) -> ArenaSpec:
+    """The room turned by a random multiple of 90 degrees, mirrored or not, with its bases placed
+    afresh (the seed's chapter 5.4 augmentation); dirt stays where it was."""
+    grid = grid_of(spec)
+    grid[grid == "B"] = "."
+    grid = np.rot90(grid, rng.randint(4))
+    if rng.rand() < 0.5:
+        grid = np.fliplr(grid)
+    grid = np.ascontiguousarray(grid)
+    if not place_bases(grid, bases, rng):
+        raise ValueError(f"the room has fewer than {bases} edge tiles for bases")
+    return ArenaSpec.from_map(render(grid), tile_size=spec.tile_size, require_base=True)
 
 
 def render(grid: np.ndarray) -> str:
@@ -161,10 +183,11 @@ def _level4(rng):
 _LAYOUTS = {0: _level0, 1: _level1, 2: _level2, 3: _level3, 4: _level4}
 
 
-def _place_bases(grid: np.ndarray, count: int, rng) -> bool:
-    """Turns ``count`` random edge tiles (a wall or the border behind, floor ahead) into bases."""
+def place_bases(grid: np.ndarray, count: int, rng) -> bool:
+    """Turns ``count`` random edge tiles of a [line, column] character grid (a wall or the border
+    behind, floor ahead) into bases; False when there are not enough."""
     lines = grid.shape[0]
-    walkable = (grid == "d").T[:, ::-1]  # [ix, iy] with iy = lines - 1 - line
+    walkable = np.isin(grid, ("d", ".")).T[:, ::-1]  # [ix, iy] with iy = lines - 1 - line
     candidates = [(ix, iy) for ix, iy in zip(*np.nonzero(walkable)) if base_heading((ix, iy), walkable) is not None]
     # A base needs room in front: the robot leaves it facing into the room.
     candidates = [t for t in candidates if _front_clear(t, walkable)]
