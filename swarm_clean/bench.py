@@ -126,7 +126,8 @@ def bench_vacuum(n_robots: int, steps: int, seed: int = 0, repeats: int = 3) -> 
                 share = min(share, lidar[0].cpu / (elapsed - lidar[0].cpu))
     mapped = env.task.stats()["lidar"]
     return {"robots": n_robots, "tiles": f"{arena.cols}x{arena.rows}", "env_steps": steps,
-            "env_steps_per_s_without_lidar": steps / best["without"], "env_steps_per_s_with_lidar": steps / best["with"],
+            "env_steps_per_s_without_lidar": steps / best["without"],
+            "env_steps_per_s_with_lidar": steps / best["with"],
             "lidar_overhead": best["with"] / best["without"] - 1.0, "lidar_share": share,
             "cells_mapped": mapped["cells_mapped"], "mapping_accuracy": mapped["mapping_accuracy"]}
 
