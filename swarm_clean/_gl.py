@@ -19,13 +19,18 @@ BACKENDS = ("egl", "osmesa")
 # Debian packages that provide each backend (Mesa's software renderers included).
 PACKAGES = {"egl": "libegl1 libegl-mesa0", "osmesa": "libosmesa6"}
 _DISABLED = ("off", "disable", "disabled", "false", "0")  # MUJOCO_GL values that turn rendering off
+# What both mujoco and dm_control accept for MUJOCO_GL besides BACKENDS and _DISABLED (GLFW and its aliases).
+_GLFW = ("glfw", "on", "enable", "enabled", "true", "1")
+VALID = BACKENDS + ("glfw",)
 _EGL_PLATFORM_DEVICE_EXT = 0x313F
 _MAX_EGL_DEVICES = 16
 
 # How MUJOCO_GL was settled at import: "user" (theirs), "auto" (ours), "default" (none works, but
-# a display may let mujoco's GLFW default render), "off" (none works: rendering switched off) or
-# "mujoco first" (mujoco was imported before this module and has chosen already).
+# a display may let mujoco's GLFW default render), "off" (none works: rendering switched off),
+# "invalid" (the user's value is none that mujoco knows: rendering switched off, so that
+# everything else still imports) or "mujoco first" (mujoco was imported before this module).
 choice = "user"
+invalid_value = ""  # the user's MUJOCO_GL when choice is "invalid"
 # Why each backend tried at import cannot render, e.g. {"egl": "libEGL is not installed"}.
 problems: dict[str, str] = {}
 
@@ -98,9 +103,14 @@ def _use(backend: str) -> str:
 
 def choose_backend() -> str | None:
     """Settles MUJOCO_GL (and PYOPENGL_PLATFORM) as the module docstring says; returns the backend or None."""
-    global choice
+    global choice, invalid_value
     problems.clear()
     user = os.environ.get("MUJOCO_GL", "").strip()
+    if user and "mujoco" not in sys.modules and user.lower() not in BACKENDS + _GLFW + _DISABLED:
+        # mujoco and dm_control raise at import on such a value: only rendering should fail.
+        choice, invalid_value = "invalid", user
+        os.environ["MUJOCO_GL"] = "disable"
+        return None
     if user:
         problem = probe(user.lower()) if user.lower() in BACKENDS else None
         if problem is None:
@@ -141,6 +151,9 @@ def install_hint() -> str:
 
 def require_backend() -> str | None:
     """The backend in use (None: mujoco's own default); raises GLBackendError when rendering cannot work."""
+    if choice == "invalid":
+        raise GLBackendError(f"MUJOCO_GL={invalid_value!r} is not an OpenGL backend; set it to one of "
+                             f"{', '.join(VALID)}, or unset it to choose one automatically")
     if choice == "mujoco first":
         raise GLBackendError("mujoco was imported before swarm_clean, so no headless OpenGL backend was chosen: "
                              "import swarm_clean first, or set MUJOCO_GL=egl (or osmesa) before starting Python")

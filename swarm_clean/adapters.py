@@ -9,6 +9,7 @@ are left out; the patch carries what the robot knows around it.
 from __future__ import annotations
 
 import functools
+from typing import Mapping
 
 import gymnasium
 import numpy as np
@@ -54,8 +55,15 @@ def robot_action_space(env) -> spaces.Space:
 
 def _team_action(env, actions: list) -> np.ndarray:
     if env.task.action_mode == "discrete":
-        return np.array([int(np.asarray(a).item()) for a in actions], dtype=np.int64)
-    return np.array([np.asarray(a, dtype=np.float64).reshape(2) for a in actions])
+        checked = []
+        for action in actions:
+            value = np.asarray(action)
+            if value.size != 1 or not np.issubdtype(value.dtype, np.integer) and not (
+                    np.issubdtype(value.dtype, np.floating) and float(value.item()).is_integer()):
+                raise ValueError(f"action {action!r} must be one int: 0 FORWARD, 1 TURN_LEFT or 2 TURN_RIGHT")
+            checked.append(int(value.item()))
+        return np.array(checked, dtype=np.int64)
+    return np.array([np.asarray(a).reshape(2) for a in actions])
 
 
 class CleaningGymEnv(gymnasium.Env):
@@ -121,6 +129,9 @@ class CleaningParallelEnv(ParallelEnv):
 
     def step(self, actions):
         """Every robot acts at once; all agents finish together when the episode ends."""
+        if not isinstance(actions, Mapping) or set(actions) != set(self.possible_agents):
+            given = sorted(actions) if isinstance(actions, Mapping) else actions
+            raise ValueError(f"actions must map every agent {self.possible_agents} to its action, got {given!r}")
         ordered = [actions[a] for a in self.possible_agents]
         timestep = self.env.step(_team_action(self.env, ordered))
         done = timestep.last()

@@ -13,7 +13,7 @@ import numpy as np
 from dm_control import mjcf
 
 from swarm_clean import epuck
-from swarm_clean.configs import from_mapping, parse_pair, to_dict
+from swarm_clean.configs import check_number, from_mapping, parse_pair, to_dict
 
 Tile = tuple[int, int]
 TileSpec = Union[str, int, float, Sequence[Sequence[int]]]
@@ -22,6 +22,8 @@ OBSTACLE_HEIGHT = 0.04  # m, the reference's 0.2 x 0.2 x 0.04 m red boxes
 WALL_HEIGHT = 0.08  # m
 WALL_THICKNESS = 0.02  # m
 PHYSICS_TIMESTEP = 0.01  # s
+MAX_TILES_PER_SIDE = 200  # a 200 x 200 floor builds in seconds; 1000 x 1000 took minutes and 15 GB
+MAX_TILE_SIZE = 10.0  # m
 
 # The reference's fixed obstacle tiles (REFERENCE.md §1).
 _REFERENCE_OBSTACLES = {
@@ -64,17 +66,15 @@ class ArenaSpec:
 
     def __post_init__(self):
         for name in ("rows", "cols"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-                raise ValueError(f"ArenaSpec.{name} must be a positive integer, got {value!r}")
-        if not isinstance(self.tile_size, (int, float)) or not self.tile_size > 0:
-            raise ValueError(f"ArenaSpec.tile_size must be a positive number of metres, got {self.tile_size!r}")
+            check_number("ArenaSpec", name, getattr(self, name), minimum=1, maximum=MAX_TILES_PER_SIDE, integer=True)
+        check_number("ArenaSpec", "tile_size", self.tile_size, minimum=0, exclusive_minimum=True,
+                     maximum=MAX_TILE_SIZE)
         if self.tile_size < 2.2 * epuck.BODY_RADIUS:
             raise ValueError(
                 f"ArenaSpec.tile_size={self.tile_size} m is smaller than an e-puck "
                 f"({2 * epuck.BODY_RADIUS:.3f} m across); use at least {2.2 * epuck.BODY_RADIUS:.3f}")
-        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))):
-            raise ValueError(f"ArenaSpec.seed must be an integer or None, got {self.seed!r}")
+        if self.seed is not None:
+            check_number("ArenaSpec", "seed", self.seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
         self.layout()  # validates dirt and obstacles
 
     @classmethod

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -24,6 +25,20 @@ from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS
 
 UPDATE_HELP = "'episode', 'step' or 'every:N' (N env steps, N >= 1)"
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a mapping that gives one key twice (YAML would keep the last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"key {key!r} is given twice",
+                                                        key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 def _comm(value) -> CommConfig | None:
@@ -276,10 +291,15 @@ class TrainConfig:
         if not path.is_file():
             raise ValueError(f"config file {path} does not exist")
         try:
-            values = yaml.safe_load(path.read_text()) or {}
-            return cls.from_dict(values)
+            values = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
+            if values is None:
+                warnings.warn(f"{path} is empty: the run uses the defaults (the reference's run 1)", stacklevel=2)
+            return cls.from_dict(values or {})
         except yaml.YAMLError as error:
-            raise ValueError(f"{path}: not valid YAML: {error}") from None
+            mark = getattr(error, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            problem = " ".join(str(getattr(error, "problem", None) or error).split())
+            raise ValueError(f"{path}: not valid YAML{where}: {problem}") from None
         except (ValueError, TypeError) as error:
             raise ValueError(f"{path}: {error}") from None
 

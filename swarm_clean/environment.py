@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Mapping
+
 import dm_env
 import numpy as np
 from dm_control.rl import control
 
 from swarm_clean.arena import ArenaSpec
+from swarm_clean.configs import check_number
 from swarm_clean.motion import MotionConfig
 from swarm_clean.physics import CleaningPhysics
 from swarm_clean.rewards import RewardConfig
@@ -50,11 +53,20 @@ class CleaningEnvironment(control.Environment):
 def _validate_start_poses(start_poses, layout, n_robots):
     if start_poses is None:
         return None
-    poses = [tuple(p) for p in start_poses]
+    try:
+        poses = [tuple(p) for p in start_poses]
+    except TypeError:
+        raise ValueError(f"start_poses must be a list of (ix, iy, heading_deg), got {start_poses!r}") from None
     if len(poses) != n_robots:
         raise ValueError(f"start_poses has {len(poses)} entries but n_robots={n_robots}")
     seen = set()
-    for ix, iy, heading in poses:
+    for pose in poses:
+        if len(pose) != 3:
+            raise ValueError(f"start_poses entry {pose!r} must be (ix, iy, heading_deg)")
+        ix, iy, heading = pose
+        check_number("start_poses", "ix", ix, integer=True)
+        check_number("start_poses", "iy", iy, integer=True)
+        check_number("start_poses", "heading", heading)
         if not layout.in_grid(int(ix), int(iy)):
             raise ValueError(f"start_poses tile ({ix}, {iy}) lies outside the "
                              f"{layout.spec.cols}x{layout.spec.rows} grid")
@@ -97,8 +109,13 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
     if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
         raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    if not wheel_period > 0:
-        raise ValueError(f"wheel_period must be positive seconds, got {wheel_period!r}")
+    check_number("make_env", "wheel_period", wheel_period, minimum=0, exclusive_minimum=True, maximum=60)
+    if seed is not None:
+        check_number("make_env", "seed", seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
+    if isinstance(reward, Mapping):
+        reward = RewardConfig.from_dict(reward)
+    if reward is not None and not isinstance(reward, RewardConfig):
+        raise ValueError(f"reward must be a RewardConfig, a mapping of its fields, or None; got {reward!r}")
     if isinstance(patch_radius, bool) or not isinstance(patch_radius, int) or patch_radius < 0:
         raise ValueError(f"patch_radius must be a non-negative integer, got {patch_radius!r}")
     layout = arena.layout()

@@ -23,6 +23,10 @@ policy and the ratio stays exact. The mixture is the policy PPO optimises, so a 
 from __future__ import annotations
 
 import contextlib
+import io
+import shutil
+import signal
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -235,32 +239,110 @@ def create_learners(config: TrainConfig) -> list[RobotLearner]:
     return [RobotLearner.create(observation_space, action_space, config.ppo) for _ in range(config.robots)]
 
 
+def _rng_state() -> dict:
+    return {"torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state()}
+
+
 def _save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> Path:
     def write(folder: Path) -> None:
         for i, learner in enumerate(learners):
             learner.save(folder / f"robot_{i}.zip")
-        torch.save({**state, "torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state()},
-                   folder / "state.pt")
+        torch.save({**state, **_rng_state()}, folder / "state.pt")
 
     return run.write_checkpoint(state["episodes_done"], write)
+
+
+class EpisodeEnd:
+    """The run as the last finished episode left it: what a checkpoint written on Ctrl-C must hold.
+
+    The random generators' states and the run state are copied; the learners' zips only when
+    they may change inside an episode (step / every:N updates). With episodic updates the live
+    learners are still those of the episode's end unless an update has begun since (seen in
+    ``num_timesteps``); then no exact checkpoint can be written and the last one stands.
+    """
+
+    def __init__(self, learners: list[RobotLearner], state: dict, *, copy_weights: bool):
+        self.state = {**state, "timings": dict(state["timings"]), **_rng_state()}
+        self.timesteps = [learner.model.num_timesteps for learner in learners]
+        self.zips = None
+        if copy_weights:
+            self.zips = []
+            for learner in learners:
+                buffer = io.BytesIO()
+                learner.save(buffer)
+                self.zips.append(buffer.getvalue())
+
+    def save(self, run: RunDir, learners: list[RobotLearner]) -> Path | None:
+        """Writes this episode end as a checkpoint (unless it is one already); None when it cannot be exact."""
+        episodes_done = self.state["episodes_done"]
+        if not episodes_done or run.latest_checkpoint() == run.checkpoint_path(episodes_done):
+            return None
+        if self.zips is None and [learner.model.num_timesteps for learner in learners] != self.timesteps:
+            return None
+
+        def write(folder: Path) -> None:
+            for i, learner in enumerate(learners):
+                path = folder / f"robot_{i}.zip"
+                if self.zips is None:
+                    learner.save(path)
+                else:
+                    path.write_bytes(self.zips[i])
+            torch.save(self.state, folder / "state.pt")
+
+        return run.write_checkpoint(episodes_done, write)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt (as Ctrl-C does) while training, in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def load_checkpoint(run: RunDir, checkpoint: Path, n_robots: int) -> tuple[list[RobotLearner], dict]:
+    """The learners and run state in ``checkpoint``; a ValueError says what is wrong with it."""
+    problem = run.checkpoint_problem(checkpoint, n_robots)
+    if problem is None:
+        try:
+            state = torch.load(checkpoint / "state.pt", weights_only=False)
+            return [RobotLearner.load(run.robot_checkpoint(i, checkpoint)) for i in range(n_robots)], state
+        except Exception as error:  # SB3 and torch raise many types for a damaged or foreign file
+            problem = f"it does not load ({type(error).__name__}: {error})"
+    raise ValueError(f"checkpoint {checkpoint.name}: {problem}")
 
 
 def _start(config: TrainConfig, run: RunDir, resume: bool):
     """Learners and run state (episodes done, env steps, wall time, timings) to continue from.
 
-    Resuming a run that stopped before its first checkpoint starts it again from episode 1.
+    Resuming uses the newest checkpoint that loads, with a warning for each one skipped; a run
+    that stopped before its first checkpoint starts again from episode 1. Reads only: nothing in
+    the run folder changes here.
     """
-    checkpoint = run.latest_checkpoint() if resume else None
-    if checkpoint is not None:
-        state = torch.load(checkpoint / "state.pt", weights_only=False)
-        learners = [RobotLearner.load(run.robot_checkpoint(i, checkpoint)) for i in range(config.robots)]
+    checkpoints = run.checkpoints() if resume else []
+    for checkpoint in reversed(checkpoints):
+        try:
+            learners, state = load_checkpoint(run, checkpoint, config.robots)
+        except ValueError as error:
+            warnings.warn(f"{run.path}: skipping {error}", stacklevel=3)
+            continue
         torch.set_rng_state(state["torch_rng"])
         np.random.set_state(state["numpy_rng"])
-        run.truncate_metrics(state["episodes_done"])
         return learners, state
+    if checkpoints:
+        raise ValueError(f"{run.path}: no checkpoint loads ({', '.join(c.name for c in checkpoints)}); "
+                         "start the run again with --overwrite")
     # SB3 draws initial weights and action samples from torch's global generator, and minibatch
     # order from numpy's: seeding both makes a run repeatable.
-    run.truncate_metrics(0)
     torch.manual_seed(config.seed)
     np.random.seed(config.seed)
     state = dict(episodes_done=0, env_steps=0, wall_time=0.0, timings={})
@@ -275,26 +357,49 @@ def _check_resumable(config: TrainConfig, stored: TrainConfig, path: Path) -> No
                          "change 'episodes' (its total)")
 
 
-def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, progress: bool = True) -> dict:
+def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, overwrite: bool = False,
+          progress: bool = True) -> dict:
     """Trains one PPO learner per robot as ``config`` says, writing the run folder ``out_dir``.
 
-    ``resume`` continues ``out_dir`` from its latest checkpoint up to ``config.episodes`` in all,
-    replaying no finished episode and skipping none. Ctrl-C (KeyboardInterrupt) saves a
-    checkpoint of the finished episodes and the summary, then re-raises. Uses one torch thread
-    (the networks are small; runs go in parallel processes instead).
+    ``resume`` continues ``out_dir`` from its newest intact checkpoint up to ``config.episodes``
+    in all, replaying no finished episode and skipping none; ``overwrite`` clears another run's
+    files from ``out_dir`` first (without it such a folder is refused). Everything is checked
+    before anything is written, a start that fails leaves the folder as it was, and the folder
+    is locked while the run goes. Ctrl-C (KeyboardInterrupt) or SIGTERM saves a checkpoint of
+    the finished episodes and the summary, then re-raises. Uses one torch thread (the networks
+    are small; runs go in parallel processes instead).
 
     Returns:
       The summary written to ``summary.json`` (see ``swarm_clean.runs.summarize``), plus
       ``run_dir`` and ``interrupted``.
     """
     run = RunDir(out_dir)
+    created = not run.path.exists()
+    try:
+        with run.lock(), _sigterm_as_interrupt():
+            return _train(config, run, resume=resume, overwrite=overwrite, progress=progress)
+    except BaseException:
+        if created and not run.run_files():  # a start that failed: leave nothing behind
+            shutil.rmtree(run.path, ignore_errors=True)
+        raise
+
+
+def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, progress: bool) -> dict:
+    if resume and overwrite:
+        raise ValueError("--resume continues the run in the folder and --overwrite clears it; give one of them")
     if resume:
-        _check_resumable(config, run.load_config(), run.path)
-    elif run.holds_run():
-        raise ValueError(f"{run.path} already holds a run; pass --resume to continue it or choose another --out")
-    run.write_config(config)
+        stored = run.load_config()
+        _check_resumable(config, stored, run.path)
     torch.set_num_threads(1)
     learners, state = _start(config, run, resume)
+    if config.episodes < state["episodes_done"]:
+        raise ValueError(f"episodes={config.episodes} is fewer than the {state['episodes_done']} episodes "
+                         f"{run.path} has done; episodes is the run's total, so give at least that")
+    if not resume:
+        run.claim(overwrite=overwrite)
+    if not resume or stored != config:
+        run.write_config(config)
+    run.truncate_metrics(state["episodes_done"])
     timings = Timings(state["timings"])
     for i, learner in enumerate(learners):
         learner.set_tensorboard(run.tensorboard_dir(i))
@@ -308,6 +413,7 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
         if step % 200 == 0:
             bar.set_postfix_str(f"step {step}/{config.steps}")
 
+    episode_end = None
     try:
         for episode in range(state["episodes_done"] + 1, config.episodes + 1):
             with timings("simulation"):
@@ -323,20 +429,21 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
                 learner.log_episode(episode, row)
             state.update(episodes_done=episode, env_steps=state["env_steps"] + stats["steps"],
                          wall_time=wall_time, timings=timings.seconds)
-            if episode % config.checkpoint_every == 0 or episode == config.episodes:
+            checkpoint_due = episode % config.checkpoint_every == 0 or episode == config.episodes
+            if checkpoint_due:
                 _save_checkpoint(run, learners, state)
+            episode_end = EpisodeEnd(learners, state, copy_weights=not checkpoint_due
+                                     and config.update_interval is not None)
             bar.set_postfix(reward=f"{np.mean(stats['reward_per_robot']):.1f}",
                             tiles=sum(stats["cleaned_per_robot"]),
                             steps_s=f"{state['env_steps'] / max(wall_time, 1e-9):.0f}", refresh=False)
             bar.update(1)
     except KeyboardInterrupt:
         interrupted = True
-        # With episodic updates the learners have not changed since the last finished episode;
-        # with step/every:N schedules the updates made in the unfinished episode are kept.
-        latest = run.latest_checkpoint()
-        saved = latest is not None and latest == run.checkpoint_path(state["episodes_done"])
-        if state["episodes_done"] and not (saved and config.update_interval is None):
-            _save_checkpoint(run, learners, state)
+        # The checkpoint holds the run as the last finished episode left it, never a part of the
+        # episode in flight, so a resume replays that episode exactly as an uninterrupted run would.
+        if episode_end is not None:
+            episode_end.save(run, learners)
         raise
     finally:
         bar.close()

@@ -42,7 +42,7 @@ from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
 from swarm_clean import _gl
-from swarm_clean.arena import robot_color
+from swarm_clean.arena import PHYSICS_TIMESTEP, robot_color
 from swarm_clean.configs import parse_pair
 from swarm_clean.evaluate import EpisodeResult, run_episode, team_list
 from swarm_clean.policies.base import Policy
@@ -52,6 +52,7 @@ DIRTY_RGBA = np.array([0.10, 0.08, 0.06, 1.0], dtype=np.float32)
 TILE_FILL = 0.94  # a dirty patch covers this fraction of its tile's side, so the grid stays visible
 TILE_THICKNESS = 0.001  # m
 MAX_SIZE = 4096  # px, per side
+MAX_FRAMES = 30 * 3600  # an hour of video at 30 fps: more is a mistake (a tiny --speed), not a film
 VIDEO_EXTENSIONS = (".mp4", ".gif")
 # No multisampling: it halves the frame rate of Mesa's software renderer, and tiles are axis-aligned.
 OFFSCREEN_SAMPLES = 0
@@ -249,7 +250,10 @@ class _FrameGrabber:
         self.steps_before = steps_before
 
     def write(self, image: np.ndarray) -> None:
-        """Appends one frame to the video."""
+        """Appends one frame to the video; a ValueError past MAX_FRAMES."""
+        if self.frames >= MAX_FRAMES:
+            raise ValueError(f"the video would pass {MAX_FRAMES} frames; raise --speed or lower --max-steps "
+                             "or --episodes")
         self.video.append_data(image)
         self.frames += 1
 
@@ -284,8 +288,11 @@ def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = Non
         raise ValueError(f"--episodes={episodes!r} must be a positive integer")
     if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or not 1 <= fps <= 120:
         raise ValueError(f"--fps={fps!r} must be an integer from 1 to 120")
-    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
+    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0 < speed < math.inf:
         raise ValueError(f"--speed={speed!r} must be a positive number of simulated seconds per video second")
+    if speed / fps < PHYSICS_TIMESTEP / 10:
+        raise ValueError(f"--speed={speed!r} at {fps} fps repeats every frame over ten times (one physics step is "
+                         f"{PHYSICS_TIMESTEP} s); use --speed {PHYSICS_TIMESTEP * fps:g} or more")
     interval = speed / fps
     task = env.task
     saved = (env.max_steps, task.on_tick, task.tick_steps)

@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from swarm_clean.configs import from_mapping, to_dict
+from swarm_clean.configs import check_number, from_mapping, to_dict
 
 COMPONENTS = ("step", "out_of_bounds", "collision", "cleaned", "new_tile", "stuck", "shared_tile", "proximity")
 
@@ -34,9 +34,7 @@ class RewardConfig:
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"RewardConfig.{f.name} must be a number, got {value!r}")
+            check_number("RewardConfig", f.name, getattr(self, f.name), integer=f.name == "stuck_steps")
         if self.stuck_steps < 1:
             raise ValueError(f"RewardConfig.stuck_steps must be >= 1, got {self.stuck_steps}")
         if not 0 < self.proximity_threshold <= 4095:

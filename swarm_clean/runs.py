@@ -15,10 +15,14 @@ A run folder holds::
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import json
 import os
 import shutil
+import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +32,11 @@ from swarm_clean.rewards import COMPONENTS
 
 METRIC_COLUMNS = ("episode", "robot", "total_reward", "tiles_cleaned", "steps", "collisions",
                   "wall_time") + COMPONENTS
+_INTEGER_COLUMNS = ("episode", "robot", "steps", "tiles_cleaned", "collisions")
 CHECKPOINTS_KEPT = 2
+RUN_FILES = ("config.yaml", "metrics.csv", "summary.json", "checkpoints", "tensorboard", "plots")
+LOCK_FILE = ".lock"
+CHECKPOINT_STATE_KEYS = ("episodes_done", "env_steps", "wall_time", "timings", "torch_rng", "numpy_rng")
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
@@ -71,6 +79,48 @@ class RunDir:
         """True when the folder already holds a run (a config.yaml)."""
         return self.config_path.is_file()
 
+    def run_files(self) -> list[str]:
+        """The names of the run files (config, metrics, checkpoints, …) the folder already holds."""
+        return [name for name in RUN_FILES if (self.path / name).exists()]
+
+    def claim(self, overwrite: bool = False) -> None:
+        """Readies the folder for a new run: refuses one holding another run's files unless ``overwrite`` (which clears them)."""
+        if self.path.exists() and not self.path.is_dir():
+            raise ValueError(f"{self.path} is a file, not a run folder; choose another --out")
+        found = self.run_files()
+        if found and not overwrite:
+            what = "already holds a run" if "config.yaml" in found else f"holds files of another run ({', '.join(found)})"
+            raise ValueError(f"{self.path} {what}; pass --resume to continue it, --overwrite to clear it "
+                             "and start again, or choose another --out")
+        for name in found:
+            target = self.path / name
+            shutil.rmtree(target) if target.is_dir() else target.unlink()
+
+    @contextlib.contextmanager
+    def lock(self):
+        """Holds the folder's lock file while the block runs; a second process gets a ValueError.
+
+        The lock is an ``flock`` on ``.lock``, so a process that dies releases it.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        with open(self.path / LOCK_FILE, "a+") as file:
+            try:
+                fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                file.seek(0)
+                holder = file.read().strip() or "another process"
+                raise ValueError(f"{self.path} is in use by {holder}; wait for it to finish or stop it "
+                                 "(two processes must not write one run)") from None
+            file.seek(0)
+            file.truncate()
+            file.write(f"pid {os.getpid()}\n")
+            file.flush()
+            try:
+                yield
+            finally:
+                file.truncate(0)
+                fcntl.flock(file, fcntl.LOCK_UN)
+
     def load_config(self) -> TrainConfig:
         """The run's resolved config."""
         if not self.holds_run():
@@ -103,6 +153,44 @@ class RunDir:
         if not path.is_file():
             raise ValueError(f"{checkpoint} has no checkpoint for robot {robot} ({path.name})")
         return path
+
+    def checkpoint_problem(self, checkpoint: Path, n_robots: int) -> str | None:
+        """What is wrong with ``checkpoint`` (a file missing, a damaged zip, an unreadable state.pt), or None."""
+        for robot in range(n_robots):
+            path = checkpoint / f"robot_{robot}.zip"
+            if not path.is_file():
+                return f"{path.name} is missing"
+            try:
+                with zipfile.ZipFile(path) as archive:
+                    damaged = archive.testzip()
+                    names = set(archive.namelist())
+            except (zipfile.BadZipFile, OSError) as error:
+                return f"{path.name} is not a readable zip ({error})"
+            if damaged is not None:
+                return f"{path.name} is damaged ({damaged} fails its checksum)"
+            if not {"data", "policy.pth"} <= names:
+                return f"{path.name} is not a PPO checkpoint (no data / policy.pth)"
+        try:
+            import torch
+
+            state = torch.load(checkpoint / "state.pt", weights_only=False)
+        except Exception as error:  # torch raises many types for a truncated or foreign file
+            return f"state.pt does not load ({type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''})"
+        missing = [k for k in CHECKPOINT_STATE_KEYS if not isinstance(state, dict) or k not in state]
+        if missing:
+            return f"state.pt lacks {missing}"
+        if state["episodes_done"] != self.checkpoint_episodes(checkpoint):
+            return f"state.pt says {state['episodes_done']} episodes, the folder name {checkpoint.name}"
+        return None
+
+    def intact_checkpoint(self, n_robots: int) -> Path | None:
+        """The newest checkpoint without a ``checkpoint_problem`` (a warning names each one skipped), or None."""
+        for checkpoint in reversed(self.checkpoints()):
+            problem = self.checkpoint_problem(checkpoint, n_robots)
+            if problem is None:
+                return checkpoint
+            warnings.warn(f"{self.path}: skipping checkpoint {checkpoint.name}: {problem}", stacklevel=2)
+        return None
 
     def checkpoint_path(self, episodes_done: int) -> Path:
         """The folder of the checkpoint taken after ``episodes_done`` episodes."""
@@ -140,19 +228,31 @@ class RunDir:
 
     # --- metrics ---------------------------------------------------------------------------
     def read_metrics(self) -> list[dict[str, float]]:
-        """metrics.csv as a list of rows (numbers parsed), in file order."""
+        """metrics.csv as a list of rows (numbers parsed), in file order.
+
+        A torn last row (the power went while it was written) is left out; a bad row elsewhere
+        is a ValueError naming its line.
+        """
         if not self.metrics_path.is_file():
             return []
         with self.metrics_path.open(newline="") as f:
-            return [{k: (int(v) if k in ("episode", "robot", "steps", "tiles_cleaned", "collisions")
-                         else float(v)) for k, v in row.items()} for row in csv.DictReader(f)]
+            raw = list(csv.DictReader(f))
+        rows = []
+        for line, row in enumerate(raw, start=2):
+            try:
+                rows.append({k: (int(row[k]) if k in _INTEGER_COLUMNS else float(row[k])) for k in METRIC_COLUMNS})
+            except (KeyError, TypeError, ValueError):
+                if line - 2 == len(raw) - 1:
+                    break
+                raise ValueError(f"{self.metrics_path}: line {line} is not a metrics row ({row!r})") from None
+        return rows
 
     def truncate_metrics(self, episodes_done: int) -> None:
-        """Drops rows of episodes after ``episodes_done`` (run after the last checkpoint, so about to be rerun)."""
+        """Keeps the rows of episodes up to ``episodes_done`` (a torn last row goes too): the episodes
+        after the last checkpoint are about to be rerun."""
         if not self.metrics_path.is_file():
             return
-        with self.metrics_path.open(newline="") as f:
-            rows = [row for row in csv.DictReader(f) if int(row["episode"]) <= episodes_done]
+        rows = [row for row in self.read_metrics() if row["episode"] <= episodes_done]
         tmp = self.metrics_path.with_name(".metrics.csv.tmp")
         with tmp.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=METRIC_COLUMNS)

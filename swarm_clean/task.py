@@ -108,6 +108,8 @@ class CleaningTask(control.Task):
                                  f"(FORWARD, TURN_LEFT, TURN_RIGHT), got {action!r}")
             self._controller.start(actions, physics.robot_poses(), self.layout.tile_center, self._tile_list)
         else:
+            if not np.isrealobj(action) or not np.issubdtype(np.asarray(action).dtype, np.number):
+                raise ValueError(f"wheel actions must be real numbers of rad/s, got {action!r}")
             speeds = np.asarray(action, dtype=float)
             if speeds.shape != (self.n_robots, 2) or not np.isfinite(speeds).all():
                 raise ValueError(f"wheel actions must be a finite ({self.n_robots}, 2) array of "

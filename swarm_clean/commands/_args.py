@@ -1,4 +1,4 @@
-"""Flags shared by several subcommands, declared once: the arena, and "AxB" sizes.
+"""Flags shared by several subcommands, declared once: the arena, checked numbers and seeds, output paths.
 
 Every command that builds an arena (arena, train, evaluate, compare, render) takes the same
 flags: ``--arena ROWSxCOLS`` (or ``--rows`` / ``--cols``), ``--tile-size``, ``--dirt``,
@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+import os
+from pathlib import Path
 
 from swarm_clean.arena import ArenaSpec, parse_grid_arg, parse_tiles_arg
 
@@ -21,12 +24,12 @@ def add_arena_arguments(parser: argparse.ArgumentParser, *, default: str = "the 
     """Adds the arena flags; ``default`` says in the help where unset values come from."""
     group = parser.add_argument_group("arena", f"the floor (unset flags: {default})")
     group.add_argument("--arena", metavar="ROWSxCOLS", help="grid size, e.g. 10x10")
-    group.add_argument("--rows", type=int, help="tiles along y (same as the ROWS of --arena)")
-    group.add_argument("--cols", type=int, help="tiles along x (same as the COLS of --arena)")
-    group.add_argument("--tile-size", type=float, help="tile edge in metres (default 0.2)")
+    group.add_argument("--rows", type=integer(1), help="tiles along y (same as the ROWS of --arena)")
+    group.add_argument("--cols", type=integer(1), help="tiles along x (same as the COLS of --arena)")
+    group.add_argument("--tile-size", type=number(0, above=True), help="tile edge in metres (default 0.2)")
     group.add_argument("--dirt", help=DIRT_HELP)
     group.add_argument("--obstacles", help=OBSTACLES_HELP)
-    group.add_argument("--arena-seed", type=int, help="seed for random dirt/obstacle tiles")
+    seed_argument(group, "--arena-seed", help="seed for random dirt/obstacle tiles")
 
 
 def arena_changes(args: argparse.Namespace) -> dict:
@@ -62,3 +65,72 @@ def given_arena_flags(args: argparse.Namespace) -> list[str]:
     """The arena flags set on the command line, as spelt there (e.g. ['--arena', '--dirt'])."""
     return [f"--{name.replace('_', '-')}" for name in ("arena", "rows", "cols", "tile_size", "dirt", "obstacles",
                                                         "arena_seed") if getattr(args, name) is not None]
+
+
+SEED_MAX = 2 ** 32 - 1  # numpy's seeds
+
+
+def integer(minimum: int | None = None, maximum: int | None = None):
+    """An argparse type: a whole number in [minimum, maximum]; argparse names the flag in the error."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+            raise argparse.ArgumentTypeError(f"{value} is out of range; use {_range(minimum, maximum)}")
+        return value
+
+    return parse
+
+
+def number(minimum: float | None = None, maximum: float | None = None, *, above: bool = False):
+    """An argparse type: a finite number in [minimum, maximum] (above ``minimum`` with ``above``)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+        low = minimum is not None and (value <= minimum if above else value < minimum)
+        if low or (maximum is not None and value > maximum):
+            raise argparse.ArgumentTypeError(f"{value:g} is out of range; use {_range(minimum, maximum, above)}")
+        return value
+
+    return parse
+
+
+def seed_argument(parser: argparse.ArgumentParser, flag: str = "--seed", **kwargs) -> None:
+    """Adds a seed flag: a whole number from 0 to 2**32 - 1."""
+    parser.add_argument(flag, type=integer(0, SEED_MAX), **kwargs)
+
+
+def _range(minimum, maximum, above: bool = False) -> str:
+    if minimum is not None and maximum is not None:
+        return f"a value from {minimum:g}{' (excluded)' if above else ''} to {maximum:g}"
+    if minimum is not None:
+        return f"a value {'above' if above else 'of at least'} {minimum:g}"
+    return f"a value of at most {maximum:g}"
+
+
+def check_output(path: str | os.PathLike, flag: str, suffixes: tuple[str, ...] | None = None) -> Path:
+    """``path`` once it is known to be writable (its folder is created); a ValueError names ``flag``.
+
+    Run before the work that fills the file, so a bad path fails in a second, not after an hour.
+    """
+    path = Path(path)
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise ValueError(f"{flag}={str(path)!r} must end in {' or '.join(suffixes)}")
+    if path.is_dir():
+        raise ValueError(f"{flag}={str(path)!r} is a folder; give a file name inside it")
+    existed = path.exists()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+    except OSError as error:
+        raise ValueError(f"{flag}={str(path)!r} cannot be written: {error.strerror or error}") from None
+    if not existed:
+        path.unlink()
+    return path

@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from swarm_clean.commands._args import check_output, integer, seed_argument
+
 
 def run(args) -> int:
     from swarm_clean.bench import run_benchmark
 
-    if args.steps < 1:
-        raise ValueError(f"--steps={args.steps} must be at least 1")
+    if args.json:
+        check_output(args.json, "--json")
     results = run_benchmark(steps=args.steps, seed=args.seed)
     print(f"{'case':16s} {'env steps/s':>11s} {'env speed':>10s} {'bare mj_step':>12s} {'raw/env':>8s} "
           f"{'python share':>12s}")
@@ -29,7 +31,7 @@ def run(args) -> int:
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("bench", help="benchmark the simulation core (one core)")
-    parser.add_argument("--steps", type=int, default=300, help="env steps per case (default 300)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--steps", type=integer(1, 10 ** 6), default=300, help="env steps per case (default 300)")
+    seed_argument(parser, default=0)
     parser.add_argument("--json", help="also write the figures to this JSON file")
     parser.set_defaults(run=run)

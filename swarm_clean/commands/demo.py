@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from swarm_clean.arena import ArenaSpec
+from swarm_clean.commands._args import SEED_MAX, integer, number
 
 DEMO_ROBOTS = 2
 GRASSFIRE_STEPS = 150
@@ -24,6 +25,7 @@ DEMO_STEPS = 60  # env steps per training/evaluation episode (one motion primiti
 DEMO_EPISODES = 120  # training episodes
 DEMO_UPDATE = "every:20"  # three PPO updates per episode: more updates from the same short budget
 DEMO_EVAL_EPISODES = 6
+DEMO_SEED_OFFSET = 1000  # evaluation seeds start here past --seed: never a training seed
 
 
 def _stats_table(stats: dict) -> str:
@@ -44,8 +46,6 @@ def run(args) -> int:
     from swarm_clean.policies import load_team
     from swarm_clean.config import TrainConfig
 
-    if not args.scale > 0:
-        raise ValueError(f"--scale={args.scale} must be positive")
     out = Path(args.out).resolve()
     if out.exists() and any(out.iterdir()) and not args.force:
         raise ValueError(f"{out} is not empty; pass --force to overwrite it or choose another --out")
@@ -76,16 +76,16 @@ def run(args) -> int:
 
     print(f"\n[3/4] evaluating the trained team against random on {DEMO_EVAL_EPISODES} unseen seeds")
     specs = [f"ppo:{run_dir}", "random"]
-    evaluations = compare(specs, episodes=DEMO_EVAL_EPISODES, seed=args.seed + 1000, arena=arena,
+    evaluations = compare(specs, episodes=DEMO_EVAL_EPISODES, seed=args.seed + DEMO_SEED_OFFSET, arena=arena,
                           n_robots=DEMO_ROBOTS, max_steps=DEMO_STEPS)
     print(format_table(evaluations))
     write_json(evaluations, out / "evaluation.json")
     plot_progress(evaluations, out / "evaluation_progress.png")
 
     print("\n[4/4] rendering one evaluation episode of the trained team")
-    env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed + 1000)
+    env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed + DEMO_SEED_OFFSET)
     recording = render.record(env, load_team(f"ppo:{run_dir}", DEMO_ROBOTS), out / "episode.mp4",
-                              seed=args.seed + 1000, size=(640, 480), progress=True)  # = evaluation episode 1
+                              seed=args.seed + DEMO_SEED_OFFSET, size=(640, 480), progress=True)  # = evaluation episode 1
     pictures = render.save_episode_pictures(env, out)
     print(f"video: {recording.path} ({recording.frames} frames)")
     for name, path in pictures.items():
@@ -97,7 +97,8 @@ def run(args) -> int:
 def register(subparsers) -> None:
     parser = subparsers.add_parser("demo", help="the main job: a short train/evaluate/render tour (a few minutes)")
     parser.add_argument("--out", default="swarm_clean_demo", help="results folder (default ./swarm_clean_demo)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--scale", type=float, default=1.0, help="scale the training episodes (default 1.0)")
+    parser.add_argument("--seed", type=integer(0, SEED_MAX - 2 * DEMO_SEED_OFFSET), default=0)
+    parser.add_argument("--scale", type=number(0, 100, above=True), default=1.0,
+                        help="scale the training episodes (default 1.0, at most 100)")
     parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
     parser.set_defaults(run=run)

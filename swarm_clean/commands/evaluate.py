@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from swarm_clean.commands._args import add_arena_arguments, arena_from_args
+from swarm_clean.commands._args import (SEED_MAX, add_arena_arguments, arena_from_args, check_output, integer,
+                                       seed_argument)
 from swarm_clean.config import EnvSettings
 from swarm_clean.evaluate import (compare, format_table, load_fitted_team, plot_progress, shared_settings, write_csv,
                                   write_json)
@@ -16,16 +17,16 @@ POLICY_HELP = ("a built-in (random, braitenberg, grassfire, boustrophedon), modu
 
 def add_evaluation_arguments(parser) -> None:
     """The flags shared by ``evaluate`` and ``compare`` (all but the policies)."""
-    parser.add_argument("--robots", type=int, default=None,
+    parser.add_argument("--robots", type=integer(1), default=None,
                         help="team size (default: the PPO run's, else 1)")
     add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
-    parser.add_argument("--max-steps", type=int, default=None,
+    parser.add_argument("--max-steps", type=integer(1), default=None,
                         help="steps per episode (default: the PPO run's, else 1000)")
     parser.add_argument("--comm", default=None, metavar="MODE[,KEY=VALUE…]",
                         help="radio for every team: off | ideal | random_error | rt_aloha, then CommConfig "
                              "fields, e.g. rt_aloha,p=0.3,range=2 (default: the PPO run's, else off)")
-    parser.add_argument("--episodes", type=int, default=5, help="episodes per policy (default 5)")
-    parser.add_argument("--seed", type=int, default=0, help="episode k runs on seed SEED+k (default 0)")
+    parser.add_argument("--episodes", type=integer(1), default=5, help="episodes per policy (default 5)")
+    seed_argument(parser, default=0, help="episode k runs on seed SEED+k (default 0)")
     parser.add_argument("--deterministic", action="store_true",
                         help="learned policies take their most likely action instead of sampling")
     parser.add_argument("--json", metavar="FILE", help="write mean ± std per policy, team and robot")
@@ -81,15 +82,12 @@ def _comm_value(text: str):
 
 def run_evaluation(args, specs: list[str]) -> int:
     """Evaluates ``specs`` side by side as the flags say; prints the table and writes the files."""
-    if args.robots is not None and args.robots < 1:
-        raise ValueError(f"--robots={args.robots} must be at least 1")
-    if args.max_steps is not None and args.max_steps < 1:
-        raise ValueError(f"--max-steps={args.max_steps} must be at least 1")
-    if args.episodes < 1:
-        raise ValueError(f"--episodes={args.episodes} must be at least 1")
-    if args.video and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
-        raise ValueError(f"--video={args.video!r} must end in .mp4 or .gif")
+    if args.seed + args.episodes - 1 > SEED_MAX:
+        raise ValueError(f"--seed={args.seed} with --episodes={args.episodes} runs past the last seed {SEED_MAX}")
     settings = settings_from_args(args, specs)
+    for flag, suffixes in (("--json", None), ("--csv", None), ("--plot", None), ("--video", (".mp4", ".gif"))):
+        if getattr(args, flag[2:]):
+            check_output(getattr(args, flag[2:]), flag, suffixes)
     evaluations = compare(specs, settings=settings, episodes=args.episodes, seed=args.seed,
                           deterministic=args.deterministic)
     arena, radio = settings.arena, settings.comm

@@ -5,7 +5,8 @@ from __future__ import annotations
 import time
 
 from swarm_clean import render
-from swarm_clean.commands._args import add_arena_arguments, arena_from_args, given_arena_flags
+from swarm_clean.commands._args import (add_arena_arguments, arena_from_args, check_output, given_arena_flags, integer,
+                                       number, seed_argument)
 from swarm_clean.commands.evaluate import POLICY_HELP
 from swarm_clean.evaluate import load_fitted_team, resolve_settings
 
@@ -27,9 +28,8 @@ def env_and_team(args):
 
 
 def run(args) -> int:
-    if args.max_steps is not None and args.max_steps < 1:
-        raise ValueError(f"--max-steps={args.max_steps} must be at least 1")
     size = render.parse_size(args.size)
+    check_output(args.out, "--out", render.VIDEO_EXTENSIONS)
     env, team = env_and_team(args)
     start = time.perf_counter()
     recording = render.record(env, team, args.out, episodes=args.episodes, seed=args.seed, camera=args.camera,
@@ -52,12 +52,12 @@ def register(subparsers) -> None:
     parser.add_argument("--policy", required=True, metavar="SPEC", help=POLICY_HELP)
     parser.add_argument("--config", metavar="FILE", help="a training config (YAML): its arena, team and episode "
                                                          "length; replaces --robots and the arena flags")
-    parser.add_argument("--robots", type=int, default=None, help="team size (default: the PPO run's, else 1)")
+    parser.add_argument("--robots", type=integer(1), default=None, help="team size (default: the PPO run's, else 1)")
     add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
-    parser.add_argument("--max-steps", type=int, default=None,
+    parser.add_argument("--max-steps", type=integer(1), default=None,
                         help="steps per episode (default: the config's or PPO run's, else 1000)")
-    parser.add_argument("--episodes", type=int, default=1, help="episodes, one after the other (default 1)")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--episodes", type=integer(1), default=1, help="episodes, one after the other (default 1)")
+    seed_argument(parser, default=0,
                         help="env seed; episode k's policies get SEED+k, so episode 1 is evaluate's first "
                              "with the same --seed (default 0)")
     parser.add_argument("--deterministic", action="store_true",
@@ -65,8 +65,8 @@ def register(subparsers) -> None:
     parser.add_argument("--out", required=True, metavar="FILE", help="video path ending in .mp4 or .gif")
     parser.add_argument("--camera", default="top", help="top (whole arena) or robot:K (behind robot K)")
     parser.add_argument("--size", default="640x480", help="frame size WIDTHxHEIGHT, even numbers (default 640x480)")
-    parser.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")
-    parser.add_argument("--speed", type=float, default=4.0,
+    parser.add_argument("--fps", type=integer(1, 120), default=30, help="video frames per second (default 30)")
+    parser.add_argument("--speed", type=number(0, above=True), default=4.0,
                         help="simulated seconds per video second (default 4)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)

@@ -7,9 +7,12 @@ import sys
 import time
 from pathlib import Path
 
-from swarm_clean.commands._args import add_arena_arguments, arena_changes
+from swarm_clean.commands._args import add_arena_arguments, arena_changes, check_output, integer, seed_argument
 from swarm_clean.config import UPDATE_HELP, TrainConfig, parse_update
 from swarm_clean.runs import RunDir
+
+
+VIDEO_SUFFIXES = (".mp4", ".gif")
 
 
 def resolve_config(args) -> TrainConfig:
@@ -48,7 +51,9 @@ def default_out(config: TrainConfig) -> Path:
 def run(args) -> int:
     if args.resume and not args.out:
         raise ValueError("--resume needs --out DIR, the run folder to continue")
-    if args.video and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
+    if args.resume and args.overwrite:
+        raise ValueError("--resume continues the run in --out and --overwrite clears it; give one of them")
+    if args.video and Path(args.video).suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"--video={args.video!r} must end in .mp4 or .gif")
     config = resolve_config(args)
     out = Path(args.out) if args.out else default_out(config)
@@ -56,12 +61,14 @@ def run(args) -> int:
         print(f"# swarm-clean train --dry-run: would {'resume' if args.resume else 'write'} {out}")
         print(config.to_yaml(), end="")
         return 0
+    if args.video:
+        check_output(args.video, "--video", VIDEO_SUFFIXES)
     from swarm_clean import ippo  # torch and SB3 load only when training
 
     print(f"training {config.robots} robot(s) on {config.arena.cols}x{config.arena.rows}, {config.steps} steps x "
           f"{config.episodes} episodes, update {config.update} -> {out}", file=sys.stderr)
     try:
-        summary = ippo.train(config, out, resume=args.resume, progress=not args.quiet)
+        summary = ippo.train(config, out, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet)
     except KeyboardInterrupt:
         print(f"interrupted: the finished episodes are saved in {out}; continue with "
               f"swarm-clean train --out {out} --resume", file=sys.stderr)
@@ -95,19 +102,22 @@ def register(subparsers) -> None:
                     "reference's run 1 (1 robot, 10x10, 1000 steps x 300 episodes, episodic updates); "
                     "flags override the config.")
     parser.add_argument("--config", help="YAML TrainConfig (see experiments/*.yaml)")
-    parser.add_argument("--robots", type=int, help="number of e-pucks")
+    parser.add_argument("--robots", type=integer(1), help="number of e-pucks")
     add_arena_arguments(parser, default="the config's")
-    parser.add_argument("--steps", type=int, help="env steps per episode")
-    parser.add_argument("--episodes", type=int, help="episodes in the run, in total (a resumed run does what is left)")
+    parser.add_argument("--steps", type=integer(1), help="env steps per episode")
+    parser.add_argument("--episodes", type=integer(1), help="episodes in the run, in total (a resumed run does what is left)")
     parser.add_argument("--update", help=f"update schedule: {UPDATE_HELP}")
     parser.add_argument("--out", help="run folder (default runs/<name>-<time>)")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    parser.add_argument("--seed", type=int, help="seed of the run (weights, start poses, sensor noise)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its newest intact checkpoint")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="clear the run files (config, metrics, checkpoints, …) already in --out, then start")
+    seed_argument(parser, help="seed of the run (weights, start poses, sensor noise)")
     parser.add_argument("--dry-run", action="store_true", help="print the resolved config and exit")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--video", metavar="FILE",
                         help="at the end, film one evaluation episode (MP4 or GIF) and write floor.png and "
                              "coverage.png beside it (training itself never renders)")
-    parser.add_argument("--video-seed", type=int, default=5000,
+    seed_argument(parser, "--video-seed", default=5000,
                         help="env seed of the filmed episode (default 5000, never a training seed)")
     parser.set_defaults(run=run)

@@ -8,7 +8,9 @@
         policy.reset(i, EnvSpec.from_env(env))
     actions = [p.act(o) for p, o in zip(run.policies, timestep.observation)]
 
-A ``PPOPolicy`` holds no per-episode state, so one instance may drive several robots. Sampling,
+A ``PPOPolicy``'s only per-episode state is its sampling generator, seeded at ``reset`` from the
+episode's seed and the robot id; robots that share one network get one instance each
+(``for_robot``), so every episode replays exactly. Sampling,
 it acts from the policy PPO optimised: with epsilon exploration on, that is the mixture
 (1 - eps) * pi + eps * uniform at the epsilon of the run's last trained episode (see
 swarm_clean.ippo); ``deterministic`` takes pi's most likely action (the mixture's too).
@@ -20,6 +22,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+import torch
 from stable_baselines3 import PPO
 
 from swarm_clean.adapters import FLAT_KEYS, flatten_observation
@@ -31,11 +34,12 @@ from swarm_clean.runs import RunDir
 class PPOPolicy:
     """One trained robot: observation dict -> action (0 FORWARD, 1 TURN_LEFT, 2 TURN_RIGHT).
 
-    ``deterministic`` takes the most likely action instead of sampling one (sampling draws from
-    torch's global generator).
+    ``deterministic`` takes the most likely action instead of sampling one; sampling is seeded
+    per episode at ``reset`` (see there).
     """
 
     action_mode = "discrete"
+    _generator: torch.Generator | None = None
 
     def __init__(self, model: PPO, *, observation: str, deterministic: bool = False, epsilon: float = 0.0):
         if not 0.0 <= epsilon <= 1.0:
@@ -61,8 +65,21 @@ class PPOPolicy:
         return cls(PPO.load(path, device="cpu"), observation=observation, deterministic=deterministic,
                    epsilon=epsilon)
 
+    def for_robot(self) -> "PPOPolicy":
+        """Another policy acting from the same trained network, with its own sampling generator."""
+        return PPOPolicy(self.model, observation=self.observation, deterministic=self.deterministic,
+                         epsilon=self.epsilon)
+
     def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
-        """Checks that the env gives the observation and actions this robot was trained on."""
+        """Checks that the env gives the observation and actions this robot was trained on; seeds sampling.
+
+        Sampling draws from a generator seeded by (``env_spec.seed``, ``robot_id``), so an episode
+        replays exactly; with no seed it draws from torch's global generator.
+        """
+        self._generator = None
+        if env_spec.seed is not None:
+            seed = int(np.random.SeedSequence([int(env_spec.seed) % 2 ** 63, robot_id]).generate_state(1)[0])
+            self._generator = torch.Generator().manual_seed(seed)
         if env_spec.action_mode != "discrete":
             raise ValueError(f"PPO robot {robot_id} was trained on discrete actions, the env uses "
                              f"action_mode={env_spec.action_mode!r}")
@@ -78,8 +95,13 @@ class PPOPolicy:
 
     def act(self, observation: dict) -> int:
         """The robot's action for its observation dict."""
-        action, _ = self.model.predict(flatten_observation(observation), deterministic=self.deterministic)
-        return int(action)
+        policy = self.model.policy
+        with torch.no_grad():
+            features = torch.as_tensor(flatten_observation(observation)[None])
+            probs = policy.get_distribution(features).distribution.probs[0]
+        if self.deterministic:
+            return int(torch.argmax(probs))
+        return int(torch.multinomial(probs, 1, generator=self._generator))
 
 
 class TrainedRun(NamedTuple):
@@ -91,13 +113,13 @@ class TrainedRun(NamedTuple):
 
 
 def load_run(run_dir: str | Path, *, deterministic: bool = False, checkpoint: str | Path | None = None) -> TrainedRun:
-    """Loads every robot of the run in ``run_dir`` from its latest checkpoint (or ``checkpoint``, a checkpoint folder).
+    """Loads every robot of the run in ``run_dir`` from its newest intact checkpoint (or ``checkpoint``, a folder).
 
     Each policy samples from the mixture it was trained as, at its last trained episode's epsilon.
     """
     run = RunDir(run_dir)
     config = run.load_config()
-    folder = Path(checkpoint) if checkpoint is not None else run.latest_checkpoint()
+    folder = Path(checkpoint) if checkpoint is not None else run.intact_checkpoint(config.robots)
     if folder is None:
         raise ValueError(f"{run.path} has no checkpoint yet; train it (swarm-clean train --out {run.path})")
     episodes_done = RunDir.checkpoint_episodes(folder)

@@ -31,6 +31,7 @@ BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
     "boustrophedon": BoustrophedonPolicy,
 }
 
+MAX_TEAM = 10_000  # robot ids a team spec may name when the team size is not known yet
 _ASSIGNMENT = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?=(.*)$")
 _FORMS = "a built-in name (" + ", ".join(BUILTIN_POLICIES) + "), module:Class, path/to/file.py:Class or ppo:RUN_DIR"
 
@@ -50,8 +51,12 @@ def is_team_spec(spec: str) -> bool:
     return bool(_ASSIGNMENT.match(spec))
 
 
-def team_assignment(spec: str) -> dict[int, str]:
-    """Robot id -> single spec for a team spec like ``0=ppo:runs/x,1-2=grassfire``."""
+def team_assignment(spec: str, n_robots: int | None = None) -> dict[int, str]:
+    """Robot id -> single spec for a team spec like ``0=ppo:runs/x,1-2=grassfire``.
+
+    Ranges are checked against ``n_robots`` (else MAX_TEAM) before they are expanded.
+    """
+    limit = MAX_TEAM if n_robots is None else n_robots
     assignment: dict[int, str] = {}
     for part in spec.split(","):
         match = _ASSIGNMENT.match(part)
@@ -62,6 +67,12 @@ def team_assignment(spec: str) -> dict[int, str]:
         last = int(match.group(2)) if match.group(2) is not None else first
         if last < first:
             raise ValueError(f"policy {spec!r}: robot range {first}-{last} is empty; write FIRST-LAST with FIRST <= LAST")
+        if last >= limit:
+            beyond = max(first, limit)
+            ids = list(range(beyond, last + 1)) if last - beyond < 10 else f"{beyond}..{last}"
+            team = f"the team has {n_robots} (ids 0..{n_robots - 1})" if n_robots is not None else \
+                f"a team has at most {MAX_TEAM}"
+            raise ValueError(f"policy {spec!r} assigns robot(s) {ids}, but {team}; change --robots or the spec")
         for robot in range(first, last + 1):
             if robot in assignment:
                 raise ValueError(f"policy {spec!r}: robot {robot} is assigned twice")
@@ -74,6 +85,7 @@ def load_policy(spec: str, robot_id: int = 0, *, deterministic: bool = False) ->
 
     ``deterministic`` makes learned policies take their most likely action instead of sampling.
     """
+    _check_spec(spec)
     single = spec
     if is_team_spec(spec):
         assignment = team_assignment(spec)
@@ -88,12 +100,9 @@ def load_team(spec: str, n_robots: int, *, deterministic: bool = False) -> list[
 
     The team's policies must agree on their action mode and observation (see ``team_requirements``).
     """
+    _check_spec(spec)
     if is_team_spec(spec):
-        assignment = team_assignment(spec)
-        extra = sorted(r for r in assignment if r >= n_robots)
-        if extra:
-            raise ValueError(f"policy {spec!r} assigns robot(s) {extra}, but the team has {n_robots} "
-                             f"(ids 0..{n_robots - 1}); change --robots or the spec")
+        assignment = team_assignment(spec, n_robots)
         missing = [r for r in range(n_robots) if r not in assignment]
         if missing:
             raise ValueError(f"policy {spec!r} gives no policy to robot(s) {missing}; "
@@ -177,6 +186,11 @@ def implied_settings(spec: str):
 
 
 # --- internals ------------------------------------------------------------------------------------
+
+def _check_spec(spec) -> None:
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"policy spec must be a non-empty string such as 'grassfire' or 'ppo:RUN_DIR', got {spec!r}")
+
 
 def _instantiate(factory: Callable[[], Any], spec: str) -> Policy:
     try:
@@ -267,7 +281,7 @@ def _ppo_factory(spec: str, deterministic: bool) -> Factory:
         if source >= n_trained:
             raise ValueError(f"policy {spec!r}: the run trained {n_trained} robot(s), so it has no robot {source}; "
                              f"use ppo:{run_dir}@K to give every robot the run's robot K")
-        return run.policies[source]
+        return run.policies[source].for_robot()  # robots sharing a network each sample on their own
 
     return make
 
