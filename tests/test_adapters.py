@@ -43,3 +43,24 @@ def test_flat_observation_is_scaled_and_excludes_the_private_map():
     assert flat.dtype == np.float32
     assert flat.size == 2 + 2 + 8 + 25  # position, heading, IR, 5 x 5 patch
     assert flat.min() >= -1.0 and flat.max() <= 1.0
+
+
+def test_gym_step_refuses_a_non_integer_action():
+    import pytest
+
+    env = sc.gym_env(arena=sc.ArenaSpec(4, 4), seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match="must be one int"):
+        env.step(1.5)
+    env.step(np.int64(1))  # numpy integers are actions too
+
+
+def test_pettingzoo_step_needs_exactly_the_agents():
+    import pytest
+
+    env = sc.parallel_env(arena=sc.ArenaSpec(4, 4), n_robots=2, seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match="map every agent"):
+        env.step({"robot_0": 0, "robot_1": 0, "robot_7": 1})
+    with pytest.raises(ValueError, match="map every agent"):
+        env.step({"robot_0": 0})

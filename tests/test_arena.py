@@ -99,3 +99,25 @@ def test_parse_cli_tile_values():
     assert parse_grid_arg("20x20") == (20, 20)
     with pytest.raises(ValueError, match="ROWSxCOLS"):
         parse_grid_arg("ten")
+
+
+@pytest.mark.parametrize("kwargs, named", [
+    (dict(tile_size=float("inf")), "tile_size"),
+    (dict(tile_size=float("nan")), "tile_size"),
+    (dict(rows=1000, cols=1000), "rows"),
+])
+def test_edge_sizes_are_refused_before_building(kwargs, named):
+    with pytest.raises(ValueError, match=named):
+        sc.ArenaSpec(**kwargs)
+
+
+def test_numpy_numbers_are_accepted_as_sizes():
+    import numpy as np
+
+    spec = sc.ArenaSpec(rows=np.int64(4), cols=4, tile_size=np.float32(0.2))
+    assert spec.layout().size == pytest.approx((0.8, 0.8))
+
+
+def test_reward_values_must_be_finite():
+    with pytest.raises(ValueError, match="RewardConfig.step must be a finite number"):
+        sc.RewardConfig(step=float("nan"))

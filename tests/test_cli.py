@@ -1,8 +1,11 @@
 """The command line lists its subcommands and reports bad input in one line, never a traceback."""
 
 import json
+import os
 import subprocess
 import sys
+
+import pytest
 
 
 def _cli(*args, cwd=None):
@@ -43,3 +46,124 @@ def test_file_system_errors_are_one_line(tmp_path):
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and str(not_a_folder) in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_an_invalid_mujoco_gl_breaks_only_rendering(tmp_path):
+    env = {**os.environ, "MUJOCO_GL": "nonsense"}
+    assert subprocess.run([sys.executable, "-m", "swarm_clean.cli", "--help"], capture_output=True, text=True,
+                          env=env).returncode == 0
+    arena = subprocess.run([sys.executable, "-m", "swarm_clean.cli", "arena", "--out", str(tmp_path / "a.xml")],
+                           capture_output=True, text=True, env=env)
+    assert arena.returncode == 0, arena.stderr
+    video = subprocess.run([sys.executable, "-m", "swarm_clean.cli", "render", "--policy", "random", "--max-steps",
+                            "1", "--quiet", "--out", str(tmp_path / "x.mp4")], capture_output=True, text=True, env=env)
+    assert video.returncode == 2 and len(video.stderr.strip().splitlines()) == 1
+    assert "MUJOCO_GL='nonsense'" in video.stderr and "egl, osmesa, glfw" in video.stderr
+
+
+def test_ctrl_c_during_start_up_is_one_line_and_exit_130(monkeypatch, capsys):
+    from swarm_clean import cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["arena", "--out", "x.xml"]) == 130
+    assert capsys.readouterr().err.strip() == "swarm-clean: interrupted"
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["demo", "--scale", "inf"], "--scale"),
+    (["arena", "--tile-size", "inf", "--out", "{tmp}/a.xml"], "--tile-size"),
+    (["arena", "--rows", "1000", "--cols", "1000", "--out", "{tmp}/a.xml"], "rows"),
+    (["render", "--policy", "random", "--speed", "1e-9", "--out", "{tmp}/v.mp4"], "--speed"),
+    (["render", "--policy", "random", "--speed", "nan", "--out", "{tmp}/v.mp4"], "--speed"),
+    (["train", "--dry-run", "--seed", "99999999999999999999"], "--seed"),
+    (["bench", "--seed", "-1"], "--seed"),
+])
+def test_edge_numbers_are_refused_in_one_line(tmp_path, capsys, argv, named):
+    from swarm_clean.cli import main
+
+    assert main([a.format(tmp=tmp_path) for a in argv]) == 2
+    error = capsys.readouterr().err
+    assert named in error and len(error.strip().splitlines()) == 1 and "Traceback" not in error
+    assert not (tmp_path / "a.xml").exists() and not (tmp_path / "v.mp4").exists()
+
+
+@pytest.mark.parametrize("text, named", [("arena: {tile_size: .inf}", "tile_size"),
+                                         ("reward: {step: .nan}", "RewardConfig.step"),
+                                         ("robots: 1\nrobots: 2", "given twice")])
+def test_bad_config_values_fail_the_dry_run_in_one_line(tmp_path, capsys, text, named):
+    from swarm_clean.cli import main
+
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    assert main(["train", "--dry-run", "--config", str(path)]) == 2
+    error = capsys.readouterr().err
+    assert named in error and len(error.strip().splitlines()) == 1
+
+
+def test_config_odds_are_named(tmp_path, capsys):
+    from swarm_clean.cli import main
+
+    assert main(["train", "--dry-run", "--config", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert main(["train", "--dry-run", "--config", str(empty)]) == 0
+    assert capsys.readouterr().err.strip() == f"swarm-clean: warning: {empty} is empty: the run uses the defaults " \
+                                              "(the reference's run 1)"
+
+
+def test_bench_json_into_a_new_folder_and_a_bad_path_fails_first(tmp_path, monkeypatch, capsys):
+    from swarm_clean import bench
+    from swarm_clean.cli import main
+
+    monkeypatch.setattr(bench, "run_benchmark", lambda **k: {"cases": {}, "rss_mb_process_with_6_robot_env": 1.0,
+                                                             "rss_mb_added_by_6_robot_env": 0.5})
+    assert main(["bench", "--json", str(tmp_path / "nodir" / "x.json")]) == 0
+    assert json.loads((tmp_path / "nodir" / "x.json").read_text())["cases"] == {}
+    monkeypatch.setattr(bench, "run_benchmark", lambda **k: pytest.fail("benchmarked before checking --json"))
+    assert main(["bench", "--json", "/proc/x.json"]) == 2
+    assert "--json" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("out", ["/proc/x.mp4", "{tmp}", "{tmp}/x.gif/"])
+def test_unwritable_video_paths_fail_before_training_or_rendering(tmp_path, capsys, monkeypatch, out):
+    from swarm_clean import ippo
+    from swarm_clean.cli import main
+
+    out = out.format(tmp=tmp_path)
+    if out.endswith("/"):
+        (tmp_path / "x.gif").mkdir()
+    monkeypatch.setattr(ippo, "train", lambda *a, **k: pytest.fail("trained before checking --video"))
+    assert main(["train", "--robots", "1", "--steps", "2", "--episodes", "1", "--out", str(tmp_path / "run"),
+                 "--video", out]) == 2
+    assert "--video" in capsys.readouterr().err
+    assert main(["render", "--policy", "random", "--max-steps", "1", "--quiet", "--out", out]) == 2
+    error = capsys.readouterr().err
+    assert "--out" in error and len(error.strip().splitlines()) == 1
+
+
+def test_runs_check_says_what_is_wrong_with_a_run_folder(tmp_path, capsys):
+    from swarm_clean import ippo
+    from swarm_clean.cli import main
+    from swarm_clean.config import PPOConfig, TrainConfig
+    from swarm_clean.arena import ArenaSpec
+    from swarm_clean.runs import RunDir
+
+    config = TrainConfig(name="tiny", robots=1, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=4, episodes=3, checkpoint_every=1, ppo=PPOConfig(n_epochs=1, batch_size=4))
+    out = tmp_path / "run"
+    ippo.train(config, out, progress=False)
+    assert main(["runs", "check", str(out)]) == 0
+    assert f"{out}: ok" in capsys.readouterr().out
+    run = RunDir(out)
+    (run.latest_checkpoint() / "robot_0.zip").write_bytes(b"PK")
+    run.metrics_path.write_text("".join(run.metrics_path.read_text().splitlines(keepends=True)[:2]))
+    assert main(["runs", "check", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "episode_000003: robot_0.zip is not a readable zip" in captured.err
+    assert "rows end at episode 1 but the checkpoint is after episode 2" in captured.err
+    assert "2 problem(s)" in captured.out
+    assert main(["runs", "check", str(tmp_path / "nothing")]) == 2

@@ -217,3 +217,66 @@ def test_evaluate_video_films_the_first_episode_with_pictures(tmp_path):
     frames = imageio.mimread(video)
     assert len(frames) > 8  # frames during the motion, not one per decision
     assert (video.parent / "floor.png").is_file() and (video.parent / "coverage.png").is_file()
+
+
+def test_ppo_evaluation_gives_the_same_numbers_on_every_call(ppo_run):
+    import torch
+
+    first = evaluate(f"ppo:{ppo_run}", episodes=2, seed=0)
+    torch.rand(1000)  # whatever else drew from torch's global generator in between
+    again = evaluate(f"ppo:{ppo_run}", episodes=2, seed=0)
+    assert [e.stats for e in first.episodes] == [e.stats for e in again.episodes]
+    assert first.summary() == again.summary()
+    other_seed = evaluate(f"ppo:{ppo_run}", episodes=2, seed=7)
+    assert [e.stats for e in other_seed.episodes] != [e.stats for e in first.episodes]
+
+
+def test_cli_evaluate_of_a_ppo_run_writes_the_same_json_twice(ppo_run, tmp_path, capsys):
+    outputs = []
+    for name in ("a.json", "b.json"):
+        assert cli.main(["evaluate", "--policy", f"ppo:{ppo_run}", "--episodes", "3", "--seed", "0",
+                         "--json", str(tmp_path / name)]) == 0
+        outputs.append((tmp_path / name).read_text())
+    assert outputs[0] == outputs[1]
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["--seed", "-5"], "--seed"),
+    (["--episodes", "0"], "--episodes"),
+    (["--max-steps", "0"], "--max-steps"),
+    (["--robots", "0"], "--robots"),
+    (["--tile-size", "inf"], "--tile-size"),
+    (["--arena", "3x3", "--rows", "4"], "--rows"),
+])
+def test_cli_evaluate_names_the_bad_flag_in_one_line(argv, flag, capsys):
+    assert cli.main(["evaluate", "--policy", "grassfire", *argv]) == 2
+    error = capsys.readouterr().err
+    assert flag in error and len(error.strip().splitlines()) == 1 and "Traceback" not in error
+
+
+@pytest.mark.parametrize("flag, name", [("--json", "r.json"), ("--csv", "r.csv"), ("--plot", "r.png"),
+                                        ("--video", "r.mp4")])
+def test_unwritable_outputs_fail_before_the_evaluation_runs(tmp_path, capsys, monkeypatch, flag, name):
+    from swarm_clean.commands import evaluate as command
+
+    monkeypatch.setattr(command, "compare", lambda *a, **k: pytest.fail("evaluated before checking the paths"))
+    for path in (f"/proc/{name}", str(tmp_path)):  # not creatable; a folder
+        assert cli.main(["evaluate", "--policy", "grassfire", flag, path]) == 2
+        error = capsys.readouterr().err
+        assert flag in error and len(error.strip().splitlines()) == 1
+
+
+def test_a_huge_team_range_is_refused_before_it_is_expanded():
+    import tracemalloc
+
+    tracemalloc.start()
+    with pytest.raises(ValueError, match=r"assigns robot\(s\) 2\.\.9999999, but the team has 2") as caught:
+        load_team("0-9999999=random", 2)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 10 ** 7 and len(str(caught.value)) < 300
+
+
+def test_load_policy_names_a_spec_that_is_not_a_string():
+    with pytest.raises(ValueError, match="policy spec must be a non-empty string"):
+        sc.load_policy(None)

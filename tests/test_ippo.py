@@ -229,3 +229,160 @@ def test_one_robot_learns_to_clean_better_than_random(tmp_path):
     rng = np.random.default_rng(0)
     random = _tiles_cleaned(config, lambda observation: int(rng.integers(3)), unseen)
     assert trained.mean() > random.mean() + 3, (trained, random)
+
+
+def _metrics_without_wall_time(run_dir):
+    return [{k: v for k, v in row.items() if k != "wall_time"} for row in RunDir(run_dir).read_metrics()]
+
+
+def _weights(run_dir):
+    run = RunDir(run_dir)
+    return [ippo.RobotLearner.load(run.robot_checkpoint(i)).model.policy.state_dict() for i in range(2)]
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_run(tmp_path, monkeypatch, how):
+    import os
+    import signal
+
+    config = tiny_config(update="every:2", checkpoint_every=10)  # updates inside every episode
+    ippo.train(config, tmp_path / "whole", progress=False)
+    real_run_episode = ippo.run_episode
+    calls = []
+
+    def interrupted_in_third_episode(env, learners, update_interval, timings, on_step=None):
+        calls.append(1)
+
+        def interrupt(step):
+            if len(calls) == 3 and step == 4:  # after two of the episode's updates
+                if how == "sigterm":
+                    os.kill(os.getpid(), signal.SIGTERM)
+                raise KeyboardInterrupt
+
+        return real_run_episode(env, learners, update_interval, timings, on_step=interrupt)
+
+    monkeypatch.setattr(ippo, "run_episode", interrupted_in_third_episode)
+    with pytest.raises(KeyboardInterrupt):
+        ippo.train(config, tmp_path / "cut", progress=False)
+    assert RunDir(tmp_path / "cut").latest_checkpoint().name == "episode_000002"
+    monkeypatch.setattr(ippo, "run_episode", real_run_episode)
+    ippo.train(config, tmp_path / "cut", resume=True, progress=False)
+    assert _metrics_without_wall_time(tmp_path / "cut") == _metrics_without_wall_time(tmp_path / "whole")
+    for cut, whole in zip(_weights(tmp_path / "cut"), _weights(tmp_path / "whole")):
+        assert all(torch.equal(cut[k], whole[k]) for k in whole)
+
+
+def test_sigterm_is_handled_like_ctrl_c(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    real_run_episode = ippo.run_episode
+    calls = []
+
+    def terminated_second_episode(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real_run_episode(*args, **kwargs)
+
+    monkeypatch.setattr(ippo, "run_episode", terminated_second_episode)
+    with pytest.raises(KeyboardInterrupt):
+        ippo.train(tiny_config(checkpoint_every=10), tmp_path / "run", progress=False)
+    assert RunDir(tmp_path / "run").latest_checkpoint().name == "episode_000001"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored after training
+
+
+@pytest.mark.parametrize("damage", ["truncated zip", "garbage state"])
+def test_resume_skips_a_damaged_latest_checkpoint_and_changes_nothing_when_none_loads(tmp_path, damage):
+    out = tmp_path / "run"
+    ippo.train(tiny_config(episodes=3), out, progress=False)
+    run = RunDir(out)
+    older, latest = run.checkpoints()
+    if damage == "truncated zip":
+        zip_path = latest / "robot_1.zip"
+        zip_path.write_bytes(zip_path.read_bytes()[:200])
+    else:
+        (latest / "state.pt").write_bytes(b"not a torch file")
+    with pytest.warns(UserWarning, match=f"skipping checkpoint {latest.name}"):
+        ippo.train(tiny_config(episodes=4), out, resume=True, progress=False)
+    assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2, 3, 4]
+    # Every checkpoint damaged: the resume fails and the folder stays as it was.
+    for checkpoint in run.checkpoints():
+        (checkpoint / "state.pt").write_bytes(b"")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.warns(UserWarning), pytest.raises(ValueError, match="no checkpoint loads"):
+        ippo.train(tiny_config(episodes=6), out, resume=True, progress=False)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_a_folder_with_another_runs_files_is_refused_unless_overwritten(tmp_path):
+    out = tmp_path / "run"
+    ippo.train(tiny_config(episodes=2), out, progress=False)
+    (out / "config.yaml").unlink()  # leftovers: checkpoints and metrics, no config
+    with pytest.raises(ValueError, match="holds files of another run .*--overwrite"):
+        ippo.train(tiny_config(episodes=1, seed=5), out, progress=False)
+    assert RunDir(out).latest_checkpoint().name == "episode_000002"  # nothing deleted
+    ippo.train(tiny_config(episodes=1, seed=5), out, overwrite=True, progress=False)
+    run = RunDir(out)
+    assert [c.name for c in run.checkpoints()] == ["episode_000001"] and run.load_config().seed == 5
+    assert [r["episode"] for r in run.read_metrics()] == [1, 1]
+
+
+def test_a_start_that_fails_leaves_nothing_behind(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+
+    def broken(config):
+        raise ValueError("the env cannot be built")
+
+    monkeypatch.setattr(ippo, "create_learners", broken)
+    with pytest.raises(ValueError, match="cannot be built"):
+        ippo.train(tiny_config(), out, progress=False)
+    assert not out.exists()
+    monkeypatch.undo()
+    ippo.train(tiny_config(episodes=1), out, progress=False)  # the retry is not blocked
+    assert RunDir(out).holds_run()
+
+
+def test_resume_drops_a_torn_last_metrics_row(tmp_path):
+    out = tmp_path / "run"
+    ippo.train(tiny_config(episodes=10, checkpoint_every=5), out, progress=False)
+    metrics = RunDir(out).metrics_path
+    metrics.write_text(metrics.read_text() + "1")  # the power went as episode 11's first row began
+    ippo.train(tiny_config(episodes=11, checkpoint_every=5), out, resume=True, progress=False)
+    assert [r["episode"] for r in RunDir(out).read_metrics() if r["robot"] == 0] == list(range(1, 12))
+    ippo.train(tiny_config(episodes=12, checkpoint_every=5), out, resume=True, progress=False)  # later ones too
+    assert len(RunDir(out).read_metrics()) == 2 * 12
+
+
+def test_resume_refuses_fewer_episodes_than_done_and_keeps_the_config(tmp_path):
+    out = tmp_path / "run"
+    ippo.train(tiny_config(episodes=3), out, progress=False)
+    config_text = (out / "config.yaml").read_text()
+    with pytest.raises(ValueError, match="fewer than the 3 episodes"):
+        ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)
+    assert (out / "config.yaml").read_text() == config_text
+
+
+def test_a_second_process_cannot_train_a_locked_run_folder(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+
+    out = tmp_path / "run"
+    ippo.train(tiny_config(episodes=1), out, progress=False)
+    holder = textwrap.dedent(f"""
+        import sys, time
+        from swarm_clean.runs import RunDir
+        with RunDir({str(out)!r}).lock():
+            print("locked", flush=True)
+            sys.stdin.read()
+    """)
+    process = subprocess.Popen([sys.executable, "-c", holder], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                               text=True)
+    try:
+        assert process.stdout.readline().strip() == "locked"
+        with pytest.raises(ValueError, match=f"in use by pid {process.pid}"):
+            ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)
+    finally:
+        process.communicate("")
+    ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)  # free again once it is gone

@@ -242,3 +242,30 @@ def test_proximity_penalty_fires_near_a_wall_when_enabled(open_arena):
     assert env.task.last_components["proximity"][0] == -0.5
     env.step([TURN_LEFT])
     assert env.task.last_components["proximity"][0] == 0.0
+
+
+@pytest.mark.parametrize("kwargs, named", [
+    (dict(start_poses=[(0.5, 0.7, 0)]), "start_poses.ix"),
+    (dict(start_poses=[(1, 1, "north")]), "start_poses.heading"),
+    (dict(seed=1.5), "seed"),
+    (dict(seed=-1), "seed"),
+    (dict(wheel_period=float("inf")), "wheel_period"),
+    (dict(reward={"stepp": 1.0}), "stepp"),
+    (dict(reward=3), "reward"),
+])
+def test_make_env_names_a_bad_argument(kwargs, named):
+    with pytest.raises(ValueError, match=named):
+        sc.make_env(sc.ArenaSpec(4, 4), 1, **kwargs)
+
+
+def test_make_env_takes_a_reward_mapping():
+    env = sc.make_env(sc.ArenaSpec(4, 4), 1, reward={"step": -0.5}, seed=0)
+    env.reset()
+    assert env.step(np.array([TURN_LEFT])).reward[0] == pytest.approx(-0.5)
+
+
+def test_complex_wheel_speeds_are_refused():
+    env = sc.make_env(sc.ArenaSpec(4, 4), 1, action_mode="wheels", seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match="real numbers"):
+        env.step(np.array([[1 + 2j, 1.0]]))
