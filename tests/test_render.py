@@ -232,3 +232,18 @@ def test_broken_egl_is_a_one_line_message_suggesting_osmesa(tmp_path):
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert "MUJOCO_GL=egl cannot render here" in result.stderr and "MUJOCO_GL=osmesa" in result.stderr
+
+
+def test_the_video_of_a_ppo_team_shows_the_episode_evaluate_reports(tmp_path):
+    from swarm_clean import ippo
+    from swarm_clean.config import PPOConfig, TrainConfig
+    from swarm_clean.evaluate import evaluate
+
+    config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=6, episodes=1, ppo=PPOConfig(n_epochs=1, batch_size=4))
+    ippo.train(config, tmp_path / "run", progress=False)
+    spec = f"ppo:{tmp_path / 'run'}"
+    reported = evaluate(spec, episodes=1, seed=4).episodes[0]
+    filmed = render.record(config.make_env(seed=4), load_team(spec, 2), tmp_path / "ppo.mp4", seed=4,
+                           size=(64, 48), progress=False)
+    assert filmed.episodes[0].stats == reported.stats
