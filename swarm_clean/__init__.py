@@ -8,14 +8,16 @@ import importlib
 from swarm_clean import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
 _HOMES = {
-    "gym_env": "adapters", "parallel_env": "adapters", "ArenaSpec": "arena", "CommConfig": "comm",
-    "EnvSettings": "config", "make_env": "environment", "FORWARD": "motion", "TURN_LEFT": "motion",
-    "TURN_RIGHT": "motion", "MotionConfig": "motion", "EnvSpec": "policies", "Policy": "policies",
-    "load_policy": "policies", "RewardConfig": "rewards", "TileState": "task",
+    "env": "adapters", "gym_env": "adapters", "parallel_env": "adapters", "ArenaSpec": "arena",
+    "CommConfig": "comm", "EnvSettings": "config", "make_env": "environment", "Feature": "features",
+    "FORWARD": "motion", "TURN_LEFT": "motion", "TURN_RIGHT": "motion", "MotionConfig": "motion",
+    "EnvSpec": "policies", "Policy": "policies", "load_policy": "policies", "RewardConfig": "rewards",
+    "TileState": "tilemaps",
 }
 
-__all__ = ["ArenaSpec", "make_env", "gym_env", "parallel_env", "RewardConfig", "MotionConfig", "CommConfig",
-           "EnvSettings", "TileState", "FORWARD", "TURN_LEFT", "TURN_RIGHT", "Policy", "EnvSpec", "load_policy"]
+__all__ = ["ArenaSpec", "make_env", "gym_env", "parallel_env", "env", "RewardConfig", "MotionConfig", "CommConfig",
+           "EnvSettings", "TileState", "Feature", "FORWARD", "TURN_LEFT", "TURN_RIGHT", "Policy", "EnvSpec",
+           "load_policy"]
 
 
 def __getattr__(name: str):
