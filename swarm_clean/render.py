@@ -292,8 +292,8 @@ def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = Non
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0 < speed < math.inf:
         raise ValueError(f"--speed={speed!r} must be a positive number of simulated seconds per video second")
     if speed / fps < PHYSICS_TIMESTEP / 10:
-        raise ValueError(f"--speed={speed!r} at {fps} fps repeats every frame over ten times (one physics step is "
-                         f"{PHYSICS_TIMESTEP} s); use --speed {PHYSICS_TIMESTEP * fps:g} or more")
+        raise ValueError(f"--speed={speed!r} at {fps} fps takes over ten frames per physics step "
+                         f"({PHYSICS_TIMESTEP} s); use --speed {PHYSICS_TIMESTEP * fps:g} or more")
     interval = speed / fps
     max_steps = min(int(max_steps), env.max_steps)
     tick_steps = _tick_steps(interval, env.physics.timestep(), env.task.motion.control_period)
