@@ -100,8 +100,15 @@ def global_state(env) -> np.ndarray:
 
 def _team_action(env, actions: list) -> np.ndarray:
     if env.task.action_mode == "discrete":
-        return np.array([int(np.asarray(a).item()) for a in actions], dtype=np.int64)
-    return np.array([np.asarray(a, dtype=np.float64).reshape(2) for a in actions])
+        checked = []
+        for action in actions:
+            value = np.asarray(action)
+            if value.size != 1 or not np.issubdtype(value.dtype, np.integer) and not (
+                    np.issubdtype(value.dtype, np.floating) and float(value.item()).is_integer()):
+                raise ValueError(f"action {action!r} must be one int: 0 FORWARD, 1 TURN_LEFT or 2 TURN_RIGHT")
+            checked.append(int(value.item()))
+        return np.array(checked, dtype=np.int64)
+    return np.array([np.asarray(a).reshape(2) for a in actions])
 
 
 def _make_env_settings(settings: dict) -> dict:

@@ -51,6 +51,23 @@ def test_flat_observation_is_scaled_and_excludes_the_private_map():
     assert flat.min() >= -1.0 and flat.max() <= 1.0
 
 
+def test_gym_step_refuses_a_non_integer_action():
+    env = sc.gym_env(arena=sc.ArenaSpec(4, 4), seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match="must be one int"):
+        env.step(1.5)
+    env.step(np.int64(1))  # numpy integers are actions too
+
+
+def test_pettingzoo_step_needs_exactly_the_agents():
+    env = sc.parallel_env(arena=sc.ArenaSpec(4, 4), n_robots=2, seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match=r"unknown agent key\(s\) \['robot_7'\]"):
+        env.step({"robot_0": 0, "robot_1": 0, "robot_7": 1})
+    with pytest.raises(ValueError, match=r"no entry for agent\(s\) \['robot_1'\]"):
+        env.step({"robot_0": 0})
+
+
 # --- dm_env specs, seeding, copies and closing ---------------------------------------------------
 SMALL = sc.ArenaSpec(rows=5, cols=5)
 RADIO = sc.CommConfig(mode="rt_aloha", range=3.0, p=0.5, error=0.1)
