@@ -238,7 +238,7 @@ def run_episode(env, learners: list[RobotLearner], update_interval: int | None, 
             return env.task.stats()
 
 
-def test_episode(env, learners: list[RobotLearner]) -> dict:
+def evaluation_episode(env, learners: list[RobotLearner]) -> dict:
     """Runs one episode with every robot acting on its policy and nothing learnt; returns ``env.task.stats()``."""
     timestep = env.reset()
     while not timestep.last():
@@ -454,7 +454,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                          wall_time=wall_time, timings=timings.seconds)
             if curriculum is not None and curriculum.due(episode):
                 with timings("evaluation"):
-                    rate = curriculum.evaluate(lambda arena: test_episode(config.make_env(seed=0, arena=arena),
+                    rate = curriculum.evaluate(lambda arena: evaluation_episode(config.make_env(seed=0, arena=arena),
                                                                           learners))
                 curriculum.record(episode, rate)
                 state["curriculum"] = curriculum.state()
