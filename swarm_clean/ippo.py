@@ -454,8 +454,8 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                          wall_time=wall_time, timings=timings.seconds)
             if curriculum is not None and curriculum.due(episode):
                 with timings("evaluation"):
-                    rate = curriculum.evaluate(lambda arena: evaluation_episode(config.make_env(seed=0, arena=arena),
-                                                                          learners))
+                    rate = curriculum.evaluate(
+                        lambda arena: evaluation_episode(config.make_env(seed=0, arena=arena), learners))
                 curriculum.record(episode, rate)
                 state["curriculum"] = curriculum.state()
             checkpoint_due = episode % config.checkpoint_every == 0 or episode == config.episodes
