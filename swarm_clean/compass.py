@@ -4,7 +4,7 @@ The local patch shows a robot only the 5 x 5 tiles around it; once its neighbour
 has nothing to steer by, and the last dirty tiles of a floor are found by chance. The compass
 adds one observation entry, ``nearest_target``, computed from the robot's own private map: the
 nearest tile (Manhattan distance between tiles, ignoring obstacles) that the robot believes
-DIRTY or has never perceived (UNKNOWN), as four numbers:
+DIRTY or whose dirt it has never sensed (UNKNOWN, or FREE: seen by a LiDAR), as four numbers:
 
 - ``forward``, ``left``: the offset to that tile in the robot's frame (metres along its heading
   and to its left), divided by the floor's larger side;
@@ -45,7 +45,8 @@ class TargetCompass(Feature):
     def observe(self, task, physics, robot: int) -> dict[str, np.ndarray]:
         """The compass reading of robot ``robot`` from its private map."""
         knowledge = task.maps.knowledge[robot].ravel()
-        targets = np.flatnonzero((knowledge == TileState.DIRTY) | (knowledge == TileState.UNKNOWN))
+        targets = np.flatnonzero((knowledge == TileState.DIRTY) | (knowledge == TileState.UNKNOWN)
+                                 | (knowledge == TileState.FREE))
         if targets.size == 0:
             return {"nearest_target": np.zeros(4)}
         tx, ty = task.tile_list[robot]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -17,14 +18,32 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from swarm_clean import rooms
 from swarm_clean.arena import ArenaSpec
+from swarm_clean.battery import BatteryConfig
 from swarm_clean.comm import CommConfig
 from swarm_clean.configs import check_number, from_mapping, to_dict
+from swarm_clean.curriculum import CurriculumConfig
+from swarm_clean.lidar import LidarConfig
 from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS
 from swarm_clean.tilemaps import PERCEPTION
 
 UPDATE_HELP = "'episode', 'step' or 'every:N' (N env steps, N >= 1)"
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a mapping that gives one key twice (YAML would keep the last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"key {key!r} is given twice",
+                                                        key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
 
 
 def _comm(value) -> CommConfig | None:
@@ -50,9 +69,17 @@ class EnvSettings:
     patch_radius: int = 2
     perception: str = "cross"
     compass: bool = False
+    battery: BatteryConfig | None = None
+    lidar: LidarConfig | None = None
 
     def __post_init__(self):
         owner = "settings"
+        for name, cls in (("battery", BatteryConfig), ("lidar", LidarConfig)):
+            value = getattr(self, name)
+            if isinstance(value, Mapping):
+                object.__setattr__(self, name, cls.from_dict(value))
+            elif value is not None and not isinstance(value, cls):
+                raise ValueError(f"{owner}.{name} must be a mapping of {cls.__name__} fields or null, got {value!r}")
         for name, cls in (("arena", ArenaSpec), ("reward", RewardConfig)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{owner}.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
@@ -70,9 +97,7 @@ class EnvSettings:
             raise ValueError(f"perception={self.perception!r} is not one of {list(PERCEPTION)}")
         if not isinstance(self.compass, bool):
             raise ValueError(f"compass must be true or false, got {self.compass!r}")
-        n_free = len(self.arena.layout().free_tiles())
-        if self.n_robots > n_free:
-            raise ValueError(f"n_robots={self.n_robots} is more than the {n_free} free tiles of the arena")
+        self.arena.layout().check_team(self.n_robots)
 
     def make_env(self, seed: int | None = None, **extra):
         """A fresh environment with these settings; ``extra`` (start_poses, motion) goes to ``make_env``."""
@@ -82,7 +107,7 @@ class EnvSettings:
                         observation=self.observation or "local", reward=self.reward, comm=self.comm,
                         max_steps=self.max_steps, wheel_period=self.wheel_period,
                         patch_radius=self.patch_radius, perception=self.perception, compass=self.compass,
-                        seed=seed, **extra)
+                        battery=self.battery, lidar=self.lidar, seed=seed, **extra)
 
     def replace(self, **changes) -> "EnvSettings":
         """A copy with ``changes``; a change that is None keeps the current value."""
@@ -99,7 +124,7 @@ class EnvSettings:
         return to_dict(self)
 
 
-POLICY_TYPES = ("mlp", "cnn", "relational")
+POLICY_TYPES = ("mlp", "multi_encoder", "cnn", "relational")
 
 
 @dataclass(frozen=True)
@@ -127,9 +152,10 @@ class PPOConfig:
     """One robot's PPO hyper-parameters: the reference's (Table I), SB3's defaults for the rest.
 
     ``policy``: the network before the actor and critic layers (``net_arch``): "mlp" (the
-    flat observation, the reference), "cnn" (a CNN over the map patch plus the robot's scalar
-    inputs) or "relational" (the CNN's cells as entities for ``relational``'s attention blocks);
-    see ``swarm_clean.networks``. ``conv_channels``: the CNN's 3 x 3 layers.
+    flat observation, the reference), "multi_encoder" (one encoder per kind of observation,
+    ``swarm_clean.encoders``), "cnn" (a CNN over the map patch plus the robot's scalar inputs) or
+    "relational" (the CNN's cells as entities for ``relational``'s attention blocks); see
+    ``swarm_clean.networks``. ``conv_channels``: the "cnn" and "relational" CNN's 3 x 3 layers.
     """
 
     learning_rate: float = 3e-4
@@ -144,7 +170,7 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
     target_kl: float | None = None
-    policy: str = "mlp"
+    policy: str = "mlp"  # see POLICY_TYPES and swarm_clean.networks / swarm_clean.encoders
     conv_channels: tuple[int, ...] = (16, 32)
     relational: RelationalConfig = field(default_factory=RelationalConfig)
 
@@ -267,6 +293,11 @@ class TrainConfig:
     ``perception``: "cross" or "tile" (see ``swarm_clean.tilemaps``); ``compass``: add the
     ``nearest_target`` observation (``swarm_clean.compass``).
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
+    ``battery`` / ``lidar``: the robot vacuum's (BatteryConfig / LidarConfig, or their mappings),
+    None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
+    ``curriculum``: a CurriculumConfig (or its mapping): episodes then run on generated rooms of
+    the unlocked level instead of ``arena``, which then only gives the tile size
+    (``swarm_clean.curriculum``; needs a battery).
     ``sharing``: "independent" (one network and optimiser per robot, the reference) or "shared"
     (one for the whole team, each robot acting on its own observation). ``imitation``: an
     ``ImitationConfig`` (or its mapping) for expert-driven behaviour-cloning episodes, None for off.
@@ -288,6 +319,10 @@ class TrainConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
     checkpoint_every: int = 10
+    battery: BatteryConfig | None = None
+    lidar: LidarConfig | None = None
+    patch_radius: int = 2
+    curriculum: CurriculumConfig | None = None
     sharing: str = "independent"
     imitation: ImitationConfig | None = None
 
@@ -309,6 +344,13 @@ class TrainConfig:
             raise ValueError(f"epsilon must be an EpsilonSchedule or None, got {self.epsilon!r}")
         if self.comm is not None and not isinstance(self.comm, CommConfig):
             object.__setattr__(self, "comm", _comm(self.comm))
+        if self.curriculum is not None:
+            if isinstance(self.curriculum, Mapping):
+                object.__setattr__(self, "curriculum", CurriculumConfig.from_dict(self.curriculum))
+            if not isinstance(self.curriculum, CurriculumConfig):
+                raise ValueError(f"curriculum must be a mapping of CurriculumConfig fields, got {self.curriculum!r}")
+            if self.battery is None:
+                raise ValueError("curriculum needs a battery (its success is a return to the base): add battery: {}")
         if self.sharing not in SHARING:
             raise ValueError(f"sharing={self.sharing!r} is not one of {list(SHARING)}")
         if self.imitation is not None and not isinstance(self.imitation, ImitationConfig):
@@ -317,7 +359,7 @@ class TrainConfig:
             raise ValueError(f"imitation's experts plan on the private map, which only observation 'local' gives "
                              f"(got {self.observation!r})")
         self.env_settings()  # checks the observation and that the robots fit the arena
-        if self.ppo.policy != "mlp" and self.observation != "local":
+        if self.ppo.policy in ("cnn", "relational") and self.observation != "local":
             raise ValueError(f"ppo.policy={self.ppo.policy!r} reads the robot's map patch, which only "
                              f"observation 'local' gives (got {self.observation!r}); use ppo.policy 'mlp'")
 
@@ -336,9 +378,13 @@ class TrainConfig:
 
     def env_settings(self) -> EnvSettings:
         """The settings of the env this config trains on (discrete actions)."""
-        return EnvSettings(arena=self.arena, n_robots=self.robots, action_mode="discrete",
+        arena = self.arena
+        if self.curriculum is not None:  # the first level's first room; episodes draw their own
+            arena = rooms.generate(self.curriculum.levels[0], 0, bases=self.robots, tile_size=self.arena.tile_size)
+        return EnvSettings(arena=arena, n_robots=self.robots, action_mode="discrete",
                            observation=self.observation, reward=self.reward, comm=self.comm,
-                           max_steps=self.steps, perception=self.perception, compass=self.compass)
+                           max_steps=self.steps, perception=self.perception, compass=self.compass,
+                           battery=self.battery, lidar=self.lidar, patch_radius=self.patch_radius)
 
     def make_env(self, seed: int | None = None, **overrides):
         """The multi-robot env this config trains on; ``overrides`` replace EnvSettings fields
@@ -371,6 +417,9 @@ class TrainConfig:
         return from_mapping(
             cls, values, "config", arena=ArenaSpec.from_dict, reward=RewardConfig.from_dict, comm=_comm,
             ppo=lambda v: from_mapping(PPOConfig, v, "ppo"),
+            battery=lambda v: None if v is None else BatteryConfig.from_dict(v),
+            lidar=lambda v: None if v is None else LidarConfig.from_dict(v),
+            curriculum=lambda v: None if v is None else CurriculumConfig.from_dict(v),
             epsilon=lambda v: None if v is None else from_mapping(EpsilonSchedule, v, "epsilon"))
 
     @classmethod
@@ -382,10 +431,15 @@ class TrainConfig:
         if not path.is_file():
             raise ValueError(f"config file {path} does not exist")
         try:
-            values = yaml.safe_load(path.read_text()) or {}
-            return cls.from_dict(values)
+            values = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
+            if values is None:
+                warnings.warn(f"{path} is empty: the run uses the defaults (the reference's run 1)", stacklevel=2)
+            return cls.from_dict(values or {})
         except yaml.YAMLError as error:
-            raise ValueError(f"{path}: not valid YAML: {error}") from None
+            mark = getattr(error, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            problem = " ".join(str(getattr(error, "problem", None) or error).split())
+            raise ValueError(f"{path}: not valid YAML{where}: {problem}") from None
         except (ValueError, TypeError) as error:
             raise ValueError(f"{path}: {error}") from None
 

@@ -14,7 +14,8 @@ policy trained on a small floor runs unchanged on a larger one with more robots.
   to ``width``; ``blocks`` rounds of multi-head dot-product attention, each followed by a shared
   2-layer MLP per entity (residuals and layer norms); max-pooling over the entities.
 
-``policy_kwargs(ppo, layout)`` gives SB3 the extractor for a ``PPOConfig``.
+``policy_kwargs(ppo, layout)`` gives SB3 the extractor for a ``PPOConfig`` (``multi_encoder``'s
+is ``swarm_clean.encoders``'). LiDAR beams are not patch-shaped: they join the scalars.
 """
 
 from __future__ import annotations
@@ -173,12 +174,16 @@ def policy_kwargs(ppo, layout: Layout | None) -> dict:
 
     ``layout``: the observation layout (``observation_layout``), needed by "cnn" and "relational".
     """
+    from swarm_clean import encoders
+
     kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)), activation_fn=nn.ReLU)
     if ppo.policy == "mlp":
         return kwargs
     if layout is None:
         raise ValueError(f"ppo.policy={ppo.policy!r} needs the observation layout (adapters.observation_layout)")
     layout = [(str(key), tuple(int(n) for n in shape), int(offset)) for key, shape, offset in layout]
+    if ppo.policy == "multi_encoder":
+        return dict(kwargs, **encoders.policy_kwargs(ppo.policy, [(key, shape) for key, shape, _ in layout]))
     extractor_kwargs = dict(layout=layout, conv_channels=list(ppo.conv_channels))
     if ppo.policy == "cnn":
         return dict(kwargs, features_extractor_class=PatchCNNExtractor, features_extractor_kwargs=extractor_kwargs)

@@ -11,7 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from swarm_clean.configs import from_mapping, to_dict
+from swarm_clean.configs import check_number, from_mapping, to_dict
 
 
 
@@ -24,6 +24,13 @@ class RewardConfig:
     ``stuck_steps``-th consecutive step on the same tile. ``proximity`` (0 = off) is paid in a
     step where any IR reading rose above ``proximity_threshold`` raw units. ``finish`` (0 = off,
     as in the reference) is paid to every robot in the step the last dirty tile is cleaned.
+
+    The last five are the robot vacuum's terms (the seed's chapter 5.3), scored by the battery
+    feature (``swarm_clean.battery``) and 0 unless set (``vacuum()`` sets them): ``return_bonus``
+    x the clean fraction once a robot is back on its base with the work done or its battery low;
+    ``base_nudge`` x the tiles it came closer to its base (``base_nudge_low_battery`` when the
+    battery is critical) while it should head home; ``linger`` every step it should be home and
+    is not; ``depletion`` when its battery runs out.
     """
 
     step: float = -0.1
@@ -37,17 +44,28 @@ class RewardConfig:
     proximity: float = 0.0
     proximity_threshold: float = 1500.0
     finish: float = 0.0
+    return_bonus: float = 0.0
+    base_nudge: float = 0.0
+    base_nudge_low_battery: float = 0.0
+    linger: float = 0.0
+    depletion: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"RewardConfig.{f.name} must be a number, got {value!r}")
+            check_number("RewardConfig", f.name, getattr(self, f.name), integer=f.name == "stuck_steps")
         if self.stuck_steps < 1:
             raise ValueError(f"RewardConfig.stuck_steps must be >= 1, got {self.stuck_steps}")
         if not 0 < self.proximity_threshold <= 4095:
             raise ValueError(f"RewardConfig.proximity_threshold must lie in (0, 4095] raw IR units, "
                              f"got {self.proximity_threshold}")
+
+    @classmethod
+    def vacuum(cls, **changes) -> "RewardConfig":
+        """The seed's vacuum terms (+10 x clean fraction on return, +1 (+2 when critical) per tile
+        nearer the base, -0.25 per step lingering, -10 on depletion) on the reference's table."""
+        values = dict(return_bonus=10.0, base_nudge=1.0, base_nudge_low_battery=2.0, linger=-0.25, depletion=-10.0)
+        values.update(changes)
+        return cls(**values)
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "RewardConfig":

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import math
+import warnings
 
 import numpy as np
 from dm_control.suite import base
@@ -55,6 +56,8 @@ class CleaningTask(base.Task):
             raise ValueError(f"features must have distinct names, got {names}")
         self.maps = TileMaps(layout, n_robots, perception=perception, patch_radius=patch_radius)
         self._scoring_features = [f for f in self.features if f.components]
+        self._halting_features = [f for f in self.features if type(f).halted is not Feature.halted]
+        self._ending_features = [f for f in self.features if type(f).terminates is not Feature.terminates]
         # The reward components in reporting order: the core table's, then each feature's.
         self.components = COMPONENTS + tuple(name for f in self._scoring_features for name in f.components)
         self._controller = PrimitiveController(n_robots, motion)
@@ -62,6 +65,13 @@ class CleaningTask(base.Task):
         self._half_floor = np.array(layout.size) / 2  # layout.tile_of, inlined on the hot path
         self._per_tile = 1.0 / layout.spec.tile_size
         self.step_index = 0
+        self._warned_clip = False
+
+    def __setstate__(self, state: dict) -> None:
+        # A copy (pickle, deepcopy) gets its own arrays; reward_totals must be views of its _totals again.
+        self.__dict__.update(state)
+        if "_totals" in state:
+            self.reward_totals = dict(zip(self.components, self._totals))
 
     # --- lifecycle --------------------------------------------------------------------------
     def initialize_episode(self, physics: CleaningPhysics) -> None:
@@ -99,10 +109,26 @@ class CleaningTask(base.Task):
                                  f"(FORWARD, TURN_LEFT, TURN_RIGHT), got {action!r}")
             self._controller.start(actions, physics.robot_poses(), self.layout.tile_center, self._tile_list)
         else:
+            if not np.isrealobj(action) or not np.issubdtype(np.asarray(action).dtype, np.number):
+                raise ValueError(f"wheel actions must be real numbers of rad/s, got {action!r}")
             speeds = np.asarray(action, dtype=float)
             if speeds.shape != (self.n_robots, 2) or not np.isfinite(speeds).all():
                 raise ValueError(f"wheel actions must be a finite ({self.n_robots}, 2) array of "
                                  f"[left, right] rad/s, got shape {speeds.shape}")
+            # float32 action spaces round the limit up by ~1e-7: that much is not worth a warning.
+            if not self._warned_clip and np.abs(speeds).max() > epuck.MAX_WHEEL_SPEED * (1 + 1e-6):
+                self._warned_clip = True
+                warnings.warn(f"wheel speeds beyond the e-puck's limit of {epuck.MAX_WHEEL_SPEED} rad/s are "
+                              f"clipped to it (got {np.abs(speeds).max():.3g}); this warning is shown once per env",
+                              UserWarning, stacklevel=3)
+        halted = []
+        for feature in self._halting_features:
+            mask = feature.halted(self)
+            halted.extend([] if mask is None else np.flatnonzero(mask).tolist())
+        if self.action_mode == "discrete":
+            self._controller.hold(halted)
+        else:
+            speeds[halted] = 0.0
             physics.set_wheel_speeds(speeds)
 
     def run_motion(self, physics: CleaningPhysics, on_tick=None, tick_steps: int = 5) -> None:
@@ -182,8 +208,12 @@ class CleaningTask(base.Task):
         return self._reward.copy()
 
     def get_termination(self, physics: CleaningPhysics):
-        """0.0 (a terminal discount) once no dirt is left, else None."""
-        return 0.0 if not self.maps.dirty_remaining else None
+        """0.0 (a terminal discount) when a feature ends the episode, or once no dirt is left unless
+        a feature keeps it going (``Feature.terminates``); else None."""
+        votes = [f.terminates(self) for f in self._ending_features]
+        if True in votes or (False not in votes and not self.maps.dirty_remaining):
+            return 0.0
+        return None
 
     def action_spec(self, physics: CleaningPhysics):
         """Discrete: (n,) ints in 0..2. Wheels: (n, 2) rad/s within the e-puck's limit."""
