@@ -25,18 +25,19 @@ from __future__ import annotations
 import contextlib
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import gymnasium
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.distributions import Distribution
 from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
+from swarm_clean import lean_ppo
 from swarm_clean.adapters import flat_observation_space, flatten_observation, robot_action_space
 from swarm_clean.runs import PPOConfig, RunDir, TrainConfig, episode_rows, plot_run, summarize
 
@@ -67,14 +68,28 @@ def _silent_logger() -> Logger:
     return Logger(folder=None, output_formats=[])
 
 
+class _Transitions:
+    """One arena's transitions of one robot since its learner's last update."""
+
+    def __init__(self):
+        self.observations, self.actions, self.rewards = [], [], []
+        self.episode_starts, self.values, self.log_probs = [], [], []
+
+
 class RobotLearner:
-    """One robot's PPO: an SB3 model plus the transitions gathered since its last update."""
+    """One robot's PPO: an SB3 model plus the transitions gathered (per arena) since its last update.
+
+    Acting is done for the whole team by ``lean_ppo.TeamActor``; the learner stores what it
+    produced (``store``, ``reward``) and updates with ``lean_ppo.update``, SB3's ``PPO.train()``
+    maths on the model's own parameters and optimiser.
+    """
 
     def __init__(self, model: PPO):
         if not isinstance(model.action_space, gymnasium.spaces.Discrete):
             raise ValueError(f"RobotLearner needs a Discrete action space, got {model.action_space}")
         self.model = model
         model.set_logger(_silent_logger())
+        model.policy.set_training_mode(False)
         self._clear()
 
     @classmethod
@@ -84,7 +99,7 @@ class RobotLearner:
         policy_kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)),
                              activation_fn=torch.nn.ReLU)
         with warnings.catch_warnings():
-            # n_steps only sizes SB3's own buffer, which is replaced by one per update.
+            # n_steps only sizes SB3's own buffer, which is never used.
             warnings.filterwarnings("ignore", message=".*mini-batch size.*")
             model = PPO(MixturePolicy, SpacesEnv(observation_space, action_space), n_steps=ppo.batch_size,
                         learning_rate=ppo.learning_rate, gamma=ppo.gamma, clip_range=ppo.clip_range,
@@ -120,54 +135,58 @@ class RobotLearner:
         self.model.logger.close()
 
     def _clear(self) -> None:
-        self.observations, self.actions, self.rewards = [], [], []
-        self.episode_starts, self.values, self.log_probs = [], [], []
+        self._arenas: dict[int, _Transitions] = {}
 
-    def act(self, observation: np.ndarray, episode_start: bool) -> int:
-        """Samples an action for ``observation`` and stores it as the start of a transition."""
-        with torch.no_grad():
-            action, value, log_prob = self.model.policy(torch.as_tensor(observation[None]))
-        self.observations.append(observation)
-        self.actions.append(int(action.item()))
-        self.episode_starts.append(episode_start)
-        self.values.append(value.flatten())
-        self.log_probs.append(log_prob.flatten())
-        return self.actions[-1]
+    def store(self, arena: int, observation: np.ndarray, action: int, value: float, log_prob: float,
+              episode_start: bool) -> None:
+        """Stores the start of a transition in ``arena``: what the robot saw, did, and its critic and policy said."""
+        transitions = self._arenas.get(arena)
+        if transitions is None:
+            transitions = self._arenas[arena] = _Transitions()
+        transitions.observations.append(observation)
+        transitions.actions.append(action)
+        transitions.values.append(value)
+        transitions.log_probs.append(log_prob)
+        transitions.episode_starts.append(episode_start)
 
-    def reward(self, reward: float) -> None:
-        """Completes the last transition with the reward it earned."""
-        self.rewards.append(float(reward))
+    def reward(self, arena: int, reward: float) -> None:
+        """Completes the last transition in ``arena`` with the reward it earned."""
+        self._arenas[arena].rewards.append(float(reward))
 
     def pending(self) -> int:
-        """Transitions gathered since the last update."""
-        return len(self.rewards)
+        """Transitions gathered since the last update, all arenas together."""
+        return sum(len(t.rewards) for t in self._arenas.values())
 
-    def rollout_buffer(self, last_observation: np.ndarray, terminated: bool) -> RolloutBuffer:
-        """The gathered transitions in an SB3 RolloutBuffer with GAE advantages and returns.
+    def batch(self, last_values, terminated) -> lean_ppo.Batch:
+        """The gathered transitions with GAE advantages and returns, arena after arena (SB3's n_envs order).
 
-        The last transition bootstraps from the critic's value of ``last_observation`` unless
-        ``terminated`` (the floor is clean): truncated episodes and chunk ends are not terminal.
+        Arena ``k``'s last transition bootstraps from ``last_values[k]``, the critic's value of the
+        observation after it, unless ``terminated[k]`` (the floor is clean): truncated episodes
+        and chunk ends are not terminal.
         """
         model = self.model
-        buffer = RolloutBuffer(self.pending(), model.observation_space, model.action_space, device="cpu",
-                               gae_lambda=model.gae_lambda, gamma=model.gamma, n_envs=1)
-        for obs, action, reward, start, value, log_prob in zip(self.observations, self.actions, self.rewards,
-                                                               self.episode_starts, self.values, self.log_probs):
-            buffer.add(obs[None], np.array([action]), np.array([reward]), np.array([start]), value, log_prob)
-        with torch.no_grad():
-            last_value = model.policy.predict_values(torch.as_tensor(last_observation[None]))
-        buffer.compute_returns_and_advantage(last_value, np.array([terminated]))
-        return buffer
+        observations, actions, values, log_probs, advantages, returns = [], [], [], [], [], []
+        for arena, t in sorted(self._arenas.items()):
+            arena_advantages, arena_returns = lean_ppo.gae(
+                np.array(t.rewards, dtype=np.float32), np.array(t.values, dtype=np.float32),
+                np.array(t.episode_starts, dtype=np.float32), last_values[arena], bool(terminated[arena]),
+                model.gamma, model.gae_lambda)
+            observations += t.observations
+            actions += t.actions
+            values += t.values
+            log_probs += t.log_probs
+            advantages.append(arena_advantages)
+            returns.append(arena_returns)
+        return lean_ppo.Batch.from_arrays(np.stack(observations), actions, values, log_probs,
+                                          np.concatenate(advantages), np.concatenate(returns))
 
-    def update(self, last_observation: np.ndarray, terminated: bool) -> None:
-        """One PPO update (SB3's ``train()``: n_epochs of clipped-surrogate minibatch steps) on the gathered transitions."""
+    def update(self, last_values, terminated) -> None:
+        """One PPO update (n_epochs of clipped-surrogate minibatch steps) on the gathered transitions; see ``batch``."""
         if not self.pending():
             return
-        self.model.rollout_buffer = self.rollout_buffer(last_observation, terminated)
-        self.model.num_timesteps += self.pending()
-        self.model.train()
-        self.model.policy.set_training_mode(False)
-        self.model.rollout_buffer = None
+        batch = self.batch(last_values, terminated)
+        self.model.num_timesteps += len(batch.actions)
+        lean_ppo.update(self.model, batch)
         self._clear()
 
     def log_episode(self, episode: int, row: dict) -> None:
@@ -180,51 +199,112 @@ class RobotLearner:
 
 
 class Timings:
-    """Wall seconds spent in simulation, in acting (policy forward passes) and in learner updates."""
+    """CPU seconds of this process spent in simulation, in acting (policy forward passes) and in learner updates.
+
+    CPU time, not wall time: the shares stay true on a machine shared with other work.
+    """
 
     def __init__(self, seconds: dict | None = None):
         self.seconds = {"simulation": 0.0, "acting": 0.0, "updates": 0.0, **(seconds or {})}
 
     @contextlib.contextmanager
     def __call__(self, name: str):
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             yield
         finally:
-            self.seconds[name] += time.perf_counter() - start
+            self.seconds[name] += time.process_time() - start
 
 
-def run_episode(env, learners: list[RobotLearner], update_interval: int | None, timings: Timings,
-                on_step=None) -> dict:
-    """Runs one episode with every robot learning; returns ``env.task.stats()`` at its end.
+class Arenas:
+    """K copies of the arena stepped in lock-step; with K > 1 their physics runs in parallel threads.
 
-    ``update_interval``: env steps between updates (None: only at the episode's end; a partial
-    chunk left at the end is always used). ``on_step(step)`` is called after each env step.
+    ``mj_step`` releases the GIL, so two arenas' physics overlap on two cores while their tasks'
+    Python takes turns. Each arena has its own MuJoCo data and seed, so results do not depend on
+    the threads' timing.
+    """
+
+    def __init__(self, n_arenas: int):
+        self.envs: list = []
+        self._pool = ThreadPoolExecutor(n_arenas, thread_name_prefix="arena") if n_arenas > 1 else None
+
+    def _map(self, function, items) -> list:
+        if self._pool is None or len(items) == 1:
+            return [function(item) for item in items]
+        return list(self._pool.map(function, items))
+
+    def build(self, make_env, seeds: list[int]) -> None:
+        """Builds one env per seed with ``make_env(seed)``."""
+        self.envs = self._map(make_env, seeds)
+
+    def reset(self) -> list:
+        """Every arena's first TimeStep."""
+        return self._map(lambda env: env.reset(), self.envs)
+
+    def step(self, arenas: list[int], actions: np.ndarray) -> list:
+        """Steps arenas ``arenas`` (indices) with ``actions`` (one row of robot actions per arena); their TimeSteps."""
+        return self._map(lambda item: self.envs[item[0]].step(item[1]), list(zip(arenas, actions)))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+
+
+def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.TeamActor,
+                 update_interval: int | None, timings: Timings, on_step=None) -> list[dict]:
+    """Runs one episode in every arena of ``arenas`` with every robot learning; returns each arena's ``task.stats()``.
+
+    All arenas step together; one that finishes early (a clean floor) waits for the others.
+    ``update_interval``: env steps between updates (None: only when every arena's episode has
+    ended; a partial chunk left at the end is always used). An update uses every arena's
+    transitions since the last one. ``on_step(step)`` is called after each env step.
     """
     with timings("simulation"):
-        timestep = env.reset()
-    observations = [flatten_observation(o) for o in timestep.observation]
+        timesteps = arenas.reset()
+    n_arenas = len(timesteps)
+    observations = None
+    terminated = [False] * n_arenas
+    running = list(range(n_arenas))
+
+    def observe(arena: int, timestep) -> None:
+        for robot, observation in enumerate(timestep.observation):
+            observations[robot, arena] = flatten_observation(observation)
+
+    first = flatten_observation(timesteps[0].observation[0])
+    observations = np.zeros((len(learners), n_arenas, first.size), dtype=np.float32)
+    for arena, timestep in enumerate(timesteps):
+        observe(arena, timestep)
     episode_start = True
-    step = 0
-    while True:
+    step = steps_since_update = 0
+    while running:
         with timings("acting"):
-            actions = np.array([learner.act(obs, episode_start) for learner, obs in zip(learners, observations)])
+            actions, values, log_probs = actor.act(observations[:, running])
+            for robot, learner in enumerate(learners):
+                for j, arena in enumerate(running):
+                    learner.store(arena, observations[robot, arena].copy(), int(actions[robot, j]),
+                                  float(values[robot, j]), float(log_probs[robot, j]), episode_start)
         with timings("simulation"):
-            timestep = env.step(actions)
-        observations = [flatten_observation(o) for o in timestep.observation]
-        for learner, reward in zip(learners, timestep.reward):
-            learner.reward(reward)
+            timesteps = arenas.step(running, actions.T)
+        for arena, timestep in zip(running, timesteps):
+            observe(arena, timestep)
+            for learner, reward in zip(learners, timestep.reward):
+                learner.reward(arena, reward)
+            if timestep.last():
+                terminated[arena] = timestep.discount == 0.0
+        running = [arena for arena, timestep in zip(running, timesteps) if not timestep.last()]
         episode_start = False
         step += 1
-        if timestep.last() or learners[0].pending() == update_interval:
-            terminated = timestep.last() and timestep.discount == 0.0
+        steps_since_update += 1
+        if not running or steps_since_update == update_interval:
             with timings("updates"):
-                for learner, obs in zip(learners, observations):
-                    learner.update(obs, terminated)
+                last_values = actor.values(observations)
+                for robot, learner in enumerate(learners):
+                    learner.update(last_values[robot], terminated)
+                    actor.sync(robot)
+            steps_since_update = 0
         if on_step is not None:
             on_step(step)
-        if timestep.last():
-            return env.task.stats()
+    return [env.task.stats() for env in arenas.envs]
 
 
 def create_learners(config: TrainConfig) -> list[RobotLearner]:
@@ -307,27 +387,35 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
         if step % 200 == 0:
             bar.set_postfix_str(f"step {step}/{config.steps}")
 
+    arenas = Arenas(config.n_envs)
+    actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
     try:
-        for episode in range(state["episodes_done"] + 1, config.episodes + 1):
+        while state["episodes_done"] < config.episodes:
+            # One round: an episode in each of the n_envs arenas, all at the epsilon of the first.
+            first = state["episodes_done"] + 1
+            episodes = list(range(first, min(first + config.n_envs, config.episodes + 1)))
             with timings("simulation"):
-                env = config.make_env(seed=config.episode_seed(episode))
+                arenas.build(config.make_env, [config.episode_seed(e) for e in episodes])
             for learner in learners:
-                learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(episode)
-            stats = run_episode(env, learners, config.update_interval, timings,
-                                on_step=show_step if config.steps >= 2000 else None)
+                learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(first)
+            round_stats = run_episodes(arenas, learners, actor, config.update_interval, timings,
+                                       on_step=show_step if config.steps >= 2000 else None)
             wall_time = time.perf_counter() - started
-            rows = episode_rows(episode, stats, wall_time)
-            metrics.write_episode(rows)
-            for learner, row in zip(learners, rows):
-                learner.log_episode(episode, row)
-            state.update(episodes_done=episode, env_steps=state["env_steps"] + stats["steps"],
+            for episode, stats in zip(episodes, round_stats):
+                rows = episode_rows(episode, stats, wall_time)
+                metrics.write_episode(rows)
+                for learner, row in zip(learners, rows):
+                    learner.log_episode(episode, row)
+            state.update(episodes_done=episodes[-1],
+                         env_steps=state["env_steps"] + sum(stats["steps"] for stats in round_stats),
                          wall_time=wall_time, timings=timings.seconds)
-            if episode % config.checkpoint_every == 0 or episode == config.episodes:
+            if any(e % config.checkpoint_every == 0 for e in episodes) or episodes[-1] == config.episodes:
                 _save_checkpoint(run, learners, state)
+            stats = round_stats[-1]
             bar.set_postfix(reward=f"{np.mean(stats['reward_per_robot']):.1f}",
                             tiles=sum(stats["cleaned_per_robot"]),
                             steps_s=f"{state['env_steps'] / max(wall_time, 1e-9):.0f}", refresh=False)
-            bar.update(1)
+            bar.update(len(episodes))
     except KeyboardInterrupt:
         interrupted = True
         # With episodic updates the learners have not changed since the last finished episode;
@@ -338,6 +426,7 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
             _save_checkpoint(run, learners, state)
         raise
     finally:
+        arenas.close()
         bar.close()
         metrics.close()
         for learner in learners:

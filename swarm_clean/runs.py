@@ -142,6 +142,11 @@ class TrainConfig:
     transitions), 'step' (after every action) or 'every:N' (every N steps, and at the episode's
     end on what is left). ``comm``: None or a mapping for ``swarm_clean.comm.CommConfig``.
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
+    ``n_envs``: arenas each robot's learner acts in at once (lock-step, batched inference,
+    physics in parallel threads). Every arena runs its own episode, so a round of K arenas is K
+    of the run's ``episodes`` (numbered, seeded and logged one by one, at the epsilon of the
+    round's first) and an 'episode' update uses all K; 'every:N' counts env steps of the round
+    (K * N transitions per learner). Checkpoints fall at round ends.
     """
 
     name: str = "reference_run1"
@@ -158,6 +163,7 @@ class TrainConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
     checkpoint_every: int = 10
+    n_envs: int = 1
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -169,6 +175,7 @@ class TrainConfig:
         _check_number("config", "episodes", self.episodes, minimum=1, integer=True)
         _check_number("config", "seed", self.seed, minimum=0, integer=True)
         _check_number("config", "checkpoint_every", self.checkpoint_every, minimum=1, integer=True)
+        _check_number("config", "n_envs", self.n_envs, minimum=1, integer=True)
         object.__setattr__(self, "update", parse_update(self.update))
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation={self.observation!r} is not one of {list(OBSERVATIONS)}")
@@ -278,7 +285,7 @@ class TrainConfig:
             "reward": dataclasses.asdict(self.reward), "comm": None if self.comm is None else dict(self.comm),
             "epsilon": None if self.epsilon is None else dataclasses.asdict(self.epsilon),
             "ppo": {**dataclasses.asdict(self.ppo), "net_arch": list(self.ppo.net_arch)},
-            "seed": self.seed, "checkpoint_every": self.checkpoint_every,
+            "seed": self.seed, "checkpoint_every": self.checkpoint_every, "n_envs": self.n_envs,
         }
 
     def to_yaml(self) -> str:

@@ -1,11 +1,13 @@
 """Independent PPO learners: the SB3 parts they rely on, the training loop, resume, and real learning."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
 
-from swarm_clean import ippo
+from swarm_clean import ippo, lean_ppo
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.policies.base import EnvSpec
 from swarm_clean.policies.ppo import PPOPolicy, load_run
@@ -29,9 +31,13 @@ def learner(seed=0, **ppo):
 
 
 def gather(learner, n, rng, reward=1.0):
+    actor = lean_ppo.TeamActor([learner.model.policy])
     for t in range(n):
-        learner.act(rng.uniform(-1, 1, 4).astype(np.float32), episode_start=(t == 0))
-        learner.reward(reward)
+        observation = rng.uniform(-1, 1, (1, 1, 4)).astype(np.float32)
+        actions, values, log_probs = actor.act(observation)
+        learner.store(0, observation[0, 0], int(actions[0, 0]), float(values[0, 0]), float(log_probs[0, 0]),
+                      episode_start=(t == 0))
+        learner.reward(0, reward)
 
 
 def value(learner, observation):
@@ -44,12 +50,12 @@ def test_truncated_rollouts_bootstrap_from_the_last_value_and_terminal_ones_do_n
     rng = np.random.default_rng(0)
     gather(robot, 5, rng, reward=2.0)
     last = np.full(4, 0.5, dtype=np.float32)
-    truncated = robot.rollout_buffer(last, terminated=False)
-    terminated = robot.rollout_buffer(last, terminated=True)
+    truncated = robot.batch([value(robot, last)], terminated=[False])
+    terminated = robot.batch([value(robot, last)], terminated=[True])
     gamma = robot.model.gamma
-    assert truncated.returns[-1, 0] == pytest.approx(2.0 + gamma * value(robot, last), rel=1e-5)
-    assert terminated.returns[-1, 0] == pytest.approx(2.0, rel=1e-5)
-    assert truncated.buffer_size == 5 and truncated.full  # sized to exactly the transitions gathered
+    assert float(truncated.returns[-1]) == pytest.approx(2.0 + gamma * value(robot, last), rel=1e-5)
+    assert float(terminated.returns[-1]) == pytest.approx(2.0, rel=1e-5)
+    assert len(truncated.actions) == 5  # exactly the transitions gathered
 
 
 def test_an_update_trains_the_critic():
@@ -57,9 +63,8 @@ def test_an_update_trains_the_critic():
     rng = np.random.default_rng(1)
     gather(robot, 64, rng, reward=1.0)
     last = np.zeros(4, dtype=np.float32)
-    buffer = robot.rollout_buffer(last, terminated=True)
-    observations = torch.as_tensor(buffer.observations[:, 0])
-    targets = torch.as_tensor(buffer.returns[:, 0])
+    batch = robot.batch([0.0], terminated=[True])
+    observations, targets = batch.observations, batch.returns
     critic_before = [p.detach().clone() for p in robot.model.policy.mlp_extractor.value_net.parameters()]
 
     def value_loss():
@@ -67,7 +72,7 @@ def test_an_update_trains_the_critic():
             return float(((robot.model.policy.predict_values(observations).flatten() - targets) ** 2).mean())
 
     before = value_loss()
-    robot.update(last, terminated=True)
+    robot.update([0.0], terminated=[True])
     assert value_loss() < 0.9 * before  # the reference's critic never moved (REFERENCE.md §1)
     assert any(not torch.equal(a, b) for a, b in zip(critic_before, robot.model.policy.mlp_extractor.value_net.parameters()))
     assert robot.pending() == 0
@@ -91,7 +96,7 @@ def test_save_and_load_keep_the_policy_and_the_optimiser(tmp_path):
     robot = learner()
     rng = np.random.default_rng(2)
     gather(robot, 16, rng)
-    robot.update(np.zeros(4, dtype=np.float32), terminated=False)
+    robot.update([0.0], terminated=[False])
     robot.save(tmp_path / "robot.zip")
     loaded = ippo.RobotLearner.load(tmp_path / "robot.zip")
     observation = np.full(4, 0.3, dtype=np.float32)
@@ -165,22 +170,22 @@ def test_resume_before_the_first_checkpoint_starts_again(tmp_path):
 
 def test_interrupt_saves_finished_episodes_and_resume_completes(tmp_path, monkeypatch):
     out = tmp_path / "run"
-    real_run_episode = ippo.run_episode
+    real_run_episodes = ippo.run_episodes
     calls = []
 
     def interrupted_third_episode(*args, **kwargs):
         calls.append(1)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real_run_episode(*args, **kwargs)
+        return real_run_episodes(*args, **kwargs)
 
-    monkeypatch.setattr(ippo, "run_episode", interrupted_third_episode)
+    monkeypatch.setattr(ippo, "run_episodes", interrupted_third_episode)
     with pytest.raises(KeyboardInterrupt):
         ippo.train(tiny_config(checkpoint_every=10), out, progress=False)
     run = RunDir(out)
     assert run.latest_checkpoint().name == "episode_000002"
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2]
-    monkeypatch.setattr(ippo, "run_episode", real_run_episode)
+    monkeypatch.setattr(ippo, "run_episodes", real_run_episodes)
     summary = ippo.train(tiny_config(checkpoint_every=10), out, resume=True, progress=False)
     assert summary["episodes"] == 4
 
@@ -228,3 +233,41 @@ def test_one_robot_learns_to_clean_better_than_random(tmp_path):
     rng = np.random.default_rng(0)
     random = _tiles_cleaned(config, lambda observation: int(rng.integers(3)), unseen)
     assert trained.mean() > random.mean() + 3, (trained, random)
+
+
+def _weights(run_dir, robot):
+    return ippo.RobotLearner.load(RunDir(run_dir).robot_checkpoint(robot)).model.policy.state_dict()
+
+
+def test_two_arenas_train_checkpoint_and_resume_bit_for_bit(tmp_path):
+    config = tiny_config(n_envs=2, checkpoint_every=2)
+    ippo.train(config, tmp_path / "straight", progress=False)
+    ippo.train(dataclasses.replace(config, episodes=2), tmp_path / "resumed", progress=False)
+    ippo.train(config, tmp_path / "resumed", resume=True, progress=False)
+    straight = RunDir(tmp_path / "straight").read_metrics()
+    resumed = RunDir(tmp_path / "resumed").read_metrics()
+    assert [r["episode"] for r in straight if r["robot"] == 0] == [1, 2, 3, 4]
+    assert _comparable(resumed) == _comparable(straight)
+    for robot in (0, 1):
+        a, b = _weights(tmp_path / "straight", robot), _weights(tmp_path / "resumed", robot)
+        assert all(torch.equal(a[k], b[k]) for k in a)
+    # Each arena runs its own seeded episode: the two of a round differ, and differ from n_envs=1's order of play.
+    assert _comparable(straight)[:2] != _comparable(straight)[2:4]
+    ippo.train(dataclasses.replace(config, n_envs=1), tmp_path / "one", progress=False)
+    assert _comparable(RunDir(tmp_path / "one").read_metrics()) != _comparable(straight)
+
+
+def test_an_episodic_update_with_two_arenas_learns_from_both_episodes(tmp_path, monkeypatch):
+    sizes = []
+    real_update = lean_ppo.update
+
+    def recording_update(model, batch):
+        sizes.append(len(batch.actions))
+        return real_update(model, batch)
+
+    monkeypatch.setattr(lean_ppo, "update", recording_update)
+    ippo.train(tiny_config(n_envs=2, update="episode"), tmp_path / "run", progress=False)
+    rows = RunDir(tmp_path / "run").read_metrics()
+    steps = [r["steps"] for r in rows if r["robot"] == 0]
+    # Two rounds of two episodes; each robot's learner updates once per round on both episodes' steps.
+    assert sizes == [steps[0] + steps[1]] * 2 + [steps[2] + steps[3]] * 2

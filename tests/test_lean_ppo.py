@@ -1,0 +1,137 @@
+"""Lean PPO: its update equals SB3's PPO.train(), its batched acting is the SB3 policy's distribution."""
+
+import io
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+
+from swarm_clean import ippo, lean_ppo
+from swarm_clean.runs import PPOConfig
+
+OBS_SPACE = spaces.Box(-1.0, 1.0, shape=(5,), dtype=np.float32)
+ACT_SPACE = spaces.Discrete(3)
+
+
+def learner(seed=0, **ppo):
+    torch.manual_seed(seed)
+    return ippo.RobotLearner.create(OBS_SPACE, ACT_SPACE, PPOConfig(**ppo))
+
+
+def twin(robot):
+    """A second learner with the same weights and optimiser state, through SB3's own save/load."""
+    data = io.BytesIO()
+    robot.save(data)
+    data.seek(0)
+    copy = ippo.RobotLearner(PPO.load(data, device="cpu"))
+    copy.epsilon = robot.epsilon
+    return copy
+
+
+def gather(robot, n, rng):
+    """n transitions in one arena, acted by the lean actor, with random rewards; returns the observations."""
+    actor = lean_ppo.TeamActor([robot.model.policy])
+    observations = rng.uniform(-1, 1, (n + 1, 1, 1, 5)).astype(np.float32)
+    for t in range(n):
+        actions, values, log_probs = actor.act(observations[t])
+        robot.store(0, observations[t, 0, 0], int(actions[0, 0]), float(values[0, 0]), float(log_probs[0, 0]),
+                    episode_start=(t == 0))
+        robot.reward(0, float(rng.normal()))
+    return observations
+
+
+def sb3_buffer(robot, terminated):
+    """The same transitions in SB3's RolloutBuffer, returns and advantages by SB3."""
+    model, t = robot.model, robot._arenas[0]
+    buffer = RolloutBuffer(len(t.rewards), model.observation_space, model.action_space, device="cpu",
+                           gae_lambda=model.gae_lambda, gamma=model.gamma, n_envs=1)
+    for obs, action, reward, start, value, log_prob in zip(t.observations, t.actions, t.rewards, t.episode_starts,
+                                                           t.values, t.log_probs):
+        buffer.add(obs[None], np.array([action]), np.array([reward]), np.array([start]), torch.tensor([value]),
+                   torch.tensor([log_prob]))
+    return buffer
+
+
+@pytest.mark.parametrize("ppo, epsilon, terminated", [
+    (dict(n_epochs=3, batch_size=8), 0.0, False),
+    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True),
+    (dict(n_epochs=1, batch_size=64), 0.1, False),  # one transition: run 4's per-step update
+])
+def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, terminated):
+    n = 1 if ppo["batch_size"] == 64 else 20
+    lean = learner(seed=3, **ppo)
+    lean.epsilon = epsilon
+    rng = np.random.default_rng(4)
+    observations = gather(lean, n, rng)
+    reference = twin(lean)
+    last_value = float(lean_ppo.TeamActor([lean.model.policy]).values(observations[n])[0, 0])
+
+    buffer = sb3_buffer(lean, terminated)
+    buffer.compute_returns_and_advantage(torch.tensor([last_value]), np.array([terminated]))
+    reference.model.rollout_buffer = buffer
+    np.random.seed(11)  # the minibatch order: SB3 draws it from numpy's global generator, as the lean path does
+    reference.model.train()
+
+    batch = lean.batch([last_value], [terminated])
+    assert np.allclose(batch.advantages.numpy(), buffer.advantages[:, 0], atol=1e-6)
+    assert np.allclose(batch.returns.numpy(), buffer.returns[:, 0], atol=1e-6)
+    np.random.seed(11)
+    lean.update([last_value], [terminated])
+
+    assert lean.model._n_updates == reference.model._n_updates
+    after, expected = lean.model.policy.state_dict(), reference.model.policy.state_dict()
+    changed = [k for k in after if not torch.equal(after[k], learner(seed=3, **ppo).model.policy.state_dict()[k])]
+    assert changed  # the update moved the weights
+    for key in after:
+        assert torch.allclose(after[key], expected[key], atol=1e-6, rtol=1e-5), key
+    lean_adam, sb3_adam = lean.model.policy.optimizer.state_dict(), reference.model.policy.optimizer.state_dict()
+    for i, state in sb3_adam["state"].items():
+        assert torch.allclose(lean_adam["state"][i]["exp_avg_sq"], state["exp_avg_sq"], atol=1e-9, rtol=1e-4)
+
+
+def test_the_team_actor_is_each_robots_sb3_distribution_and_value():
+    robots = [learner(seed=s) for s in (0, 1)]
+    robots[1].epsilon = 0.3
+    actor = lean_ppo.TeamActor([r.model.policy for r in robots])
+    observations = np.random.default_rng(0).uniform(-1, 1, (2, 3, 5)).astype(np.float32)  # 2 robots, 3 arenas
+
+    def check():
+        probs, values = actor.probabilities(observations), actor.values(observations)
+        for i, robot in enumerate(robots):
+            obs = torch.as_tensor(observations[i])
+            with torch.no_grad():
+                expected = robot.model.policy.get_distribution(obs).distribution.probs.numpy()
+                expected_values = robot.model.policy.predict_values(obs).numpy()[:, 0]
+            assert np.allclose(probs[i], expected, atol=1e-6)
+            assert np.allclose(values[i], expected_values, atol=1e-5)
+
+    check()
+    probs_before = actor.probabilities(observations)[0]
+    gather(robots[0], 16, np.random.default_rng(1))
+    robots[0].update([0.0], [False])
+    assert np.allclose(actor.probabilities(observations)[0], probs_before)  # the mirror holds the old weights
+    actor.sync(0)
+    assert not np.allclose(actor.probabilities(observations)[0], probs_before)  # sync picks up the update
+    check()
+
+
+def test_acting_samples_the_distribution_reproducibly_with_its_log_probability():
+    robot = learner(seed=2)
+    robot.epsilon = 0.2
+    actor = lean_ppo.TeamActor([robot.model.policy])
+    observation = np.full((1, 20000, 5), 0.4, dtype=np.float32)
+    np.random.seed(5)
+    actions, _, log_probs = actor.act(observation)
+    np.random.seed(5)
+    again, _, _ = actor.act(observation)
+    assert np.array_equal(actions, again)
+    probs = actor.probabilities(observation[:, :1])[0, 0]
+    frequencies = np.bincount(actions[0], minlength=3) / actions.size
+    assert np.allclose(frequencies, probs, atol=0.015), (frequencies, probs)
+    assert np.allclose(log_probs[0, :3], np.log(probs[actions[0, :3]]))
+    _, sb3_log_prob, _ = robot.model.policy.evaluate_actions(torch.as_tensor(observation[0, :3]),
+                                                             torch.as_tensor(actions[0, :3]))
+    assert np.allclose(log_probs[0, :3], sb3_log_prob.detach().numpy(), atol=1e-6)
