@@ -1,19 +1,33 @@
 """Training throughput of independent PPO: env steps/s (updates included) for 1, 2 and 6 robots.
 
-    python experiments/bench_train.py                       # 1 full episode (1000 steps) per team size
-    python experiments/bench_train.py --steps 200 --robots 1 2
+    python experiments/bench_train.py                       # 2 episodes x 1000 steps per team size
+    python experiments/bench_train.py --steps 300 --update step --epochs 1 --robots 1   # run 4's per-step updates
+    python experiments/bench_train.py --envs 1 2           # K = 1 against K = 2 arenas per learner
     python experiments/bench_train.py --robots 2 --side 20 --steps 10000 --update every:1000   # memory, long episode
 
 Each case trains in a fresh process (so its peak RSS is its own) on the reference arenas: 10 x 10
-for 1 and 2 robots, 20 x 20 for 6 (as reference runs 1, 6, 7). Printed per case: env steps/s and
-robot-steps/s, the share of wall time in simulation (env build, reset, physics), in acting
-(policy forward passes) and in learner updates, and the RSS sampled each second.
+for 1 and 2 robots, 20 x 20 for 6 (as reference runs 1, 6, 7). Then the same process steps the
+same episodes (same seeds, same arenas) with uniformly random actions and no learner: the bare
+env. Printed per case:
+
+* env steps per CPU second of the training's episode loop (set-up and the final plots left out)
+  and of the bare env, and their ratio: the share of the env's own speed that training keeps;
+* the shares of the loop's CPU time in simulation (env build, reset, physics), acting
+  (the batched policy forward pass and storing the transition) and learner updates;
+* update ms per env step (for per-step updates: the cost of one update of one robot);
+* env steps per wall second, training and bare: with ``--envs 2`` the arenas' physics runs in
+  two threads, which only wall time shows (CPU time adds the two cores up);
+* the RSS sampled each second, and the machine's load average at the end.
+
+CPU time (``time.process_time``) is what one case costs whatever else the machine runs; wall
+figures depend on the load, which is printed beside them.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -23,15 +37,42 @@ import time
 from swarm_clean.bench import rss_mb
 
 
-def one_case(robots: int, steps: int, episodes: int, update: str, side: int | None) -> dict:
-    """Trains one team size in this process; returns throughput, time shares and RSS samples."""
+def bare_env(config, n_envs: int) -> dict:
+    """Steps ``config``'s episodes (its seeds) with uniformly random actions in ``n_envs`` arenas at once; CPU and wall s."""
+    import numpy as np
+
+    from swarm_clean.ippo import Arenas
+
+    rng = np.random.default_rng(0)
+    arenas = Arenas(n_envs)
+    cpu, wall = time.process_time(), time.perf_counter()
+    steps = 0
+    for first in range(1, config.episodes + 1, n_envs):
+        episodes = list(range(first, min(first + n_envs, config.episodes + 1)))
+        arenas.build(config.make_env, [config.episode_seed(e) for e in episodes])
+        arenas.reset()
+        running = list(range(len(episodes)))
+        while running:
+            timesteps = arenas.step(running, rng.integers(3, size=(len(running), config.robots)))
+            steps += len(running)
+            running = [k for k, timestep in zip(running, timesteps) if not timestep.last()]
+    arenas.close()
+    return {"env_steps": steps, "cpu_s": time.process_time() - cpu, "wall_s": time.perf_counter() - wall}
+
+
+def one_case(robots: int, steps: int, episodes: int, update: str, side: int | None, n_envs: int,
+             epochs: int | None) -> dict:
+    """Trains one team size in this process, then runs its episodes bare; returns throughput, time shares and RSS."""
+    import dataclasses
+
     from swarm_clean import ippo
     from swarm_clean.arena import ArenaSpec
-    from swarm_clean.runs import TrainConfig
+    from swarm_clean.runs import PPOConfig, TrainConfig
 
     side = side or (20 if robots > 2 else 10)
+    ppo = PPOConfig() if epochs is None else PPOConfig(n_epochs=epochs)
     config = TrainConfig(name=f"bench_{robots}", robots=robots, arena=ArenaSpec(rows=side, cols=side), steps=steps,
-                         episodes=episodes, update=update, checkpoint_every=episodes)
+                         episodes=episodes, update=update, checkpoint_every=episodes, ppo=ppo, n_envs=n_envs)
     samples, stop = [], threading.Event()
 
     def sample() -> None:
@@ -41,14 +82,26 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     with tempfile.TemporaryDirectory() as out:
+        cpu, wall = time.process_time(), time.perf_counter()
         summary = ippo.train(config, out, progress=False)
+        cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     stop.set()
-    wall = summary["wall_time_s"]
+    bare = bare_env(dataclasses.replace(config, n_envs=1), n_envs)
+    env_steps = summary["env_steps"]
     times = summary["time_s"]
-    return {"robots": robots, "arena": f"{side}x{side}", "steps": summary["env_steps"], "update": update,
-            "wall_s": wall, "env_steps_per_s": summary["steps_per_second"],
-            "robot_steps_per_s": round(summary["steps_per_second"] * robots, 1),
-            "share": {k: round(v / wall, 3) for k, v in times.items()},
+    # The episode loop's CPU time: set-up (SB3 models, TensorBoard files) and the final plots are left out.
+    loop_cpu = times["total"]
+    training_rate, bare_rate = env_steps / loop_cpu, bare["env_steps"] / bare["cpu_s"]
+    return {"robots": robots, "arena": f"{side}x{side}", "steps": env_steps, "update": update, "n_envs": n_envs,
+            "n_epochs": config.ppo.n_epochs, "cpu_s": round(cpu, 2), "wall_s": round(wall, 2),
+            "env_steps_per_cpu_s": round(training_rate, 1), "bare_env_steps_per_cpu_s": round(bare_rate, 1),
+            "training_over_bare": round(training_rate / bare_rate, 3),
+            "env_steps_per_wall_s": round(env_steps / wall, 1),
+            "bare_env_steps_per_wall_s": round(bare["env_steps"] / bare["wall_s"], 1),
+            "loop_cpu_s": round(loop_cpu, 2),
+            "share": {k: round(times[k] / loop_cpu, 3) for k in ("simulation", "acting", "updates")},
+            "update_ms_per_step": round(1000 * times["updates"] / env_steps, 2),
+            "load_average": [round(x, 2) for x in os.getloadavg()],
             "rss_mb": {"first": round(samples[0], 1) if samples else None,
                        "last": round(samples[-1], 1) if samples else None,
                        "peak": round(max(samples), 1) if samples else None}}
@@ -58,27 +111,41 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[1, 2, 6])
     parser.add_argument("--steps", type=int, default=1000, help="env steps per episode")
-    parser.add_argument("--episodes", type=int, default=1)
+    parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--update", default="episode", help="episode, step or every:N")
+    parser.add_argument("--epochs", type=int, help="PPO epochs per update (default: PPOConfig's 10)")
+    parser.add_argument("--envs", type=int, nargs="+", default=[1], help="arenas per learner (n_envs), one case each")
     parser.add_argument("--side", type=int, help="arena side in tiles (default 10, 20 for more than 2 robots)")
+    parser.add_argument("--json", help="also write the results to this file")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child process
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(one_case(args.robots[0], args.steps, args.episodes, args.update, args.side)))
+        print(json.dumps(one_case(args.robots[0], args.steps, args.episodes, args.update, args.side, args.envs[0],
+                                  args.epochs)))
         return 0
-    print(f"{'robots':>6} {'arena':>6} {'steps':>6} {'update':>11} {'wall s':>7} {'env st/s':>8} {'robot st/s':>10} "
-          f"{'sim':>5} {'act':>5} {'update':>6} {'RSS MB first/last/peak':>23}")
+    print(f"{'robots':>6} {'arena':>6} {'K':>2} {'steps':>6} {'update':>9} {'CPU s':>6} {'st/CPU s':>8} "
+          f"{'bare':>6} {'ratio':>5} {'sim':>5} {'act':>5} {'upd':>5} {'upd ms/st':>9} {'st/wall s':>9} "
+          f"{'bare':>6} {'load':>5} {'RSS MB peak':>11}")
+    results = []
     for robots in args.robots:
-        child = subprocess.run([sys.executable, __file__, "--one", "--robots", str(robots), "--steps", str(args.steps),
-                                "--episodes", str(args.episodes), "--update", args.update,
-                                *(["--side", str(args.side)] if args.side else [])],
-                               capture_output=True, text=True, check=True)
-        r = json.loads(child.stdout.strip().splitlines()[-1])
-        share, rss = r["share"], r["rss_mb"]
-        print(f"{robots:>6} {r['arena']:>6} {r['steps']:>6} {r['update']:>11} {r['wall_s']:>7.1f} "
-              f"{r['env_steps_per_s']:>8.1f} {r['robot_steps_per_s']:>10.1f} {share['simulation']:>5.0%} "
-              f"{share['acting']:>5.0%} {share['updates']:>6.0%} {rss['first']:>7}/{rss['last']}/{rss['peak']}",
-              flush=True)
+        for n_envs in args.envs:
+            child = subprocess.run([sys.executable, __file__, "--one", "--robots", str(robots), "--steps",
+                                    str(args.steps), "--episodes", str(args.episodes), "--update", args.update,
+                                    "--envs", str(n_envs), *(["--epochs", str(args.epochs)] if args.epochs else []),
+                                    *(["--side", str(args.side)] if args.side else [])],
+                                   capture_output=True, text=True, check=True)
+            r = json.loads(child.stdout.strip().splitlines()[-1])
+            results.append(r)
+            share = r["share"]
+            print(f"{robots:>6} {r['arena']:>6} {n_envs:>2} {r['steps']:>6} {r['update']:>9} {r['cpu_s']:>6.1f} "
+                  f"{r['env_steps_per_cpu_s']:>8.1f} {r['bare_env_steps_per_cpu_s']:>6.1f} "
+                  f"{r['training_over_bare']:>5.2f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
+                  f"{share['updates']:>5.0%} {r['update_ms_per_step']:>9.2f} {r['env_steps_per_wall_s']:>9.1f} "
+                  f"{r['bare_env_steps_per_wall_s']:>6.1f} {r['load_average'][0]:>5.2f} {r['rss_mb']['peak']:>11}",
+                  flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": f"{os.cpu_count()} CPU(s)", "cases": results}, f, indent=2)
     return 0
 
 

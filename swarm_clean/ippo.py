@@ -199,13 +199,14 @@ class RobotLearner:
 
 
 class Timings:
-    """CPU seconds of this process spent in simulation, in acting (policy forward passes) and in learner updates.
+    """CPU seconds of this process in simulation, acting (policy forward passes) and learner updates.
 
-    CPU time, not wall time: the shares stay true on a machine shared with other work.
+    ``total`` is the whole episode loop: those three plus logging and checkpoints. CPU time, not
+    wall time: the shares stay true on a machine shared with other work.
     """
 
     def __init__(self, seconds: dict | None = None):
-        self.seconds = {"simulation": 0.0, "acting": 0.0, "updates": 0.0, **(seconds or {})}
+        self.seconds = {"simulation": 0.0, "acting": 0.0, "updates": 0.0, "total": 0.0, **(seconds or {})}
 
     @contextlib.contextmanager
     def __call__(self, name: str):
@@ -391,24 +392,25 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, pro
     actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
     try:
         while state["episodes_done"] < config.episodes:
-            # One round: an episode in each of the n_envs arenas, all at the epsilon of the first.
-            first = state["episodes_done"] + 1
-            episodes = list(range(first, min(first + config.n_envs, config.episodes + 1)))
-            with timings("simulation"):
-                arenas.build(config.make_env, [config.episode_seed(e) for e in episodes])
-            for learner in learners:
-                learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(first)
-            round_stats = run_episodes(arenas, learners, actor, config.update_interval, timings,
-                                       on_step=show_step if config.steps >= 2000 else None)
-            wall_time = time.perf_counter() - started
-            for episode, stats in zip(episodes, round_stats):
-                rows = episode_rows(episode, stats, wall_time)
-                metrics.write_episode(rows)
-                for learner, row in zip(learners, rows):
-                    learner.log_episode(episode, row)
-            state.update(episodes_done=episodes[-1],
-                         env_steps=state["env_steps"] + sum(stats["steps"] for stats in round_stats),
-                         wall_time=wall_time, timings=timings.seconds)
+            with timings("total"):
+                # One round: an episode in each of the n_envs arenas, all at the epsilon of the first.
+                first = state["episodes_done"] + 1
+                episodes = list(range(first, min(first + config.n_envs, config.episodes + 1)))
+                with timings("simulation"):
+                    arenas.build(config.make_env, [config.episode_seed(e) for e in episodes])
+                for learner in learners:
+                    learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(first)
+                round_stats = run_episodes(arenas, learners, actor, config.update_interval, timings,
+                                           on_step=show_step if config.steps >= 2000 else None)
+                wall_time = time.perf_counter() - started
+                for episode, stats in zip(episodes, round_stats):
+                    rows = episode_rows(episode, stats, wall_time)
+                    metrics.write_episode(rows)
+                    for learner, row in zip(learners, rows):
+                        learner.log_episode(episode, row)
+                state.update(episodes_done=episodes[-1],
+                             env_steps=state["env_steps"] + sum(stats["steps"] for stats in round_stats),
+                             wall_time=wall_time, timings=timings.seconds)
             if any(e % config.checkpoint_every == 0 for e in episodes) or episodes[-1] == config.episodes:
                 _save_checkpoint(run, learners, state)
             stats = round_stats[-1]
