@@ -4,12 +4,14 @@ Each robot has its own actor, critic and optimiser and learns from its own obser
 own reward; nothing is shared. ``train(config, out_dir)`` runs a whole ``TrainConfig`` and writes
 the run folder described in ``swarm_clean.runs``.
 
-The loop (``run_episode``) reads like CleanRL's: every robot samples an action from its policy,
-the env steps all robots at once, each learner stores its transition; when the schedule says so
-(episode end, every step, or every N steps) each learner builds an SB3 ``RolloutBuffer`` sized
-to exactly the transitions it holds, computes GAE returns bootstrapped from its critic's value of
-the last observation (zero only when the floor is clean, i.e. a true terminal state; a truncated
-episode or a chunk end bootstraps), and runs SB3's ``PPO.train()`` on it.
+The loop (``run_episodes``) reads like CleanRL's: every robot samples an action from its policy
+(all robots in one batched forward pass, ``lean_ppo.TeamActor``), the env steps all robots at
+once, each learner stores its transition; when the schedule says so (episode end, every step, or
+every N steps) each learner computes GAE returns bootstrapped from its critic's value of the last
+observation (zero only when the floor is clean, i.e. a true terminal state; a truncated episode
+or a chunk end bootstraps) and runs ``lean_ppo.update``, SB3's ``PPO.train()`` maths on the SB3
+model's own parameters and optimiser. With ``n_envs`` K > 1, K arenas run in lock-step (their
+physics in parallel threads) and every update uses all K arenas' transitions.
 
 Epsilon-greedy exploration (the reference's 0.9 -> 0.05) would make PPO off-policy: an action
 taken at random has a different probability than the policy's, and PPO's ratio
@@ -201,8 +203,9 @@ class RobotLearner:
 class Timings:
     """CPU seconds of this process in simulation, acting (policy forward passes) and learner updates.
 
-    ``total`` is the whole episode loop: those three plus logging and checkpoints. CPU time, not
-    wall time: the shares stay true on a machine shared with other work.
+    ``total`` is the whole episode loop: those three plus the metrics and TensorBoard logging
+    (checkpoints left out). CPU time, not wall time: the shares stay true on a machine shared
+    with other work; with several arenas it counts every thread.
     """
 
     def __init__(self, seconds: dict | None = None):

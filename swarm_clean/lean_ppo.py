@@ -161,7 +161,10 @@ def _layers(sequential: torch.nn.Module) -> list[torch.nn.Linear]:
 class TeamActor:
     """All robots' actors and critics as stacked numpy weights: one batched forward pass per env step.
 
-    ``policies``: the robots' SB3 MixturePolicy objects (same architecture, ReLU hidden layers).
+    ``policies``: the robots' SB3 MixturePolicy objects (same architecture, ReLU hidden layers,
+    actor and critic of the same widths). Actor and critic run side by side as one network of
+    twice the width (first layers concatenated, deeper layers block-diagonal, one head giving the
+    logits and the value), so a forward pass is one matmul per layer for every robot and arena.
     Call ``sync(robot)`` after that robot's parameters change (an update or a load).
     """
 
@@ -169,59 +172,71 @@ class TeamActor:
         for i, policy in enumerate(policies):
             if policy.activation_fn is not torch.nn.ReLU:
                 raise ValueError(f"TeamActor needs ReLU hidden layers; robot {i} uses {policy.activation_fn.__name__}")
-        self.policies = policies
+            widths = [[layer.out_features for layer in _layers(net)]
+                      for net in (policy.mlp_extractor.policy_net, policy.mlp_extractor.value_net)]
+            if widths[0] != widths[1]:
+                raise ValueError(f"TeamActor needs actor and critic of the same widths; robot {i} has {widths}")
         shapes = {tuple(tuple(p.shape) for p in policy.parameters()) for policy in policies}
         if len(shapes) != 1:
             raise ValueError("TeamActor needs every robot's network to have the same shape")
-        self._pi, self._vf = self._stack(0), self._stack(1)
-        for robot in range(len(policies)):
+        self.policies = policies
+        n = len(policies)
+        pairs = self._pairs(policies[0])
+        self._layers = [(np.zeros((n, pi.in_features * (1 if k == 0 else 2), pi.out_features + vf.out_features),
+                                  dtype=np.float32),
+                         np.zeros((n, 1, pi.out_features + vf.out_features), dtype=np.float32))
+                        for k, (pi, vf) in enumerate(pairs)]
+        self.n_actions = pairs[-1][0].out_features
+        for robot in range(n):
             self.sync(robot)
 
-    def _modules(self, policy, head: int) -> list[torch.nn.Linear]:
-        if head == 0:
-            return _layers(policy.mlp_extractor.policy_net) + [policy.action_net]
-        return _layers(policy.mlp_extractor.value_net) + [policy.value_net]
-
-    def _stack(self, head: int) -> list[tuple[np.ndarray, np.ndarray]]:
-        n = len(self.policies)
-        return [(np.zeros((n, layer.in_features, layer.out_features), dtype=np.float32),
-                 np.zeros((n, 1, layer.out_features), dtype=np.float32))
-                for layer in self._modules(self.policies[0], head)]
+    @staticmethod
+    def _pairs(policy) -> list[tuple[torch.nn.Linear, torch.nn.Linear]]:
+        """(actor layer, critic layer) for each depth, the heads last."""
+        actor = _layers(policy.mlp_extractor.policy_net) + [policy.action_net]
+        critic = _layers(policy.mlp_extractor.value_net) + [policy.value_net]
+        return list(zip(actor, critic))
 
     def sync(self, robot: int) -> None:
         """Copies robot ``robot``'s current actor and critic weights into the stacked arrays."""
-        policy = self.policies[robot]
         with torch.no_grad():
-            for head, stacked in ((0, self._pi), (1, self._vf)):
-                for layer, (weight, bias) in zip(self._modules(policy, head), stacked):
-                    weight[robot] = layer.weight.numpy().T
-                    bias[robot, 0] = layer.bias.numpy()
+            for k, ((pi, vf), (weight, bias)) in enumerate(zip(self._pairs(self.policies[robot]), self._layers)):
+                split = pi.out_features
+                rows = 0 if k == 0 else pi.in_features  # the critic's input: the second half, past the first layer
+                weight[robot, :pi.in_features, :split] = pi.weight.numpy().T
+                weight[robot, rows:rows + vf.in_features, split:] = vf.weight.numpy().T
+                bias[robot, 0, :split] = pi.bias.numpy()
+                bias[robot, 0, split:] = vf.bias.numpy()
 
-    @staticmethod
-    def _forward(layers, x: np.ndarray) -> np.ndarray:
-        for weight, bias in layers[:-1]:
+    def _forward(self, observations: np.ndarray) -> np.ndarray:
+        """Logits and value side by side, (robots, arenas, n_actions + 1)."""
+        x = observations
+        for weight, bias in self._layers[:-1]:
             x = np.maximum(np.matmul(x, weight) + bias, 0.0)
-        weight, bias = layers[-1]
+        weight, bias = self._layers[-1]
         return np.matmul(x, weight) + bias
 
-    def probabilities(self, observations: np.ndarray) -> np.ndarray:
-        """Action probabilities (robots, arenas, n_actions) for observations (robots, arenas, obs), epsilon mixture included."""
-        logits = self._forward(self._pi, observations)
+    def _probabilities(self, logits: np.ndarray) -> np.ndarray:
         logits = logits - logits.max(axis=-1, keepdims=True)
         probs = np.exp(logits)
         probs /= probs.sum(axis=-1, keepdims=True)
         epsilon = np.array([p.epsilon for p in self.policies], dtype=np.float32)[:, None, None]
-        return (1.0 - epsilon) * probs + epsilon / probs.shape[-1]
+        return (1.0 - epsilon) * probs + epsilon / self.n_actions
+
+    def probabilities(self, observations: np.ndarray) -> np.ndarray:
+        """Action probabilities (robots, arenas, n_actions) for observations (robots, arenas, obs), epsilon mixture included."""
+        return self._probabilities(self._forward(observations)[..., :self.n_actions])
 
     def values(self, observations: np.ndarray) -> np.ndarray:
         """The critics' values (robots, arenas) of observations (robots, arenas, obs)."""
-        return self._forward(self._vf, observations)[..., 0]
+        return self._forward(observations)[..., self.n_actions]
 
     def act(self, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sampled actions, values and log-probabilities, each (robots, arenas), for observations (robots, arenas, obs)."""
-        probs = self.probabilities(observations)
+        out = self._forward(observations)
+        probs = self._probabilities(out[..., :self.n_actions])
         cdf = np.cumsum(probs, axis=-1)
         draws = np.random.random_sample(probs.shape[:-1]).astype(np.float32)
-        actions = np.minimum((draws[..., None] >= cdf).sum(axis=-1), probs.shape[-1] - 1)
+        actions = np.minimum((draws[..., None] >= cdf).sum(axis=-1), self.n_actions - 1)
         log_probs = np.log(np.take_along_axis(probs, actions[..., None], axis=-1)[..., 0])
-        return actions, self.values(observations), log_probs
+        return actions, out[..., self.n_actions], log_probs

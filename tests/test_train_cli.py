@@ -31,11 +31,11 @@ def test_flags_override_the_config_file(tmp_path, capsys):
     path = tmp_path / "c.yaml"
     path.write_text("name: mine\nrobots: 2\nsteps: 300\narena: {rows: 6, cols: 6, obstacles: none}\n")
     config = dry_run(capsys, "--config", str(path), "--robots", "3", "--arena", "8x9", "--dirt", "0.5",
-                     "--update", "every:50", "--episodes", "12", "--seed", "4")
+                     "--update", "every:50", "--episodes", "12", "--seed", "4", "--envs", "2")
     assert (config["name"], config["robots"], config["steps"], config["episodes"]) == ("mine", 3, 300, 12)
     assert (config["arena"]["rows"], config["arena"]["cols"]) == (8, 9)
     assert config["arena"]["dirt"] == 0.5 and config["arena"]["obstacles"] == "none"
-    assert config["update"] == "every:50" and config["seed"] == 4
+    assert config["update"] == "every:50" and config["seed"] == 4 and config["n_envs"] == 2
 
 
 @pytest.mark.parametrize("flags, named", [
@@ -44,6 +44,7 @@ def test_flags_override_the_config_file(tmp_path, capsys):
     (["--dirt", "lots"], "--dirt"),
     (["--robots", "0"], "robots"),
     (["--steps", "0"], "steps"),
+    (["--envs", "0"], "n_envs"),
     (["--resume"], "--out"),
 ])
 def test_bad_flags_fail_in_one_line_naming_them(capsys, flags, named):

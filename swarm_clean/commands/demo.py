@@ -3,8 +3,10 @@
 1. one episode of 2 robots on the reference 10 x 10 floor, driven by the grassfire planner,
    with a stats table;
 2. two independent PPO learners trained briefly on a 6 x 6 floor, every free tile dirty (small
-   enough that learning shows within the budget: ~7000 steps per robot);
-3. the trained team evaluated against a random team on the same unseen seeds;
+   enough that learning shows within the budget: 10 000 steps per robot, two arenas at once);
+3. the trained team evaluated against a random team on the same unseen seeds, with the check
+   that learning shows: the trained team's mean tiles cleaned exceeds random's by more than
+   both standard deviations and by at least MIN_GAP tiles (``evaluation.json``, key "learning");
 4. a video of one evaluation episode of the trained team, and pictures of its floor.
 Everything goes to one folder, printed at the start and the end.
 """
@@ -12,6 +14,7 @@ Everything goes to one folder, printed at the start and the end.
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -20,10 +23,23 @@ from swarm_clean.arena import ArenaSpec
 DEMO_ROBOTS = 2
 GRASSFIRE_STEPS = 150
 TRAIN_ARENA = ArenaSpec(rows=6, cols=6, dirt="all", obstacles="reference")  # obstacles (2, 2), (3, 3)
-DEMO_STEPS = 60  # env steps per training/evaluation episode (one motion primitive of every robot each)
-DEMO_EPISODES = 120  # training episodes
-DEMO_UPDATE = "every:20"  # three PPO updates per episode: more updates from the same short budget
-DEMO_EVAL_EPISODES = 6
+DEMO_STEPS = 40  # env steps per training/evaluation episode (one motion primitive of every robot each)
+DEMO_EPISODES = 250  # training episodes
+DEMO_ENVS = 2  # arenas per learner: two episodes at once, their physics in two threads
+DEMO_UPDATE = "episode"  # one PPO update per round, on both arenas' episodes (80 transitions per robot)
+DEMO_EVAL_EPISODES = 10
+DEMO_EVAL_SEED = 1000  # evaluation seeds seed + 1000, ...; training episodes use hashed seeds (TrainConfig.episode_seed)
+MIN_GAP = 3.0  # tiles by which the trained team must beat random (and by more than both spreads)
+
+
+def learning_check(evaluations: dict, trained: str, baseline: str = "random") -> dict:
+    """Team tiles cleaned (mean, std) of ``trained`` and ``baseline``, their gap, and whether it shows learning."""
+    tiles = {spec: evaluations[spec].summary()["team"]["tiles_cleaned"] for spec in (trained, baseline)}
+    gap = tiles[trained]["mean"] - tiles[baseline]["mean"]
+    shown = gap > max(tiles[trained]["std"], tiles[baseline]["std"]) and gap >= MIN_GAP
+    return {"trained": tiles[trained], "random": tiles[baseline], "gap": gap, "shown": bool(shown),
+            "criterion": f"trained mean - random mean > both std and >= {MIN_GAP:g} tiles",
+            "seeds": [episode.seed for episode in evaluations[trained].episodes]}
 
 
 def _stats_table(stats: dict) -> str:
@@ -39,7 +55,7 @@ def _stats_table(stats: dict) -> str:
 def run(args) -> int:
     from swarm_clean import render
     from swarm_clean.environment import make_env
-    from swarm_clean.evaluate import compare, format_table, plot_progress, run_episode, write_json
+    from swarm_clean.evaluate import compare, format_table, plot_progress, results_json, run_episode
     from swarm_clean.ippo import train
     from swarm_clean.policies import load_team
     from swarm_clean.runs import TrainConfig
@@ -61,12 +77,13 @@ def run(args) -> int:
     arena = TRAIN_ARENA
     episodes = max(2, int(round(DEMO_EPISODES * args.scale)))
     print(f"\n[2/4] training {DEMO_ROBOTS} independent PPO learners on 6 x 6 (every free tile dirty): "
-          f"{episodes} episodes x {DEMO_STEPS} steps, updates {DEMO_UPDATE}")
+          f"{episodes} episodes x {DEMO_STEPS} steps, {DEMO_ENVS} arenas at once, one update per round of "
+          f"{DEMO_ENVS} episodes")
     # The reference's epsilon-greedy schedule (0.9 decaying per episode) would keep this short run
     # mostly random, so it is off here; the reference configs in experiments/ keep it.
     config = dataclasses.replace(TrainConfig(), name="demo", robots=DEMO_ROBOTS, arena=arena, steps=DEMO_STEPS,
                                  episodes=episodes, update=DEMO_UPDATE, epsilon=None, seed=args.seed,
-                                 checkpoint_every=max(1, episodes // 4))
+                                 checkpoint_every=max(1, episodes // 4), n_envs=DEMO_ENVS)
     run_dir = out / "train"
     summary = train(config, run_dir, progress=True)
     team = summary["team"]
@@ -76,16 +93,27 @@ def run(args) -> int:
 
     print(f"\n[3/4] evaluating the trained team against random on {DEMO_EVAL_EPISODES} unseen seeds")
     specs = [f"ppo:{run_dir}", "random"]
-    evaluations = compare(specs, episodes=DEMO_EVAL_EPISODES, seed=args.seed + 1000, arena=arena,
+    evaluations = compare(specs, episodes=DEMO_EVAL_EPISODES, seed=args.seed + DEMO_EVAL_SEED, arena=arena,
                           n_robots=DEMO_ROBOTS, max_steps=DEMO_STEPS)
     print(format_table(evaluations))
-    write_json(evaluations, out / "evaluation.json")
+    learning = learning_check(evaluations, specs[0])
+    learning["training"] = {"episodes": episodes, "steps": DEMO_STEPS, "seed": args.seed,
+                            "wall_time_s": summary["wall_time_s"]}
+    (out / "evaluation.json").write_text(json.dumps({"policies": results_json(evaluations), "learning": learning},
+                                                    indent=2) + "\n")
     plot_progress(evaluations, out / "evaluation_progress.png")
+    trained, random = learning["trained"], learning["random"]
+    print(f"learning {'shown' if learning['shown'] else 'NOT shown'}: trained {trained['mean']:.1f} ± "
+          f"{trained['std']:.1f} tiles against random {random['mean']:.1f} ± {random['std']:.1f}, "
+          f"gap {learning['gap']:.1f} ({learning['criterion']})")
+    if args.no_video:
+        print(f"\ndone in {time.time() - started:.0f} s; everything is in {out}")
+        return 0
 
     print("\n[4/4] rendering one evaluation episode of the trained team")
-    env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed + 1000)
+    env = make_env(arena, DEMO_ROBOTS, max_steps=DEMO_STEPS, seed=args.seed + DEMO_EVAL_SEED)
     recording = render.record(env, load_team(f"ppo:{run_dir}", DEMO_ROBOTS), out / "episode.mp4",
-                              seed=args.seed + 1000, size=(640, 480), progress=True)  # = evaluation episode 1
+                              seed=args.seed + DEMO_EVAL_SEED, size=(640, 480), progress=True)  # = evaluation episode 1
     pictures = render.save_episode_pictures(env, out)
     print(f"video: {recording.path} ({recording.frames} frames)")
     for name, path in pictures.items():
@@ -100,4 +128,5 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scale", type=float, default=1.0, help="scale the training episodes (default 1.0)")
     parser.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    parser.add_argument("--no-video", action="store_true", help="skip step 4 (the video and the floor pictures)")
     parser.set_defaults(run=run)

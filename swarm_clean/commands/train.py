@@ -28,6 +28,8 @@ def resolve_config(args) -> TrainConfig:
         changes["episodes"] = args.episodes
     if args.seed is not None:
         changes["seed"] = args.seed
+    if args.envs is not None:
+        changes["n_envs"] = args.envs
     if args.update is not None:
         try:
             changes["update"] = parse_update(args.update)
@@ -101,6 +103,9 @@ def register(subparsers) -> None:
     parser.add_argument("--steps", type=int, help="env steps per episode")
     parser.add_argument("--episodes", type=int, help="episodes in the run, in total (a resumed run does what is left)")
     parser.add_argument("--update", help=f"update schedule: {UPDATE_HELP}")
+    parser.add_argument("--envs", type=int, metavar="K",
+                        help="arenas per learner (n_envs): K episodes at once in lock-step, physics in parallel "
+                             "threads, each update on all K")
     parser.add_argument("--out", help="run folder (default runs/<name>-<time>)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     parser.add_argument("--seed", type=int, help="seed of the run (weights, start poses, sensor noise)")
