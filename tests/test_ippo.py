@@ -139,13 +139,14 @@ def test_same_seed_same_run_and_resume_neither_repeats_nor_skips(tmp_path):
     assert _comparable(RunDir(tmp_path / "other").read_metrics()) != _comparable(straight)
 
 
-def test_resume_after_a_crash_reruns_episodes_past_the_last_checkpoint(tmp_path):
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_resume_after_a_crash_reruns_episodes_past_the_last_checkpoint(tmp_path, n_envs):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=3, checkpoint_every=2), out, progress=False)
+    ippo.train(tiny_config(episodes=3, checkpoint_every=2, n_envs=n_envs), out, progress=False)
     run = RunDir(out)
     # A crash after episode 3's metrics were flushed but before its checkpoint was renamed into place:
     (run.checkpoints_dir / "episode_000003").rename(run.checkpoints_dir / ".episode_000003.tmp")
-    ippo.train(tiny_config(episodes=4, checkpoint_every=2), out, resume=True, progress=False)
+    ippo.train(tiny_config(episodes=4, checkpoint_every=2, n_envs=n_envs), out, resume=True, progress=False)
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2, 3, 4]
 
 
@@ -168,25 +169,26 @@ def test_resume_before_the_first_checkpoint_starts_again(tmp_path):
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2]
 
 
-def test_interrupt_saves_finished_episodes_and_resume_completes(tmp_path, monkeypatch):
+@pytest.mark.parametrize("n_envs, interrupted_round", [(1, 3), (2, 2)])  # either way during episode 3
+def test_interrupt_saves_finished_episodes_and_resume_completes(tmp_path, monkeypatch, n_envs, interrupted_round):
     out = tmp_path / "run"
     real_run_episodes = ippo.run_episodes
     calls = []
 
-    def interrupted_third_episode(*args, **kwargs):
+    def interrupted_during_episode_3(*args, **kwargs):
         calls.append(1)
-        if len(calls) == 3:
+        if len(calls) == interrupted_round:
             raise KeyboardInterrupt
         return real_run_episodes(*args, **kwargs)
 
-    monkeypatch.setattr(ippo, "run_episodes", interrupted_third_episode)
+    monkeypatch.setattr(ippo, "run_episodes", interrupted_during_episode_3)
     with pytest.raises(KeyboardInterrupt):
-        ippo.train(tiny_config(checkpoint_every=10), out, progress=False)
+        ippo.train(tiny_config(checkpoint_every=10, n_envs=n_envs), out, progress=False)
     run = RunDir(out)
     assert run.latest_checkpoint().name == "episode_000002"
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2]
     monkeypatch.setattr(ippo, "run_episodes", real_run_episodes)
-    summary = ippo.train(tiny_config(checkpoint_every=10), out, resume=True, progress=False)
+    summary = ippo.train(tiny_config(checkpoint_every=10, n_envs=n_envs), out, resume=True, progress=False)
     assert summary["episodes"] == 4
 
 
