@@ -98,7 +98,8 @@ def update(model: PPO, batch: Batch) -> None:
     # either mode, and the switch costs a tenth of a one-transition update, so the policy stays in eval mode.
     model._update_learning_rate(policy.optimizer)
     for group in policy.optimizer.param_groups:
-        group["foreach"] = True  # Adam's multi-tensor step: the same maths, one call for all parameters
+        # Adam's fused step: the same maths in one kernel for all parameters (a third of the cost).
+        group["foreach"], group["fused"] = False, True
     clip_range = model.clip_range(model._current_progress_remaining)
     n = len(batch.actions)
     entropy_losses, pg_losses, value_losses, clip_fractions = [], [], [], []
