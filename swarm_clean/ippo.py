@@ -265,19 +265,16 @@ def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.T
     """
     with timings("simulation"):
         timesteps = arenas.reset()
-    n_arenas = len(timesteps)
-    observations = None
-    terminated = [False] * n_arenas
-    running = list(range(n_arenas))
+    # observations[robot, arena]: each robot's latest flat observation in each arena.
+    observations = np.stack([[flatten_observation(o) for o in timestep.observation] for timestep in timesteps],
+                            axis=1)
+    terminated = [False] * len(timesteps)
+    running = list(range(len(timesteps)))
 
     def observe(arena: int, timestep) -> None:
         for robot, observation in enumerate(timestep.observation):
             observations[robot, arena] = flatten_observation(observation)
 
-    first = flatten_observation(timesteps[0].observation[0])
-    observations = np.zeros((len(learners), n_arenas, first.size), dtype=np.float32)
-    for arena, timestep in enumerate(timesteps):
-        observe(arena, timestep)
     episode_start = True
     step = steps_since_update = 0
     while running:
