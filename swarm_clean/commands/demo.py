@@ -27,6 +27,7 @@ DEMO_STEPS = 40  # env steps per training/evaluation episode (one motion primiti
 DEMO_EPISODES = 250  # training episodes
 DEMO_ENVS = 2  # arenas per learner: two episodes at once, their physics in two threads
 DEMO_UPDATE = "episode"  # one PPO update per round, on both arenas' episodes (80 transitions per robot)
+DEMO_LEARNING_RATE = 1e-3  # the reference's 3e-4 learns too late in this budget (after ~100 episodes, gap ~5-7)
 DEMO_EVAL_EPISODES = 10
 DEMO_EVAL_SEED = 1000  # evaluation seeds seed + 1000, ...; training episodes use hashed seeds (TrainConfig.episode_seed)
 MIN_GAP = 3.0  # tiles by which the trained team must beat random (and by more than both spreads)
@@ -58,7 +59,7 @@ def run(args) -> int:
     from swarm_clean.evaluate import compare, format_table, plot_progress, results_json, run_episode
     from swarm_clean.ippo import train
     from swarm_clean.policies import load_team
-    from swarm_clean.runs import TrainConfig
+    from swarm_clean.runs import PPOConfig, TrainConfig
 
     if not args.scale > 0:
         raise ValueError(f"--scale={args.scale} must be positive")
@@ -83,7 +84,8 @@ def run(args) -> int:
     # mostly random, so it is off here; the reference configs in experiments/ keep it.
     config = dataclasses.replace(TrainConfig(), name="demo", robots=DEMO_ROBOTS, arena=arena, steps=DEMO_STEPS,
                                  episodes=episodes, update=DEMO_UPDATE, epsilon=None, seed=args.seed,
-                                 checkpoint_every=max(1, episodes // 4), n_envs=DEMO_ENVS)
+                                 checkpoint_every=max(1, episodes // 4), n_envs=DEMO_ENVS,
+                                 ppo=PPOConfig(learning_rate=DEMO_LEARNING_RATE))
     run_dir = out / "train"
     summary = train(config, run_dir, progress=True)
     team = summary["team"]
