@@ -225,8 +225,10 @@ def _tiles_cleaned(config, act, seeds):
 
 @pytest.mark.slow
 def test_one_robot_learns_to_clean_better_than_random(tmp_path):
+    # lr 1e-3 as in the demo: with the reference's 3e-4 this 5000-step budget beat random by ~3 tiles,
+    # on the edge of the bar (it passed or failed with the sampling stream); with 1e-3 it passes on seeds 0-2.
     config = TrainConfig(name="learn", arena=ArenaSpec(rows=5, cols=5, dirt="all", obstacles="none"), steps=50,
-                         episodes=100, epsilon=None, checkpoint_every=100)
+                         episodes=100, epsilon=None, checkpoint_every=100, ppo=PPOConfig(learning_rate=1e-3))
     ippo.train(config, tmp_path / "run", progress=False)
     robot = load_run(tmp_path / "run").policies[0]
     unseen = range(1000, 1012)  # training episodes use config.episode_seed(e), never these
