@@ -216,6 +216,11 @@ class TrainConfig:
     ``perception``: "cross" or "tile" (see ``swarm_clean.tilemaps``); ``compass``: add the
     ``nearest_target`` observation (``swarm_clean.compass``).
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
+    ``n_envs``: arenas each robot's learner acts in at once (lock-step, batched inference,
+    physics in parallel threads). Every arena runs its own episode, so a round of K arenas is K
+    of the run's ``episodes`` (numbered, seeded and logged one by one, at the epsilon of the
+    round's first) and an 'episode' update uses all K; 'every:N' counts env steps of the round
+    (K * N transitions per learner). Checkpoints fall at round ends.
     ``battery`` / ``lidar``: the robot vacuum's (BatteryConfig / LidarConfig, or their mappings),
     None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
     ``curriculum``: a CurriculumConfig (or its mapping): episodes then run on generated rooms of
@@ -239,6 +244,7 @@ class TrainConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
     checkpoint_every: int = 10
+    n_envs: int = 1
     battery: BatteryConfig | None = None
     lidar: LidarConfig | None = None
     patch_radius: int = 2
@@ -254,6 +260,7 @@ class TrainConfig:
         check_number("config", "episodes", self.episodes, minimum=1, integer=True)
         check_number("config", "seed", self.seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
         check_number("config", "checkpoint_every", self.checkpoint_every, minimum=1, integer=True)
+        check_number("config", "n_envs", self.n_envs, minimum=1, maximum=64, integer=True)
         object.__setattr__(self, "update", parse_update(self.update))
         for name, cls in (("arena", ArenaSpec), ("reward", RewardConfig), ("ppo", PPOConfig)):
             if not isinstance(getattr(self, name), cls):
