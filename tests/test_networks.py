@@ -5,7 +5,7 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from swarm_clean import attention, cli, epuck, ippo
+from swarm_clean import attention, cli, epuck, ippo, lean_ppo
 from swarm_clean.adapters import flat_observation_space, flatten_observation, observation_layout
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.config import PPOConfig, RelationalConfig, TrainConfig
@@ -101,8 +101,11 @@ def test_each_policy_type_trains_and_saves_and_loads_with_identical_actions(poli
     learners = ippo.create_learners(config)
     network = learners[0].model.policy
     before = [p.detach().clone() for p in network.parameters()]
+    arenas = ippo.Arenas(1)
+    actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
     for episode in (1, 2):
-        ippo.run_episode(config.make_env(seed=episode), learners, config.update_interval, ippo.Timings())
+        arenas.build(lambda e: config.make_env(seed=e), [episode])
+        ippo.run_episodes(arenas, learners, actor, config.update_interval, ippo.Timings())
     assert any(not torch.equal(a, b) for a, b in zip(before, network.parameters()))  # it learned
     learners[0].save(tmp_path / "robot.zip")
     loaded = ippo.RobotLearner.load(tmp_path / "robot.zip")
