@@ -85,7 +85,10 @@ class _Transitions:
 
 
 class RobotLearner:
-    """One robot's PPO: an SB3 model plus the transitions gathered (per arena) since its last update.
+    """One robot's PPO (or the team's, shared): an SB3 model plus the transitions gathered since its last update.
+
+    Transitions are kept per stream, one trajectory each: an arena, or with a shared learner a
+    (robot, arena) pair (``run_episodes`` numbers them robot * n_arenas + arena).
 
     Acting is done for the whole team by ``lean_ppo.TeamActor``; the learner stores what it
     produced (``store``, ``reward``) and updates with ``lean_ppo.update``, SB3's ``PPO.train()``
@@ -148,30 +151,30 @@ class RobotLearner:
     def _clear(self) -> None:
         self._arenas: dict[int, _Transitions] = {}
 
-    def store(self, arena: int, observation: np.ndarray, action: int, value: float, log_prob: float,
+    def store(self, stream: int, observation: np.ndarray, action: int, value: float, log_prob: float,
               episode_start: bool) -> None:
-        """Stores the start of a transition in ``arena``: what the robot saw, did, and its critic and policy said."""
-        transitions = self._arenas.get(arena)
+        """Stores the start of a transition in ``stream``: what the robot saw, did, and its critic and policy said."""
+        transitions = self._arenas.get(stream)
         if transitions is None:
-            transitions = self._arenas[arena] = _Transitions()
+            transitions = self._arenas[stream] = _Transitions()
         transitions.observations.append(observation)
         transitions.actions.append(action)
         transitions.values.append(value)
         transitions.log_probs.append(log_prob)
         transitions.episode_starts.append(episode_start)
 
-    def reward(self, arena: int, reward: float) -> None:
-        """Completes the last transition in ``arena`` with the reward it earned."""
-        self._arenas[arena].rewards.append(float(reward))
+    def reward(self, stream: int, reward: float) -> None:
+        """Completes the last transition in ``stream`` with the reward it earned."""
+        self._arenas[stream].rewards.append(float(reward))
 
     def pending(self) -> int:
-        """Transitions gathered since the last update, all arenas together."""
+        """Transitions gathered since the last update, all streams together."""
         return sum(len(t.rewards) for t in self._arenas.values())
 
     def batch(self, last_values, terminated) -> lean_ppo.Batch:
-        """The gathered transitions with GAE advantages and returns, arena after arena (SB3's n_envs order).
+        """The gathered transitions with GAE advantages and returns, stream after stream (SB3's n_envs order).
 
-        Arena ``k``'s last transition bootstraps from ``last_values[k]``, the critic's value of the
+        Stream ``k``'s last transition bootstraps from ``last_values[k]``, the critic's value of the
         observation after it, unless ``terminated[k]`` (the floor is clean): truncated episodes
         and chunk ends are not terminal.
         """
@@ -284,6 +287,9 @@ def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.T
         for robot, observation in enumerate(timestep.observation):
             observations[robot, arena] = flatten_observation(observation)
 
+    # Each (robot, arena) is one trajectory, stream robot * n_arenas + arena; a shared learner holds
+    # every robot's streams, an independent one its own robot's.
+    n_robots, n_arenas = observations.shape[:2]
     episode_start = True
     step = steps_since_update = 0
     while running:
@@ -291,14 +297,14 @@ def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.T
             actions, values, log_probs = actor.act(observations[:, running])
             for robot, learner in enumerate(learners):
                 for j, arena in enumerate(running):
-                    learner.store(arena, observations[robot, arena].copy(), int(actions[robot, j]),
+                    learner.store(robot * n_arenas + arena, observations[robot, arena].copy(), int(actions[robot, j]),
                                   float(values[robot, j]), float(log_probs[robot, j]), episode_start)
         with timings("simulation"):
             timesteps = arenas.step(running, actions.T)
         for arena, timestep in zip(running, timesteps):
             observe(arena, timestep)
-            for learner, reward in zip(learners, timestep.reward):
-                learner.reward(arena, reward)
+            for robot, (learner, reward) in enumerate(zip(learners, timestep.reward)):
+                learner.reward(robot * n_arenas + arena, reward)
             if timestep.last():
                 terminated[arena] = timestep.discount == 0.0
         running = [arena for arena, timestep in zip(running, timesteps) if not timestep.last()]
@@ -307,9 +313,10 @@ def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.T
         steps_since_update += 1
         if not running or steps_since_update == update_interval:
             with timings("updates"):
-                last_values = actor.values(observations)
-                for robot, learner in enumerate(learners):
-                    learner.update(last_values[robot], terminated)
+                last_values = actor.values(observations).reshape(-1)
+                for learner in distinct(learners):
+                    learner.update(last_values, np.tile(terminated, n_robots))
+                for robot in range(n_robots):
                     actor.sync(robot)
             steps_since_update = 0
         if on_step is not None:
@@ -327,11 +334,22 @@ def evaluation_episode(env, learners: list[RobotLearner]) -> dict:
     return env.task.stats()
 
 
+def distinct(learners: list[RobotLearner]) -> list[RobotLearner]:
+    """Each learner once, in robot order (a shared learner appears for every robot)."""
+    return list({id(learner): learner for learner in learners}.values())
+
+
 def create_learners(config: TrainConfig) -> list[RobotLearner]:
-    """One fresh learner per robot, for the spaces of the env ``config`` describes."""
+    """The robots' learners, one entry per robot, for the spaces of the env ``config`` describes.
+
+    ``sharing: independent``: a fresh learner per robot; ``shared``: one learner, the same
+    object for every robot.
+    """
     env = config.make_env(seed=0)
     observation_space, action_space = flat_observation_space(env), robot_action_space(env)
     layout = observation_layout(env.observation_spec()[0])
+    if config.sharing == "shared":
+        return [RobotLearner.create(observation_space, action_space, config.ppo, layout)] * config.robots
     return [RobotLearner.create(observation_space, action_space, config.ppo, layout) for _ in range(config.robots)]
 
 
@@ -405,12 +423,18 @@ def _sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
-def load_checkpoint(run: RunDir, checkpoint: Path, n_robots: int) -> tuple[list[RobotLearner], dict]:
-    """The learners and run state in ``checkpoint``; a ValueError says what is wrong with it."""
+def load_checkpoint(run: RunDir, checkpoint: Path, n_robots: int, *,
+                    shared: bool = False) -> tuple[list[RobotLearner], dict]:
+    """The learners (one entry per robot; ``shared``: robot 0's for all) and run state in ``checkpoint``.
+
+    A ValueError says what is wrong with the checkpoint.
+    """
     problem = run.checkpoint_problem(checkpoint, n_robots)
     if problem is None:
         try:
             state = torch.load(checkpoint / "state.pt", weights_only=False)
+            if shared:
+                return [RobotLearner.load(run.robot_checkpoint(0, checkpoint))] * n_robots, state
             return [RobotLearner.load(run.robot_checkpoint(i, checkpoint)) for i in range(n_robots)], state
         except Exception as error:  # SB3 and torch raise many types for a damaged or foreign file
             problem = f"it does not load ({type(error).__name__}: {error})"
@@ -427,7 +451,7 @@ def _start(config: TrainConfig, run: RunDir, resume: bool):
     checkpoints = run.checkpoints() if resume else []
     for checkpoint in reversed(checkpoints):
         try:
-            learners, state = load_checkpoint(run, checkpoint, config.robots)
+            learners, state = load_checkpoint(run, checkpoint, config.robots, shared=config.sharing == "shared")
         except ValueError as error:
             warnings.warn(f"{run.path}: skipping {error}", stacklevel=3)
             continue
@@ -502,7 +526,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         if state.get("curriculum"):
             curriculum.restore(state["curriculum"])
     timings = Timings(state["timings"])
-    for i, learner in enumerate(learners):
+    for i, learner in enumerate(distinct(learners)):  # a shared learner logs to robot 0's folder
         learner.set_tensorboard(run.tensorboard_dir(i))
     metrics = run.open_metrics()
     bar = tqdm(total=config.episodes, initial=state["episodes_done"], unit="ep", disable=not progress,
@@ -538,7 +562,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                 for episode, stats in zip(episodes, round_stats):
                     rows = episode_rows(episode, stats, wall_time)
                     metrics.write_episode(rows)
-                    for learner, row in zip(learners, rows):
+                    for learner, row in zip(distinct(learners), rows):  # shared: robot 0's row
                         learner.log_episode(episode, row)
                 state.update(episodes_done=episodes[-1],
                              env_steps=state["env_steps"] + sum(stats["steps"] for stats in round_stats),
@@ -571,7 +595,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         arenas.close()
         bar.close()
         metrics.close()
-        for learner in learners:
+        for learner in distinct(learners):
             learner.close()
         summary = summarize(run.read_metrics(), config.robots, wall_time=state["wall_time"],
                             timings=timings.seconds)

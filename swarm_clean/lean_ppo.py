@@ -170,7 +170,8 @@ class TeamActor:
     Call ``sync(robot)`` after that robot's parameters change (an update or a load).
 
     Policies with their own features extractor (``ppo.policy`` other than ``mlp``) are run with
-    torch instead, one call per robot for all its arenas; sampling is the same numpy draw either way.
+    torch instead, one call per distinct policy for all its robots and arenas (robots that share a
+    network, ``sharing: shared``, are batched together); sampling is the same numpy draw either way.
     """
 
     def __init__(self, policies: list):
@@ -231,16 +232,25 @@ class TeamActor:
         return np.matmul(x, weight) + bias
 
     def _forward_torch(self, observations: np.ndarray) -> np.ndarray:
-        out = []
+        """One torch call per distinct policy: robots that share one (``sharing: shared``) go together."""
+        robots, arenas = observations.shape[:2]
+        out = [None] * robots
+        groups: dict[int, list[int]] = {}
+        for robot, policy in enumerate(self.policies):
+            groups.setdefault(id(policy), []).append(robot)
         with torch.no_grad():
-            for policy, robot_observations in zip(self.policies, observations):
-                features = policy.extract_features(torch.as_tensor(robot_observations, dtype=torch.float32))
+            for group in groups.values():
+                policy = self.policies[group[0]]
+                batch = torch.as_tensor(observations[group].reshape(len(group) * arenas, -1), dtype=torch.float32)
+                features = policy.extract_features(batch)
                 if isinstance(features, tuple):  # separate actor and critic extractors
                     latent_pi = policy.mlp_extractor.forward_actor(features[0])
                     latent_vf = policy.mlp_extractor.forward_critic(features[1])
                 else:
                     latent_pi, latent_vf = policy.mlp_extractor(features)
-                out.append(torch.cat([policy.action_net(latent_pi), policy.value_net(latent_vf)], dim=-1).numpy())
+                both = torch.cat([policy.action_net(latent_pi), policy.value_net(latent_vf)], dim=-1).numpy()
+                for robot, robot_out in zip(group, both.reshape(len(group), arenas, -1)):
+                    out[robot] = robot_out
         return np.stack(out)
 
     def _probabilities(self, logits: np.ndarray) -> np.ndarray:

@@ -1,0 +1,83 @@
+"""Parameter sharing: one network and optimiser for the team, each robot acting on its own observation."""
+
+import numpy as np
+import pytest
+import torch
+
+from swarm_clean import ippo, lean_ppo
+from swarm_clean.adapters import flatten_observation
+from swarm_clean.arena import ArenaSpec
+from swarm_clean.config import PPOConfig, RelationalConfig, TrainConfig
+from swarm_clean.policies.ppo import load_run
+from swarm_clean.runs import RunDir
+
+POLICY_TYPES = ("mlp", "cnn", "relational")
+SMALL = dict(conv_channels=(4, 8), relational=RelationalConfig(blocks=1, heads=2, width=16), n_epochs=1, batch_size=8)
+
+
+def config_for(policy, sharing, **changes):
+    values = dict(name=f"{policy}_{sharing}", robots=3, arena=ArenaSpec(rows=5, cols=5), steps=8, episodes=2,
+                  update="every:4", checkpoint_every=1, sharing=sharing, ppo=PPOConfig(policy=policy, **SMALL))
+    values.update(changes)
+    return TrainConfig(**values)
+
+
+def team_observations(config, steps=6):
+    """(steps, robots, 1 arena, obs) flat observations of the team over a few random steps."""
+    env = config.make_env(seed=4)
+    rng = np.random.default_rng(4)
+    timestep, gathered = env.reset(), []
+    for _ in range(steps):
+        gathered.append(np.stack([flatten_observation(o) for o in timestep.observation])[:, None])
+        timestep = env.step(rng.integers(0, 3, config.robots))
+    return gathered
+
+
+@pytest.mark.parametrize("policy", POLICY_TYPES)
+def test_shared_and_independent_learners_act_alike_for_the_same_weights(policy):
+    torch.manual_seed(0)
+    independent = ippo.create_learners(config_for(policy, "independent"))
+    shared = ippo.create_learners(config_for(policy, "shared"))
+    assert len({id(learner) for learner in shared}) == 1 and len({id(learner) for learner in independent}) == 3
+    weights = shared[0].model.policy.state_dict()
+    for learner in independent:
+        learner.model.policy.load_state_dict(weights)
+    independent_actor = lean_ppo.TeamActor([learner.model.policy for learner in independent])
+    shared_actor = lean_ppo.TeamActor([learner.model.policy for learner in shared])
+    for observations in team_observations(config_for(policy, "shared")):
+        np.testing.assert_allclose(shared_actor.probabilities(observations),
+                                   independent_actor.probabilities(observations), rtol=1e-5, atol=1e-6)
+        np.random.seed(1)
+        actions, values, _ = independent_actor.act(observations)
+        np.random.seed(1)
+        shared_actions, shared_values, _ = shared_actor.act(observations)
+        np.testing.assert_array_equal(shared_actions, actions)
+        np.testing.assert_allclose(shared_values, values, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("policy", POLICY_TYPES)
+def test_a_shared_network_learns_from_every_robots_transitions_and_saves_once_per_robot(policy, tmp_path):
+    config = config_for(policy, "shared")
+    summary = ippo.train(config, tmp_path / "run", progress=False)
+    run = RunDir(tmp_path / "run")
+    checkpoint = run.latest_checkpoint()
+    learners, _ = ippo.load_checkpoint(run, checkpoint, 3, shared=True)
+    assert len({id(learner) for learner in learners}) == 1
+    # 2 episodes x up to 8 steps x 3 robots: all of them went into the one network's updates
+    assert learners[0].model.num_timesteps == 3 * summary["env_steps"]
+    trained = load_run(tmp_path / "run", deterministic=True)
+    observation = team_observations(config, steps=1)[0][0, 0]
+    with torch.no_grad():
+        probs = [p.model.policy.get_distribution(torch.as_tensor(observation[None])).distribution.probs
+                 for p in trained.policies]
+    assert all(torch.equal(probs[0], p) for p in probs[1:])  # every robot drives with the same network
+
+
+def test_a_shared_run_resumes_exactly(tmp_path):
+    config = config_for("relational", "shared", episodes=3)
+    ippo.train(config, tmp_path / "whole", progress=False)
+    ippo.train(config_for("relational", "shared", episodes=2), tmp_path / "split", progress=False)
+    ippo.train(config, tmp_path / "split", resume=True, progress=False)
+    whole = [{k: v for k, v in r.items() if k != "wall_time"} for r in RunDir(tmp_path / "whole").read_metrics()]
+    split = [{k: v for k, v in r.items() if k != "wall_time"} for r in RunDir(tmp_path / "split").read_metrics()]
+    assert split == whole
