@@ -43,7 +43,7 @@ from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.policies import ActorCriticPolicy
 from tqdm import tqdm
 
-from swarm_clean import lean_ppo, networks
+from swarm_clean import imitation, lean_ppo, networks
 from swarm_clean.adapters import flat_observation_space, flatten_observation, observation_layout, robot_action_space
 from swarm_clean.config import PPOConfig, TrainConfig
 from swarm_clean.curriculum import Curriculum
@@ -324,6 +324,34 @@ def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.T
     return [env.task.stats() for env in arenas.envs]
 
 
+def imitation_round(arenas: Arenas, learners: list[RobotLearner], memories: list, config: TrainConfig):
+    """An imitation round: the expert drives every arena's episode, then each network clones it.
+
+    Each distinct learner (``memories`` in the same order) is trained on its robots' pairs from
+    every arena. Returns each arena's ``task.stats()`` and, per robot, its network's
+    ``imitation.clone`` figures.
+    """
+    settings = config.imitation
+    pairs = [([], []) for _ in learners]
+    round_stats = []
+    for env in arenas.envs:
+        stats, observations, actions = imitation.expert_episode(env, imitation.make_experts(settings.expert,
+                                                                                            config.robots))
+        round_stats.append(stats)
+        for robot in range(config.robots):
+            pairs[robot][0].append(observations[robot])
+            pairs[robot][1].append(actions[robot])
+    results = {}
+    for learner, memory in zip(distinct(learners), memories):
+        robots = [robot for robot, owner in enumerate(learners) if owner is learner]
+        observations = np.concatenate([o for robot in robots for o in pairs[robot][0]])
+        actions = np.concatenate([a for robot in robots for a in pairs[robot][1]])
+        results[id(learner)] = imitation.clone(learner.model.policy, memory, observations, actions,
+                                               epochs=settings.epochs, batch_size=config.ppo.batch_size,
+                                               max_grad_norm=config.ppo.max_grad_norm)
+    return round_stats, [results[id(learner)] for learner in learners]
+
+
 def evaluation_episode(env, learners: list[RobotLearner]) -> dict:
     """Runs one episode with every robot acting on its policy and nothing learnt; returns ``env.task.stats()``."""
     timestep = env.reset()
@@ -540,6 +568,10 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
 
     arenas = Arenas(config.n_envs)
     actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
+    memories = []
+    if config.imitation is not None:
+        memories = [imitation.ExpertMemory(**saved) for saved in state.get("imitation_memory", [])] or [
+            imitation.ExpertMemory(config.imitation.memory) for _ in distinct(learners)]
 
     def make_env(episode: int):
         room = {} if curriculum is None else {"arena": curriculum.arena(episode)}
@@ -556,11 +588,19 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                     arenas.build(make_env, episodes)
                 for learner in learners:
                     learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(first)
-                round_stats = run_episodes(arenas, learners, actor, config.update_interval, timings,
-                                           on_step=show_step if config.steps >= 2000 else None)
+                cloned = None
+                if config.imitation is not None and config.imitation.is_imitation_episode(first, config.seed):
+                    with timings("imitation"):
+                        round_stats, cloned = imitation_round(arenas, learners, memories, config)
+                    for robot in range(config.robots):
+                        actor.sync(robot)
+                    state["imitation_memory"] = [memory.state() for memory in memories]
+                else:
+                    round_stats = run_episodes(arenas, learners, actor, config.update_interval, timings,
+                                               on_step=show_step if config.steps >= 2000 else None)
                 wall_time = time.perf_counter() - started
                 for episode, stats in zip(episodes, round_stats):
-                    rows = episode_rows(episode, stats, wall_time)
+                    rows = episode_rows(episode, stats, wall_time, cloned)
                     metrics.write_episode(rows)
                     for learner, row in zip(distinct(learners), rows):  # shared: robot 0's row
                         learner.log_episode(episode, row)

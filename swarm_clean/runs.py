@@ -30,9 +30,13 @@ import numpy as np
 from swarm_clean.config import TrainConfig
 from swarm_clean.rewards import COMPONENTS
 
+# An imitation episode (swarm_clean.imitation) has imitation 1 and the robot's network's
+# cross-entropy and agreement with the expert; other episodes have 0 and empty cells (read as None).
+IMITATION_COLUMNS = ("imitation", "imitation_loss", "expert_agreement")
 METRIC_COLUMNS = ("episode", "robot", "total_reward", "tiles_cleaned", "steps", "collisions",
-                  "wall_time") + COMPONENTS
-_INTEGER_COLUMNS = ("episode", "robot", "steps", "tiles_cleaned", "collisions")
+                  "wall_time") + COMPONENTS + IMITATION_COLUMNS
+_INTEGER_COLUMNS = ("episode", "robot", "steps", "tiles_cleaned", "collisions", "imitation")
+_ABSENT = {"imitation": 0, "imitation_loss": None, "expert_agreement": None}  # also for older runs' files
 CHECKPOINTS_KEPT = 2
 RUN_FILES = ("config.yaml", "metrics.csv", "summary.json", "checkpoints", "tensorboard", "plots")
 LOCK_FILE = ".lock"
@@ -240,7 +244,8 @@ class RunDir:
         rows = []
         for line, row in enumerate(raw, start=2):
             try:
-                rows.append({k: (int(row[k]) if k in _INTEGER_COLUMNS else float(row[k])) for k in METRIC_COLUMNS})
+                rows.append({k: _ABSENT[k] if k in _ABSENT and row.get(k, "") == "" else
+                             (int(row[k]) if k in _INTEGER_COLUMNS else float(row[k])) for k in METRIC_COLUMNS})
             except (KeyError, TypeError, ValueError):
                 if line - 2 == len(raw) - 1:
                     break
@@ -290,14 +295,19 @@ class MetricsLog:
         self._file.close()
 
 
-def episode_rows(episode: int, stats: dict, wall_time: float) -> list[dict]:
-    """The metrics rows of one finished episode, from ``task.stats()``; ``wall_time`` in s since the run began."""
+def episode_rows(episode: int, stats: dict, wall_time: float, imitation: list[dict] | None = None) -> list[dict]:
+    """The metrics rows of one finished episode, from ``task.stats()``; ``wall_time`` in s since the run began.
+
+    ``imitation``: for an imitation episode, each robot's ``imitation_loss`` and ``expert_agreement``.
+    """
     rows = []
     for robot, reward in enumerate(stats["reward_per_robot"]):
         row = {"episode": episode, "robot": robot, "total_reward": round(reward, 6),
                "tiles_cleaned": stats["cleaned_per_robot"][robot], "steps": stats["steps"],
                "collisions": stats["collisions_per_robot"][robot], "wall_time": round(wall_time, 3)}
         row.update({name: round(stats["reward_components"][name][robot], 6) for name in COMPONENTS})
+        row.update(_ABSENT if imitation is None else
+                   {"imitation": 1, **{k: round(imitation[robot][k], 6) for k in IMITATION_COLUMNS[1:]}})
         rows.append(row)
     return rows
 

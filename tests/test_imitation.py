@@ -84,3 +84,39 @@ def test_imitation_episodes_are_the_first_k_then_a_seeded_mix():
     assert 0.15 < (len(chosen) - 3) / 397 < 0.35
     assert chosen == [e for e in range(1, 401) if schedule.is_imitation_episode(e, seed=7)]
     assert [e for e in range(1, 50) if ImitationConfig(episodes=2).is_imitation_episode(e, seed=7)] == [1, 2]
+
+
+def comparable(rows):
+    """Metrics rows without wall time."""
+    return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+
+
+def test_training_with_imitation_logs_the_actors_rising_agreement_in_metrics(tmp_path):
+    from swarm_clean.runs import RunDir
+
+    config = small_floor(episodes=22, imitation=ImitationConfig(expert="grassfire", episodes=20))
+    ippo.train(config, tmp_path / "run", progress=False)
+    rows = RunDir(tmp_path / "run").read_metrics()
+    assert [r["imitation"] for r in rows] == [1] * 20 + [0, 0]
+    agreement = [r["expert_agreement"] for r in rows[:20]]
+    assert np.mean(agreement[:3]) < 0.8 and np.mean(agreement[-5:]) > 0.9
+    assert all(r["expert_agreement"] is None and r["imitation_loss"] is None for r in rows[20:])
+    assert rows[-1]["steps"] <= 30
+
+
+@pytest.mark.parametrize("sharing", ["independent", "shared"])
+def test_a_run_with_imitation_resumes_exactly(sharing, tmp_path):
+    from swarm_clean.runs import RunDir
+
+    schedule = ImitationConfig(episodes=1, mix=0.5)
+    config = small_floor(robots=2, arena=ArenaSpec(rows=4, cols=4), steps=12, episodes=6, imitation=schedule,
+                         sharing=sharing, checkpoint_every=1)
+    chosen = [e for e in range(1, 7) if schedule.is_imitation_episode(e, config.seed)]
+    assert any(e > 3 for e in chosen) and len(chosen) < 6  # imitation after the split, and PPO too
+    ippo.train(config, tmp_path / "whole", progress=False)
+    ippo.train(small_floor(robots=2, arena=ArenaSpec(rows=4, cols=4), steps=12, episodes=3, imitation=schedule,
+                           sharing=sharing, checkpoint_every=1), tmp_path / "split", progress=False)
+    ippo.train(config, tmp_path / "split", resume=True, progress=False)
+    whole, split = RunDir(tmp_path / "whole").read_metrics(), RunDir(tmp_path / "split").read_metrics()
+    assert [r["imitation"] for r in whole if r["robot"] == 0] == [int(e in chosen) for e in range(1, 7)]
+    assert comparable(split) == comparable(whole)

@@ -78,6 +78,7 @@ def test_a_shared_run_resumes_exactly(tmp_path):
     ippo.train(config, tmp_path / "whole", progress=False)
     ippo.train(config_for("relational", "shared", episodes=2), tmp_path / "split", progress=False)
     ippo.train(config, tmp_path / "split", resume=True, progress=False)
-    whole = [{k: v for k, v in r.items() if k != "wall_time"} for r in RunDir(tmp_path / "whole").read_metrics()]
-    split = [{k: v for k, v in r.items() if k != "wall_time"} for r in RunDir(tmp_path / "split").read_metrics()]
-    assert split == whole
+    def comparable(rows):
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+
+    assert comparable(RunDir(tmp_path / "split").read_metrics()) == comparable(RunDir(tmp_path / "whole").read_metrics())
