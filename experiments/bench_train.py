@@ -4,6 +4,7 @@
     python experiments/bench_train.py --steps 300 --update step --epochs 1 --robots 1   # run 4's per-step updates
     python experiments/bench_train.py --envs 1 2           # K = 1 against K = 2 arenas per learner
     python experiments/bench_train.py --robots 2 --side 20 --steps 10000 --update every:1000   # memory, long episode
+    python experiments/bench_train.py --robots 2 6 --policy mlp cnn relational --sharing independent shared
 
 Each case trains in a fresh process (so its peak RSS is its own) on the reference arenas: 10 x 10
 for 1 and 2 robots, 20 x 20 for 6 (as reference runs 1, 6, 7). Then the same process steps the
@@ -15,6 +16,9 @@ env. Printed per case:
 * the shares of the loop's CPU time in simulation (env build, reset, physics), acting
   (the batched policy forward pass and storing the transition) and learner updates;
 * update ms per env step (for per-step updates: the cost of one update of one robot);
+* acting ms per robot-step: the acting CPU time over env steps x robots, the cost of one robot's
+  forward pass (``--policy``: mlp, multi_encoder, cnn, relational; with ``--sharing shared`` the
+  robots' forward passes are batched into one);
 * env steps per wall second, training and bare: with ``--envs 2`` the arenas' physics runs in
   two threads, which only wall time shows (CPU time adds the two cores up);
 * the RSS sampled each second, and the machine's load average at the end.
@@ -61,7 +65,7 @@ def bare_env(config, n_envs: int) -> dict:
 
 
 def one_case(robots: int, steps: int, episodes: int, update: str, side: int | None, n_envs: int,
-             epochs: int | None) -> dict:
+             epochs: int | None, policy: str = "mlp", sharing: str = "independent") -> dict:
     """Trains one team size in this process, then runs its episodes bare; returns throughput, time shares and RSS."""
     import dataclasses
 
@@ -70,9 +74,10 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     from swarm_clean.config import PPOConfig, TrainConfig
 
     side = side or (20 if robots > 2 else 10)
-    ppo = PPOConfig() if epochs is None else PPOConfig(n_epochs=epochs)
+    ppo = PPOConfig(policy=policy) if epochs is None else PPOConfig(n_epochs=epochs, policy=policy)
     config = TrainConfig(name=f"bench_{robots}", robots=robots, arena=ArenaSpec(rows=side, cols=side), steps=steps,
-                         episodes=episodes, update=update, checkpoint_every=episodes, ppo=ppo, n_envs=n_envs)
+                         episodes=episodes, update=update, checkpoint_every=episodes, ppo=ppo, n_envs=n_envs,
+                         sharing=sharing)
     samples, stop = [], threading.Event()
 
     def sample() -> None:
@@ -93,6 +98,8 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     loop_cpu = times["total"]
     training_rate, bare_rate = env_steps / loop_cpu, bare["env_steps"] / bare["cpu_s"]
     return {"robots": robots, "arena": f"{side}x{side}", "steps": env_steps, "update": update, "n_envs": n_envs,
+            "policy": policy, "sharing": sharing,
+            "acting_ms_per_robot_step": round(1000 * times["acting"] / (env_steps * robots), 3),
             "n_epochs": config.ppo.n_epochs, "cpu_s": round(cpu, 2), "wall_s": round(wall, 2),
             "env_steps_per_cpu_s": round(training_rate, 1), "bare_env_steps_per_cpu_s": round(bare_rate, 1),
             "training_over_bare": round(training_rate / bare_rate, 3),
@@ -116,33 +123,38 @@ def main() -> int:
     parser.add_argument("--epochs", type=int, help="PPO epochs per update (default: PPOConfig's 10)")
     parser.add_argument("--envs", type=int, nargs="+", default=[1], help="arenas per learner (n_envs), one case each")
     parser.add_argument("--side", type=int, help="arena side in tiles (default 10, 20 for more than 2 robots)")
+    parser.add_argument("--policy", nargs="+", default=["mlp"], help="ppo.policy types, one case each")
+    parser.add_argument("--sharing", nargs="+", default=["independent"], help="independent and/or shared")
     parser.add_argument("--json", help="also write the results to this file")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child process
     args = parser.parse_args()
     if args.one:
         print(json.dumps(one_case(args.robots[0], args.steps, args.episodes, args.update, args.side, args.envs[0],
-                                  args.epochs)))
+                                  args.epochs, args.policy[0], args.sharing[0])))
         return 0
-    print(f"{'robots':>6} {'arena':>6} {'K':>2} {'steps':>6} {'update':>9} {'CPU s':>6} {'st/CPU s':>8} "
+    print(f"{'policy':>10} {'sharing':>11} {'act ms/robot-st':>15} "
+          f"{'robots':>6} {'arena':>6} {'K':>2} {'steps':>6} {'update':>9} {'CPU s':>6} {'st/CPU s':>8} "
           f"{'bare':>6} {'ratio':>5} {'sim':>5} {'act':>5} {'upd':>5} {'upd ms/st':>9} {'st/wall s':>9} "
           f"{'bare':>6} {'load':>5} {'RSS MB peak':>11}")
     results = []
-    for robots in args.robots:
-        for n_envs in args.envs:
-            child = subprocess.run([sys.executable, __file__, "--one", "--robots", str(robots), "--steps",
-                                    str(args.steps), "--episodes", str(args.episodes), "--update", args.update,
-                                    "--envs", str(n_envs), *(["--epochs", str(args.epochs)] if args.epochs else []),
-                                    *(["--side", str(args.side)] if args.side else [])],
-                                   capture_output=True, text=True, check=True)
-            r = json.loads(child.stdout.strip().splitlines()[-1])
-            results.append(r)
-            share = r["share"]
-            print(f"{robots:>6} {r['arena']:>6} {n_envs:>2} {r['steps']:>6} {r['update']:>9} {r['cpu_s']:>6.1f} "
-                  f"{r['env_steps_per_cpu_s']:>8.1f} {r['bare_env_steps_per_cpu_s']:>6.1f} "
-                  f"{r['training_over_bare']:>5.2f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
-                  f"{share['updates']:>5.0%} {r['update_ms_per_step']:>9.2f} {r['env_steps_per_wall_s']:>9.1f} "
-                  f"{r['bare_env_steps_per_wall_s']:>6.1f} {r['load_average'][0]:>5.2f} {r['rss_mb']['peak']:>11}",
-                  flush=True)
+    cases = [(p, s, r, k) for p in args.policy for s in args.sharing for r in args.robots for k in args.envs]
+    for policy, sharing, robots, n_envs in cases:
+        child = subprocess.run([sys.executable, __file__, "--one", "--robots", str(robots), "--steps",
+                                str(args.steps), "--episodes", str(args.episodes), "--update", args.update,
+                                "--envs", str(n_envs), *(["--epochs", str(args.epochs)] if args.epochs else []),
+                                *(["--side", str(args.side)] if args.side else []),
+                                "--policy", policy, "--sharing", sharing],
+                               capture_output=True, text=True, check=True)
+        r = json.loads(child.stdout.strip().splitlines()[-1])
+        results.append(r)
+        share = r["share"]
+        print(f"{policy:>10} {sharing:>11} {r['acting_ms_per_robot_step']:>15.3f} {robots:>6} {r['arena']:>6} "
+              f"{n_envs:>2} {r['steps']:>6} {r['update']:>9} {r['cpu_s']:>6.1f} "
+              f"{r['env_steps_per_cpu_s']:>8.1f} {r['bare_env_steps_per_cpu_s']:>6.1f} "
+              f"{r['training_over_bare']:>5.2f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
+              f"{share['updates']:>5.0%} {r['update_ms_per_step']:>9.2f} {r['env_steps_per_wall_s']:>9.1f} "
+              f"{r['bare_env_steps_per_wall_s']:>6.1f} {r['load_average'][0]:>5.2f} {r['rss_mb']['peak']:>11}",
+              flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": f"{os.cpu_count()} CPU(s)", "cases": results}, f, indent=2)
