@@ -1,4 +1,4 @@
-"""Zero-shot generalisation of learned cleaners: train on the 10 x 10 floor with 2 robots, test on bigger floors and teams.
+"""Zero-shot generalisation of learned cleaners: trained on 10 x 10 with 2 robots, tested on bigger floors and teams.
 
     python experiments/generalisation.py --scale 0.02 --seeds 1 --jobs 2       # a quick look (minutes)
     python experiments/generalisation.py --policies relational mlp --seeds 3   # a subset at full size

@@ -81,4 +81,5 @@ def test_a_shared_run_resumes_exactly(tmp_path):
     def comparable(rows):
         return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
 
-    assert comparable(RunDir(tmp_path / "split").read_metrics()) == comparable(RunDir(tmp_path / "whole").read_metrics())
+    split, whole = RunDir(tmp_path / "split").read_metrics(), RunDir(tmp_path / "whole").read_metrics()
+    assert comparable(split) == comparable(whole)
