@@ -3,7 +3,9 @@
 Both wrap ``make_env`` unchanged. Observations are flattened to float32 vectors by
 ``flatten_observation``: position (m), heading, IR and the local map patch, scaled to about
 [-1, 1]. The integer tile repeats the position and the private map grows with the arena, so both
-are left out; the patch carries what the robot knows around it.
+are left out; the patch carries what the robot knows around it. With marks on the floor their
+strength patch (``marks``, in [0, strength]) follows; who wrote a mark and the tile it names
+(``mark_writers``, ``mark_tiles``) are left out.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pettingzoo import ParallelEnv
 from swarm_clean import epuck
 from swarm_clean.environment import make_env
 
-FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map")
+FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map", "marks")
 _SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0}
 
 

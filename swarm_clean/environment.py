@@ -83,7 +83,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, comm=None,
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
              motion: MotionConfig | None = None, wheel_period: float = 0.1,
-             patch_radius: int = 2, perception: str = "cross", features=()) -> CleaningEnvironment:
+             patch_radius: int = 2, perception: str = "cross", marks=None, features=()) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -99,8 +99,10 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         restarts them all.
       perception: the tiles a robot perceives around its own: "cross" (its tile and the 4
         adjacent ones) or "tile" (its own tile only).
+      marks: None (no marks) or a ``swarm_clean.marks.MarkConfig`` (marks on the floor, read on
+        the perceived tiles; see ``swarm_clean.marks``), or a mapping of its fields.
       features: extra ``swarm_clean.features.Feature`` instances (your own sensors, channels,
-        reward terms), run after the built-in ones (the radio).
+        reward terms), run after the built-in ones (the radio, then the marks).
     """
     arena = ArenaSpec() if arena is None else arena
     if not isinstance(arena, ArenaSpec):
@@ -133,6 +135,10 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         from swarm_clean.comm import make_channel
 
         features.append(make_channel(comm, n_robots, layout))
+    if marks is not None:
+        from swarm_clean.marks import make_marks
+
+        features.append(make_marks(marks, n_robots, layout.shape, perception, patch_radius))
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),

@@ -80,7 +80,9 @@ def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = Non
                 on_tick=None, tick_steps: int = 5) -> EpisodeResult:
     """Plays one episode of ``env`` with one policy per robot (or a spec string), no learning.
 
-    ``seed`` reaches the policies through ``EnvSpec.seed`` (the env has its own seed). The
+    ``seed`` reaches the policies through ``EnvSpec.seed`` (the env has its own seed). A policy
+    with a ``target()`` method (the tile it heads for, or None) has it passed to the env's marks
+    after every ``act`` (``Marks.intend``; "target" marks write it). The
     episode ends when the env ends it or after ``max_steps`` steps (at most ``env.max_steps``).
     ``on_tick(physics)`` is called every ``tick_steps`` physics steps (a renderer's frames).
     Raises ValueError when the team does not fit the env or a policy returns a malformed action.
@@ -92,6 +94,7 @@ def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = Non
     max_steps = env.max_steps if max_steps is None else min(int(max_steps), env.max_steps)
     task = env.task
     maps = task.maps
+    marks = task.feature("marks")
 
     def record():
         cleaned.append(1.0 - maps.dirty_remaining / maps.dirty_initial if maps.dirty_initial else 1.0)
@@ -107,6 +110,10 @@ def run_episode(env, policies: Sequence[Policy] | str, *, seed: int | None = Non
     steps = 0
     while not timestep.last() and steps < max_steps:
         actions = [policy.act(observation) for policy, observation in zip(policies, timestep.observation)]
+        if marks is not None:  # "target" marks write where each planner is heading
+            for robot, policy in enumerate(policies):
+                if callable(getattr(policy, "target", None)):
+                    marks.intend(robot, policy.target())
         timestep = env.step(_team_action(actions, policies, task.action_mode), on_tick=on_tick, tick_steps=tick_steps)
         steps += 1
         record()

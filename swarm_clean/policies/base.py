@@ -20,14 +20,17 @@ class EnvSpec:
     observation_spec: Any  # one robot's OrderedDict of dm_env specs
     action_spec: Any  # the whole team's dm_env BoundedArray
     seed: int | None = None  # the episode's seed, for policies that draw random numbers
+    marks: Any = None  # the env's swarm_clean.marks.MarkConfig, None without marks
 
     @classmethod
     def from_env(cls, env, seed: int | None = None) -> "EnvSpec":
         """The spec of a ``make_env`` environment; ``seed`` seeds the policies' own randomness."""
         task = env.task
+        marks = task.feature("marks")
         return cls(n_robots=task.n_robots, action_mode=task.action_mode, observation=task.observation_mode,
                    layout=task.layout, max_steps=env.max_steps,
-                   observation_spec=env.observation_spec()[0], action_spec=env.action_spec(), seed=seed)
+                   observation_spec=env.observation_spec()[0], action_spec=env.action_spec(), seed=seed,
+                   marks=None if marks is None else marks.config)
 
 
 @runtime_checkable
