@@ -1,5 +1,7 @@
 """Built-in baselines do their job, and every --policy spec form loads or fails with a clear message."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -257,3 +259,87 @@ def test_register_policy_adds_a_builtin_name():
         del BUILTIN_POLICIES["lawnmower_test"]
     with pytest.raises(ValueError, match="plain word"):
         register_policy("ppo", RandomPolicy)
+
+
+# --- grassfire with marks on the floor ---------------------------------------------------------
+
+def _marks_spec(shape, kind, n_robots=2):
+    layout = sc.ArenaSpec(rows=shape[1], cols=shape[0], dirt="all", obstacles="none").layout()
+    return EnvSpec(n_robots=n_robots, action_mode="discrete", observation="local", layout=layout, max_steps=100,
+                   observation_spec=None, action_spec=None, seed=0, marks=sc.MarkConfig(kind=kind, decay=0.05))
+
+
+def _with_marks(observation, marks=()):
+    """``observation`` plus mark windows (radius 2) holding ``marks``: [((dx, dy), writer, named tile)]."""
+    strength = np.zeros((5, 5), dtype=np.float32)
+    writers = np.full((5, 5), -1, dtype=np.int32)
+    tiles = np.full((5, 5, 2), -1, dtype=np.int32)
+    for (dx, dy), writer, named in marks:
+        strength[dx + 2, dy + 2] = 1.0
+        writers[dx + 2, dy + 2] = writer
+        tiles[dx + 2, dy + 2] = named if named is not None else (-1, -1)
+    return {**observation, "marks": strength, "mark_writers": writers, "mark_tiles": tiles}
+
+
+def test_grassfire_target_marks_make_two_robots_pick_different_targets():
+    # a corridor; dirt at (3, 0) and (8, 0). Both robots are 2 moves from (3, 0): without marks both go there.
+    shape, dirt = (9, 1), {TileState.DIRTY: [(3, 0), (8, 0)]}
+    robots = [GrassfirePolicy(), GrassfirePolicy()]
+    for robot_id, policy in enumerate(robots):
+        policy.reset(robot_id, _marks_spec(shape, "target"))
+    first = [_observation(shape, (1, 0), 0, dirt), _observation(shape, (5, 0), 180, dirt)]
+    for policy, observation in zip(robots, first):
+        policy.act(_with_marks(observation))
+    assert robots[0].target() == robots[1].target() == (3, 0)
+    # one tile on, each reads the other's mark (on its own tile) naming (3, 0): the tie rule leaves it to robot 0
+    robots[0].act(_with_marks(_observation(shape, (2, 0), 0, dirt), [((0, 0), 1, (3, 0))]))
+    robots[1].act(_with_marks(_observation(shape, (4, 0), 180, dirt), [((0, 0), 0, (3, 0))]))
+    assert robots[0].target() == (3, 0)
+    assert robots[1].target() == (8, 0)
+
+
+def test_grassfire_ignores_its_own_target_marks_and_claims_when_nothing_else_is_left():
+    shape = (9, 1)
+    policy = GrassfirePolicy()
+    policy.reset(1, _marks_spec(shape, "target"))
+    dirt = {TileState.DIRTY: [(3, 0)]}
+    policy.act(_with_marks(_observation(shape, (6, 0), 180, dirt), [((0, 0), 1, (3, 0))]))  # its own mark
+    assert policy.target() == (3, 0)
+    # one tile on, robot 0's mark claims the only dirty tile
+    policy.act(_with_marks(_observation(shape, (5, 0), 180, dirt), [((0, 0), 0, (3, 0))]))
+    assert policy.target() == (3, 0)
+
+
+def test_grassfire_prefers_unknown_tiles_away_from_other_robots_visited_marks():
+    # unknown tiles at (0, 0) and (4, 0), both 2 moves away (after a turn either way: facing +y)
+    shape = (5, 3)
+    known = {TileState.UNKNOWN: [(0, 0), (4, 0)]}
+    plain, marked = GrassfirePolicy(), GrassfirePolicy()
+    plain.reset(0, _marks_spec(shape, "visited"))
+    marked.reset(0, _marks_spec(shape, "visited"))
+    observation = _observation(shape, (2, 0), 90, known)
+    plain.act(_with_marks(observation))
+    # robot 1 left a mark on (1, 0), next to (0, 0): prefer (4, 0)
+    marked.act(_with_marks(observation, [((-1, 0), 1, None)]))
+    assert plain.target() == (0, 0)
+    assert marked.target() == (4, 0)
+
+
+def test_grassfire_goes_for_dirt_another_robot_marked_as_seen():
+    shape = (9, 1)
+    policy = GrassfirePolicy()
+    policy.reset(0, _marks_spec(shape, "dirt_seen"))
+    observation = _observation(shape, (4, 0), 0, {TileState.UNKNOWN: [(0, 0), (8, 0)]})
+    policy.act(_with_marks(observation))
+    assert policy.target() == (8, 0)  # nearest unknown, straight ahead
+    policy.act(_with_marks(observation, [((0, 0), 1, (0, 0))]))  # robot 1 saw dirt on (0, 0)
+    assert policy.target() == (0, 0)
+
+
+def test_grassfire_without_marks_in_the_env_ignores_mark_entries():
+    shape = (9, 1)
+    policy = GrassfirePolicy()
+    policy.reset(1, dataclasses.replace(_marks_spec(shape, "target"), marks=None))
+    observation = _observation(shape, (5, 0), 180, {TileState.DIRTY: [(3, 0), (8, 0)]})
+    policy.act(_with_marks(observation, [((0, 0), 0, (3, 0))]))
+    assert policy.target() == (3, 0)

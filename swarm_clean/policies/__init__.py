@@ -2,7 +2,8 @@
 
 from swarm_clean.policies.base import EnvSpec, Policy
 from swarm_clean.policies.baselines import BoustrophedonPolicy, BraitenbergPolicy, GrassfirePolicy, RandomPolicy
+from swarm_clean.policies.cep import CEPPolicy
 from swarm_clean.policies.registry import BUILTIN_POLICIES, load_policy, load_team, register_policy
 
 __all__ = ["Policy", "EnvSpec", "load_policy", "load_team", "register_policy", "BUILTIN_POLICIES",
-           "RandomPolicy", "BraitenbergPolicy", "GrassfirePolicy", "BoustrophedonPolicy"]
+           "RandomPolicy", "BraitenbergPolicy", "GrassfirePolicy", "BoustrophedonPolicy", "CEPPolicy"]

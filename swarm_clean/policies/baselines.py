@@ -8,6 +8,7 @@ by what it heard). Unknown tiles are assumed passable until seen.
 from __future__ import annotations
 
 import collections
+import math
 
 import numpy as np
 
@@ -38,6 +39,13 @@ def plan_first_action(passable: np.ndarray, tile: tuple[int, int], direction: in
       direction: the robot's heading index (see ``heading_index``).
       targets: bool [ix, iy], the tiles to reach; the robot's own tile is never a target.
     """
+    plan = plan_path(passable, tile, direction, targets)
+    return None if plan is None else plan[0]
+
+
+def plan_path(passable: np.ndarray, tile: tuple[int, int], direction: int,
+              targets: np.ndarray) -> tuple[int, tuple[int, int]] | None:
+    """(first action, target tile reached) of ``plan_first_action``'s shortest path, or None."""
     cols, rows = passable.shape
     start = (tile[0], tile[1], direction)
     first_action = {start: None}
@@ -46,7 +54,7 @@ def plan_first_action(passable: np.ndarray, tile: tuple[int, int], direction: in
         state = frontier.popleft()
         x, y, d = state
         if (x, y) != tile and targets[x, y]:
-            return first_action[state]
+            return first_action[state], (x, y)
         dx, dy = DIRECTIONS[d]
         successors = ((FORWARD, (x + dx, y + dy, d)), (TURN_LEFT, (x, y, (d + 1) % 4)),
                       (TURN_RIGHT, (x, y, (d - 1) % 4)))
@@ -110,17 +118,117 @@ class GrassfirePolicy(_MapFollower):
     """The communication paper's planner: BFS to the nearest tile believed dirty, else unknown.
 
     Uses only the robot's private map, so tiles cleaned by others are avoided only once the robot
-    has seen them or heard of them. With nothing left to seek it turns in place.
+    has seen them or heard of them. With nothing left to seek it turns in place. ``target()`` is
+    the tile it is heading for (what "target" marks write).
+
+    With marks on the floor (``make_env(marks=...)``, read from ``observation["marks"]`` on the
+    perceived tiles and remembered while the mark would last) the choice of target changes:
+
+    - "target": a tile another robot's mark names is left to that robot. Tie rule: when robot i
+      is already heading for a tile that robot j's mark names, the lower id keeps it (i keeps it
+      if i < j, else it yields). When every candidate is claimed, the claims are ignored.
+    - "visited": among unknown tiles it prefers those with no other robot's mark on or next to
+      them (that robot has likely cleaned around it); known-dirty tiles are chosen as without marks.
+    - "dirt_seen": a tile another robot's mark names as dirty counts as believed dirty while its
+      own map shows it unknown.
     """
+
+    def __init__(self, blocked_steps: int = 3, use_marks: bool = True):
+        super().__init__(blocked_steps)
+        self.use_marks = use_marks
+
+    def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
+        """Forgets the previous episode, its goal and the marks it read."""
+        super().reset(robot_id, env_spec)
+        config = env_spec.marks if self.use_marks else None
+        self.mark_kind = None if config is None else config.kind
+        self._mark_decay = 0.0 if config is None else float(config.decay)
+        self._goal: tuple[int, int] | None = None
+        self._claims: dict[tuple[int, int], tuple[int, float]] = {}  # tile -> (writer, expiry step)
+        self._tips: dict[tuple[int, int], float] = {}  # tile named dirty by a mark -> expiry step
+        self._trail: dict[tuple[int, int], float] = {}  # tile with another robot's "visited" mark -> expiry
 
     def act(self, observation: dict) -> int:
         """The first action of a shortest path to the nearest believed-dirty (else unknown) tile."""
         passable, tile, direction = self._passable(observation)
-        knowledge = observation["private_map"]
-        action = plan_first_action(passable, tile, direction, knowledge == int(TileState.DIRTY))
-        if action is None:
-            action = plan_first_action(passable, tile, direction, knowledge == int(TileState.UNKNOWN))
-        return self._remember(tile, direction, TURN_LEFT if action is None else action)
+        self._read_marks(observation, tile)
+        plan = self.choose(passable, tile, direction, observation["private_map"])
+        self._goal = None if plan is None else plan[1]
+        return self._remember(tile, direction, TURN_LEFT if plan is None else plan[0])
+
+    def target(self) -> tuple[int, int] | None:
+        """The tile the robot is heading for (None: nothing left to seek)."""
+        return self._goal
+
+    def choose(self, passable: np.ndarray, tile: tuple[int, int], direction: int,
+               knowledge: np.ndarray) -> tuple[int, tuple[int, int]] | None:
+        """(first action, goal) towards the nearest believed-dirty, else unknown, tile, marks considered."""
+        unknown = knowledge == int(TileState.UNKNOWN)
+        dirty = knowledge == int(TileState.DIRTY)
+        if self._tips:
+            dirty = dirty | (self._mask(self._tips, knowledge.shape) & unknown)
+        for stage, is_unknown in ((dirty, False), (unknown, True)):
+            if not stage.any():
+                continue
+            for candidates in self._preferences(stage, is_unknown):
+                plan = plan_path(passable, tile, direction, candidates)
+                if plan is not None:
+                    return plan
+        return None
+
+    # --- marks ----------------------------------------------------------------------------------
+    def _read_marks(self, observation: dict, tile: tuple[int, int]) -> None:
+        """Remembers what the marks on the perceived tiles say, until they would have faded."""
+        step = self._step
+        for memory in (self._claims, self._tips, self._trail):
+            for key in [k for k, v in memory.items() if (v[1] if isinstance(v, tuple) else v) <= step]:
+                del memory[key]
+        if self.mark_kind is None or "marks" not in observation:
+            return
+        strength = observation["marks"]
+        r = strength.shape[0] // 2
+        writers = observation["mark_writers"]
+        for dx, dy in np.argwhere((strength > 0) & (writers != self.robot_id)):
+            lasts = math.inf if self._mark_decay == 0 else step + strength[dx, dy] / self._mark_decay
+            if self.mark_kind == "visited":
+                self._trail[(tile[0] + dx - r, tile[1] + dy - r)] = lasts
+                continue
+            named = (int(observation["mark_tiles"][dx, dy, 0]), int(observation["mark_tiles"][dx, dy, 1]))
+            if named[0] < 0:
+                continue
+            if self.mark_kind == "target":
+                self._claims[named] = (int(writers[dx, dy]), lasts)
+            else:
+                self._tips[named] = lasts
+
+    def _preferences(self, stage: np.ndarray, is_unknown: bool) -> list[np.ndarray]:
+        """The candidate masks to try in order: with the marks' preferences, then without."""
+        masks = []
+        if self.mark_kind == "target" and self._claims:
+            claimed = np.zeros_like(stage)
+            for named, (writer, _) in self._claims.items():
+                if named == self._goal and self.robot_id < writer:  # the tie rule: the lower id keeps it
+                    continue
+                claimed[named] = True
+            masks.append(stage & ~claimed)
+        if self.mark_kind == "visited" and is_unknown and self._trail:
+            marked = self._mask(self._trail, stage.shape)
+            near = marked.copy()  # the marked tiles and their 4 neighbours
+            near[1:, :] |= marked[:-1, :]
+            near[:-1, :] |= marked[1:, :]
+            near[:, 1:] |= marked[:, :-1]
+            near[:, :-1] |= marked[:, 1:]
+            masks.append(stage & ~near)
+        masks.append(stage)
+        return [m for m in masks if m.any()]
+
+    @staticmethod
+    def _mask(memory: dict, shape: tuple[int, int]) -> np.ndarray:
+        mask = np.zeros(shape, dtype=bool)
+        for (x, y) in memory:
+            if 0 <= x < shape[0] and 0 <= y < shape[1]:
+                mask[x, y] = True
+        return mask
 
 
 class BoustrophedonPolicy(_MapFollower):

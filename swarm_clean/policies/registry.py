@@ -1,7 +1,7 @@
 """Policy specs: the strings ``--policy`` accepts, and the policies they load.
 
 A spec is one of
-- a built-in name: ``random``, ``braitenberg``, ``grassfire``, ``boustrophedon``;
+- a built-in name: ``random``, ``braitenberg``, ``grassfire``, ``boustrophedon``, ``cep``;
 - ``module:Class`` (an importable module) or ``path/to/file.py:Class`` (any file);
 - ``ppo:RUN_DIR`` (robot i gets the run's robot i), or ``ppo:RUN_DIR@K`` (every robot gets robot K);
 - a team: ``0=ppo:runs/x,1=grassfire`` or ``0-3=grassfire,4=random``, every robot assigned once.
@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 from swarm_clean.policies.base import Policy
 from swarm_clean.policies.baselines import BoustrophedonPolicy, BraitenbergPolicy, GrassfirePolicy, RandomPolicy
+from swarm_clean.policies.cep import CEPPolicy
 
 ACTION_MODES = ("discrete", "wheels")
 OBSERVATIONS = ("local", "paper")
@@ -31,6 +32,7 @@ BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
     "braitenberg": BraitenbergPolicy,
     "grassfire": GrassfirePolicy,
     "boustrophedon": BoustrophedonPolicy,
+    "cep": CEPPolicy,
 }
 
 _ASSIGNMENT = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?=(.*)$")
