@@ -18,7 +18,9 @@ file's extension. Frames are taken at a fixed simulated rate while the robots mo
 simulated seconds per video second), not one per decision, and carry an overlay: the step, the
 percentage of the dirt cleaned and the tiles each robot cleaned.
 Dirty tiles are drawn dark over the light floor at render time (the physics model has no tile
-geoms); obstacles are the model's red boxes and every robot has its own shell colour.
+geoms); obstacles are the model's red boxes and every robot has its own shell colour. Marks on
+the floor (``make_env(marks=...)``) are tinted squares on their tiles, green (visited), blue
+(target) or orange (dirt_seen), more opaque the stronger the mark.
 
 Cameras: ``"top"`` (the whole arena, framed for 4:3) or ``"robot:K"`` (behind robot K).
 When no OpenGL backend works, ``_gl.GLBackendError`` (a ValueError) says what to install.
@@ -49,6 +51,8 @@ from swarm_clean.tilemaps import TileState
 
 DIRTY_RGBA = np.array([0.10, 0.08, 0.06, 1.0], dtype=np.float32)
 TILE_FILL = 0.94  # a dirty patch covers this fraction of its tile's side, so the grid stays visible
+MARK_FILL = 0.6  # a mark is a tinted square of this fraction of its tile's side
+MARK_RGB = {"visited": (0.15, 0.75, 0.25), "target": (0.2, 0.35, 0.95), "dirt_seen": (0.95, 0.55, 0.1)}
 TILE_THICKNESS = 0.001  # m
 MAX_SIZE = 4096  # px, per side
 VIDEO_EXTENSIONS = (".mp4", ".gif")
@@ -126,7 +130,8 @@ class FloorRenderer:
         model.vis.global_.offwidth, model.vis.global_.offheight = self.width, self.height
         model.vis.quality.offsamples = OFFSCREEN_SAMPLES
         try:
-            self._renderer = mujoco.Renderer(model, self.height, self.width, max_geom=model.ngeom + cols * rows + 64)
+            self._renderer = mujoco.Renderer(model, self.height, self.width,
+                                             max_geom=model.ngeom + 2 * cols * rows + 64)
         except Exception as error:  # EGL, OSMesa and PyOpenGL fail with many types; all mean "no context"
             raise _gl.context_error(error) from error
         finally:
@@ -141,6 +146,7 @@ class FloorRenderer:
             light.diffuse *= LIGHT_DIFFUSE_SCALE
             light.specular *= LIGHT_SPECULAR_SCALE
         self._add_dirt(scene)
+        self._add_marks(scene)
         image = self._renderer.render()
         if self._overlay is not None:
             self._overlay.draw(image, self.env.task, self.max_steps or self.env.max_steps)
@@ -153,6 +159,22 @@ class FloorRenderer:
             mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, self._tile_size, self._tile_pos[ix, iy],
                                 self._identity, DIRTY_RGBA)
             geom.specular = 0.0  # dirt is matt: no highlight under the camera's headlight
+            scene.ngeom += 1
+
+    def _add_marks(self, scene: mujoco.MjvScene) -> None:
+        marks = self.env.task.feature("marks")
+        if marks is None:
+            return
+        strength = marks.grid()["strength"]
+        rgb = MARK_RGB[marks.config.kind]
+        size = self._tile_size * np.array([MARK_FILL / TILE_FILL, MARK_FILL / TILE_FILL, 1.0])
+        lift = np.array([0.0, 0.0, TILE_THICKNESS])  # just above the dirt
+        for ix, iy in np.argwhere(strength > 0):
+            alpha = 0.25 + 0.65 * float(strength[ix, iy]) / marks.config.strength
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, size, self._tile_pos[ix, iy] + lift,
+                                self._identity, np.array([*rgb, alpha], dtype=np.float32))
+            geom.specular = 0.0
             scene.ngeom += 1
 
     def close(self) -> None:

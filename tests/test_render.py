@@ -67,6 +67,30 @@ def test_top_view_shows_dirty_tiles_dark_and_cleaned_tiles_light():
     assert tile_brightness(env, after, DIRTY_AHEAD) - tile_brightness(env, before, DIRTY_AHEAD) > 100
 
 
+def test_marks_are_drawn_as_a_tint_that_fades_with_their_strength():
+    from swarm_clean import MarkConfig
+
+    env = make_env(ArenaSpec(), 1, start_poses=START, seed=0, marks=MarkConfig(kind="visited", decay=0.25))
+    env.reset()
+
+    def centre(frame, tile):
+        row, col = pixel_of(env, env.task.layout.tile_center(*tile))
+        return frame[row - 1:row + 2, col - 1:col + 2].reshape(-1, 3).mean(axis=0)
+
+    with render.FloorRenderer(env, SIZE, overlay=False) as renderer:
+        env.step([FORWARD])  # the robot leaves (1, 1), never marked, for (2, 1) and marks (2, 1)
+        env.step([FORWARD])  # on to (3, 1): (2, 1) holds a mark of 0.75
+        frame = renderer.frame()
+        unmarked, older = centre(frame, NEVER_DIRTY), centre(frame, (2, 1))
+        for _ in range(3):
+            env.step([TURN_LEFT])  # (2, 1) fades to 0
+        faded = centre(renderer.frame(), (2, 1))
+    green = lambda rgb: rgb[1] - (rgb[0] + rgb[2]) / 2
+    assert green(older) > green(unmarked) + 20  # visited marks are green
+    assert np.abs(faded - unmarked).max() < 10  # a mark that faded to 0 is not drawn
+    assert env.task.feature("marks").grid()["strength"][2, 1] == 0
+
+
 def test_obstacles_are_red_and_the_overlay_follows_the_cleaning():
     env = make_env(ArenaSpec(), 1, start_poses=START, seed=0)
     env.reset()
