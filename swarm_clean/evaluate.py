@@ -153,7 +153,7 @@ def resolve_settings(spec: str, *, arena: ArenaSpec | None = None, n_robots: int
     settings = {"arena": arena if arena is not None else implied.get("arena", ArenaSpec()),
                 "n_robots": n_robots if n_robots is not None else implied.get("n_robots", 1),
                 "max_steps": max_steps if max_steps is not None else implied.get("max_steps", 1000)}
-    for key in ("observation", "comm"):
+    for key in ("observation", "comm", "marks"):
         if key in implied:
             settings[key] = implied[key]
     settings.update(env_kwargs)
@@ -200,7 +200,7 @@ def compare(specs: Sequence[str], **kwargs) -> dict[str, Evaluation]:
     for spec in specs:
         implied = team_defaults(spec)
         if implied:
-            for key in ("arena", "n_robots", "max_steps", "comm"):
+            for key in ("arena", "n_robots", "max_steps", "comm", "marks"):
                 if kwargs.get(key) is None and key in implied:
                     kwargs[key] = implied[key]
             break

@@ -81,7 +81,7 @@ class RobotLearner:
     def create(cls, observation_space: gymnasium.Space, action_space: gymnasium.Space,
                ppo: PPOConfig) -> "RobotLearner":
         """A fresh learner (weights drawn from torch's global generator)."""
-        policy_kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)),
+        policy_kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.critic_layers)),
                              activation_fn=torch.nn.ReLU)
         with warnings.catch_warnings():
             # n_steps only sizes SB3's own buffer, which is replaced by one per update.

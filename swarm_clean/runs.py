@@ -64,6 +64,7 @@ class PPOConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.01
     net_arch: tuple[int, ...] = (128, 128)  # hidden layers (ReLU) of the actor and of the critic
+    critic_arch: tuple[int, ...] | None = None  # the critic's own hidden layers (None: net_arch), e.g. (256, 256)
     n_epochs: int = 10
     batch_size: int = 64
     gae_lambda: float = 0.95
@@ -92,6 +93,18 @@ class PPOConfig:
                 or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in layers)):
             raise ValueError(f"ppo.net_arch must be a list of positive layer widths, e.g. [128, 128], got {layers!r}")
         object.__setattr__(self, "net_arch", tuple(layers))
+        critic = self.critic_arch
+        if critic is not None:
+            if (not isinstance(critic, (list, tuple)) or not critic
+                    or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in critic)):
+                raise ValueError(f"ppo.critic_arch must be a list of positive layer widths, e.g. [256, 256], "
+                                 f"or null for net_arch's, got {critic!r}")
+            object.__setattr__(self, "critic_arch", tuple(critic))
+
+    @property
+    def critic_layers(self) -> tuple[int, ...]:
+        """The critic's hidden layers: ``critic_arch``, else ``net_arch``."""
+        return self.net_arch if self.critic_arch is None else self.critic_arch
 
 
 @dataclass(frozen=True)
@@ -140,7 +153,8 @@ class TrainConfig:
     ``steps`` is the episode length (env steps, one primitive per robot each); ``episodes`` the
     run's total. ``update``: 'episode' (each learner updates once at the episode's end on all its
     transitions), 'step' (after every action) or 'every:N' (every N steps, and at the episode's
-    end on what is left). ``comm``: None or a mapping for ``swarm_clean.comm.CommConfig``.
+    end on what is left). ``comm``: None or a mapping for ``swarm_clean.comm.CommConfig``;
+    ``marks``: None or a mapping for ``swarm_clean.marks.MarkConfig`` (marks on the floor).
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
     """
 
@@ -154,6 +168,7 @@ class TrainConfig:
     observation: str = "local"
     reward: RewardConfig = field(default_factory=RewardConfig)
     comm: dict | None = None
+    marks: dict | None = None
     epsilon: EpsilonSchedule | None = field(default_factory=EpsilonSchedule)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
@@ -182,6 +197,8 @@ class TrainConfig:
             raise ValueError(f"robots={self.robots} is more than the {n_free} free tiles of the arena")
         if self.comm is not None:
             self.comm_config()  # validates the mapping
+        if self.marks is not None:
+            self.marks_config()
 
     @property
     def update_interval(self) -> int | None:
@@ -202,6 +219,16 @@ class TrainConfig:
             raise ValueError(f"comm must be a mapping of CommConfig keys (or null), got {self.comm!r}")
         return CommConfig.from_dict(self.comm)
 
+    def marks_config(self):
+        """The ``swarm_clean.marks.MarkConfig`` of ``marks``, or None when the floor has no marks."""
+        if self.marks is None:
+            return None
+        from swarm_clean.marks import MarkConfig
+
+        if not isinstance(self.marks, Mapping):
+            raise ValueError(f"marks must be a mapping of MarkConfig keys (or null), got {self.marks!r}")
+        return MarkConfig.from_dict(self.marks)
+
     def episode_seed(self, episode: int) -> int:
         """The env seed of ``episode`` (1-based): fixed by the run's seed, so a resumed run replays it."""
         return int(np.random.SeedSequence([self.seed, episode]).generate_state(1)[0])
@@ -211,7 +238,8 @@ class TrainConfig:
         from swarm_clean.environment import make_env
 
         kwargs = dict(arena=self.arena, n_robots=self.robots, observation=self.observation,
-                      reward=self.reward, comm=self.comm_config(), max_steps=self.steps, seed=seed)
+                      reward=self.reward, comm=self.comm_config(), marks=self.marks_config(),
+                      max_steps=self.steps, seed=seed)
         kwargs.update(overrides)
         return make_env(**kwargs)
 
@@ -276,8 +304,10 @@ class TrainConfig:
             "arena": self.arena.to_dict(), "steps": self.steps, "episodes": self.episodes,
             "update": self.update, "observation": self.observation,
             "reward": dataclasses.asdict(self.reward), "comm": None if self.comm is None else dict(self.comm),
+            "marks": None if self.marks is None else dict(self.marks),
             "epsilon": None if self.epsilon is None else dataclasses.asdict(self.epsilon),
-            "ppo": {**dataclasses.asdict(self.ppo), "net_arch": list(self.ppo.net_arch)},
+            "ppo": {**dataclasses.asdict(self.ppo), "net_arch": list(self.ppo.net_arch),
+                    "critic_arch": None if self.ppo.critic_arch is None else list(self.ppo.critic_arch)},
             "seed": self.seed, "checkpoint_every": self.checkpoint_every,
         }
 

@@ -66,6 +66,9 @@ def test_unknown_keys_are_named(tmp_path, text, named):
     ({"arena": {"rows": 0}}, "rows"),
     ({"reward": {"step": "a lot"}}, "step"),
     ({"comm": {"mode": "telepathy"}}, "mode"),
+    ({"marks": {"kind": "scent"}}, "MarkConfig.kind"),
+    ({"marks": {"kind": "visited", "fade": 1}}, "fade"),
+    ({"ppo": {"critic_arch": [256, 0]}}, "critic_arch"),
     ({"robots": 30, "arena": {"rows": 5, "cols": 5}}, "robots"),
 ])
 def test_bad_values_are_named(values, named):
@@ -198,3 +201,21 @@ def test_plots_are_written(tmp_path):
     paths = plot_run(run, 2)
     assert sorted(p.name for p in paths) == ["cumulative_steps.png", "tiles_cleaned.png", "total_reward.png"]
     assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_marks_and_a_larger_critic_round_trip_and_reach_the_env_and_the_learner(tmp_path):
+    from swarm_clean.ippo import RobotLearner
+    from swarm_clean.adapters import flat_observation_space, robot_action_space
+
+    config = TrainConfig(name="marks", robots=2, arena=ArenaSpec(rows=5, cols=5), steps=20, episodes=2,
+                         marks={"kind": "target", "decay": 0.05},
+                         ppo=PPOConfig(net_arch=(128, 128), critic_arch=(256, 256)))
+    path = tmp_path / "c.yaml"
+    path.write_text(config.to_yaml())
+    assert TrainConfig.from_yaml(path) == config
+    env = config.make_env(seed=0)
+    assert env.task.feature("marks").config.kind == "target"
+    learner = RobotLearner.create(flat_observation_space(env), robot_action_space(env), config.ppo)
+    extractor = learner.model.policy.mlp_extractor
+    assert [m.out_features for m in extractor.policy_net if hasattr(m, "out_features")] == [128, 128]
+    assert [m.out_features for m in extractor.value_net if hasattr(m, "out_features")] == [256, 256]

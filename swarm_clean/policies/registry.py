@@ -162,7 +162,7 @@ def team_requirements(policies: list[Any]) -> tuple[str, str | None]:
 
 
 def team_defaults(spec: str) -> dict[str, Any]:
-    """make_env settings a spec implies (a PPO run's arena, robots, steps, observation, radio), else {}.
+    """make_env settings a spec implies (a PPO run's arena, robots, steps, observation, radio, marks), else {}.
 
     For a team, the first ``ppo:`` part in robot order decides.
     """
@@ -177,7 +177,8 @@ def team_defaults(spec: str) -> dict[str, Any]:
             except ValueError as error:
                 raise ValueError(f"policy {parts[robot]!r}: {error}") from None
             return {"arena": config.arena, "n_robots": config.robots, "max_steps": config.steps,
-                    "observation": config.observation, "comm": config.comm_config()}
+                    "observation": config.observation, "comm": config.comm_config(),
+                    "marks": config.marks_config()}
     return {}
 
 
