@@ -9,7 +9,7 @@ from swarm_clean.arena import ArenaSpec, arena_changes
 from swarm_clean.evaluate import compare, format_table, plot_progress, write_csv, write_json
 from swarm_clean.policies.registry import team_defaults
 
-POLICY_HELP = ("a built-in (random, braitenberg, grassfire, boustrophedon), module:Class, path/to/file.py:Class, "
+POLICY_HELP = ("a built-in (random, braitenberg, grassfire, boustrophedon, cep), module:Class, path/to/file.py:Class, "
                "ppo:RUN_DIR, or a team 0=ppo:runs/x,1=grassfire")
 
 
