@@ -343,3 +343,13 @@ def test_grassfire_without_marks_in_the_env_ignores_mark_entries():
     observation = _observation(shape, (5, 0), 180, {TileState.DIRTY: [(3, 0), (8, 0)]})
     policy.act(_with_marks(observation, [((0, 0), 0, (3, 0))]))
     assert policy.target() == (3, 0)
+
+
+def test_grassfire_takes_no_long_detour_to_avoid_visited_marks():
+    # the only unknown tile away from robot 1's mark is 6 tiles farther than the nearest: go to the nearest
+    shape = (12, 1)
+    policy = GrassfirePolicy(detour=2)
+    policy.reset(0, _marks_spec(shape, "visited"))
+    observation = _observation(shape, (3, 0), 180, {TileState.UNKNOWN: [(1, 0), (11, 0)]})
+    policy.act(_with_marks(observation, [((-1, 0), 1, None)]))  # robot 1 marked (2, 0), next to (1, 0)
+    assert policy.target() == (1, 0)

@@ -128,14 +128,16 @@ class GrassfirePolicy(_MapFollower):
       is already heading for a tile that robot j's mark names, the lower id keeps it (i keeps it
       if i < j, else it yields). When every candidate is claimed, the claims are ignored.
     - "visited": among unknown tiles it prefers those with no other robot's mark on or next to
-      them (that robot has likely cleaned around it); known-dirty tiles are chosen as without marks.
+      them (that robot has likely cleaned around it), if such a tile is at most ``detour`` tiles
+      (Manhattan) farther than the nearest unknown tile; known-dirty tiles are chosen as without marks.
     - "dirt_seen": a tile another robot's mark names as dirty counts as believed dirty while its
       own map shows it unknown.
     """
 
-    def __init__(self, blocked_steps: int = 3, use_marks: bool = True):
+    def __init__(self, blocked_steps: int = 3, use_marks: bool = True, detour: int = 2):
         super().__init__(blocked_steps)
         self.use_marks = use_marks
+        self.detour = detour
 
     def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
         """Forgets the previous episode, its goal and the marks it read."""
@@ -170,10 +172,15 @@ class GrassfirePolicy(_MapFollower):
         for stage, is_unknown in ((dirty, False), (unknown, True)):
             if not stage.any():
                 continue
-            for candidates in self._preferences(stage, is_unknown):
+            for candidates in self._preferences(stage):
                 plan = plan_path(passable, tile, direction, candidates)
-                if plan is not None:
-                    return plan
+                if plan is None:
+                    continue
+                if self.mark_kind == "visited" and is_unknown and self._trail:
+                    away = plan_path(passable, tile, direction, candidates & ~self._near_trail(stage.shape))
+                    if away is not None and _manhattan(tile, away[1]) <= _manhattan(tile, plan[1]) + self.detour:
+                        return away
+                return plan
         return None
 
     # --- marks ----------------------------------------------------------------------------------
@@ -201,8 +208,8 @@ class GrassfirePolicy(_MapFollower):
             else:
                 self._tips[named] = lasts
 
-    def _preferences(self, stage: np.ndarray, is_unknown: bool) -> list[np.ndarray]:
-        """The candidate masks to try in order: with the marks' preferences, then without."""
+    def _preferences(self, stage: np.ndarray) -> list[np.ndarray]:
+        """The candidate masks to try in order: without the tiles others claimed ("target"), then all."""
         masks = []
         if self.mark_kind == "target" and self._claims:
             claimed = np.zeros_like(stage)
@@ -211,16 +218,18 @@ class GrassfirePolicy(_MapFollower):
                     continue
                 claimed[named] = True
             masks.append(stage & ~claimed)
-        if self.mark_kind == "visited" and is_unknown and self._trail:
-            marked = self._mask(self._trail, stage.shape)
-            near = marked.copy()  # the marked tiles and their 4 neighbours
-            near[1:, :] |= marked[:-1, :]
-            near[:-1, :] |= marked[1:, :]
-            near[:, 1:] |= marked[:, :-1]
-            near[:, :-1] |= marked[:, 1:]
-            masks.append(stage & ~near)
         masks.append(stage)
         return [m for m in masks if m.any()]
+
+    def _near_trail(self, shape: tuple[int, int]) -> np.ndarray:
+        """Bool [ix, iy]: tiles holding another robot's "visited" mark it read, and their 4 neighbours."""
+        marked = self._mask(self._trail, shape)
+        near = marked.copy()
+        near[1:, :] |= marked[:-1, :]
+        near[:-1, :] |= marked[1:, :]
+        near[:, 1:] |= marked[:, :-1]
+        near[:, :-1] |= marked[:, 1:]
+        return near
 
     @staticmethod
     def _mask(memory: dict, shape: tuple[int, int]) -> np.ndarray:
@@ -229,6 +238,10 @@ class GrassfirePolicy(_MapFollower):
             if 0 <= x < shape[0] and 0 <= y < shape[1]:
                 mask[x, y] = True
         return mask
+
+
+def _manhattan(a: tuple[int, int], b: tuple[int, int]) -> int:
+    return abs(a[0] - b[0]) + abs(a[1] - b[1])
 
 
 class BoustrophedonPolicy(_MapFollower):

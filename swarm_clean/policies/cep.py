@@ -50,8 +50,8 @@ class CEPPolicy(GrassfirePolicy):
 
     def __init__(self, n_b_range: tuple[int, int] = (2, 20), epsilon: float = 0.1, alpha: float = 0.1,
                  gamma: float = 0.9, r_plus: float = 1.0, r_minus: float = -0.5, q0: float = 1.0,
-                 blocked_steps: int = 3, use_marks: bool = True):
-        super().__init__(blocked_steps, use_marks)
+                 blocked_steps: int = 3, use_marks: bool = True, detour: int = 2):
+        super().__init__(blocked_steps, use_marks, detour)
         low, high = n_b_range
         for name, value in (("n_b_range[0]", low), ("n_b_range[1]", high)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
