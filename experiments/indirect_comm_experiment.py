@@ -27,13 +27,14 @@ Writes into ``--out`` (default experiments/results/indirect): one JSON per condi
 ``summary.md`` (the tables, and every cell against its no-communication baseline with whether
 the difference is beyond the seed-to-seed spread) and the figures ``fig_team_size.png``, ``fig_n2_tile.png``, ``fig_marks.png``.
 
-    python experiments/indirect_comm_experiment.py [--tiers 1,2] [--seeds 10] [--report-only]
+    python experiments/indirect_comm_experiment.py [--tiers 1,2] [--only REGEX] [--seeds 10] [--report-only]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -296,6 +297,8 @@ def main() -> None:
     parser.add_argument("--decay", type=float, default=0.01, help="marks: strength lost per step (strength 1)")
     parser.add_argument("--max-steps", type=int, default=4000)
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--only", default=None, metavar="REGEX",
+                        help="of the chosen tiers, run only the cells whose label matches, e.g. 'grassfire N=(5|10) tile'")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables and figures")
     args = parser.parse_args()
     if args.seeds < 1:
@@ -304,6 +307,10 @@ def main() -> None:
         tiers = {int(t) for t in args.tiers.split(",")}
     except ValueError:
         raise SystemExit(f"--tiers must be a comma-separated list of 1, 2, 3, got {args.tiers!r}") from None
+    try:
+        only = None if args.only is None else re.compile(args.only)
+    except re.error as error:
+        raise SystemExit(f"--only={args.only!r} is not a regular expression: {error}") from None
     arena = sc.ArenaSpec(rows=20, cols=20, dirt="all", obstacles="none")
     settings = {"grid": "20x20", "range": args.range, "decay": args.decay, "seeds": args.seeds,
                 "max_steps": args.max_steps, "arena": arena.to_dict()}
@@ -318,7 +325,7 @@ def main() -> None:
             if cached.get("settings") == settings:
                 results.append(cached["result"])
                 continue
-        if args.report_only or condition.tier not in tiers:
+        if args.report_only or condition.tier not in tiers or (only is not None and not only.search(condition.label)):
             continue
         start = time.process_time()
         result = run_condition(condition, arena, seeds, args.max_steps, args.range, args.decay)
