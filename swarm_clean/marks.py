@@ -126,7 +126,7 @@ class Marks(Feature):
         self.reset()
 
     def after_motion(self, task, physics) -> None:
-        """Decays every mark, then each robot deposits on its tile and reads its footprint."""
+        """Decays every mark, lets each robot read its footprint, then each deposits on its tile."""
         targets = None
         if self.config.kind == "target":
             targets = self._targets(task.tile_list, physics.robot_poses()[:, 2])
@@ -196,7 +196,7 @@ class Marks(Feature):
         self._intent[robot] = tile
 
     def step(self, tiles: list[tuple[int, int]], targets: list | None = None) -> None:
-        """One step on the floor: decay, deposit on ``tiles`` (one per robot), count the reads.
+        """One step on the floor: decay, the robots on ``tiles`` (one per robot) read, then they deposit.
 
         ``targets``: the tile each robot's mark names (kinds with a payload; None entries deposit nothing).
         """
