@@ -45,6 +45,7 @@ import swarm_clean as sc
 from swarm_clean.comm import CommConfig
 from swarm_clean.evaluate import run_episode, steps_to
 from swarm_clean.marks import KINDS, MarkConfig
+from swarm_clean.policies import load_team
 
 MILESTONES = (0.5, 0.9, 1.0)
 RESULTS = Path(__file__).resolve().parent / "results" / "indirect"
@@ -123,7 +124,7 @@ def run_condition(condition: Condition, arena: sc.ArenaSpec, seeds: list[int], m
         env = sc.make_env(arena, condition.n_robots, max_steps=max_steps, seed=seed,
                           perception=condition.perception, **condition.env_kwargs(comm_range, decay))
         start = time.process_time()
-        result = run_episode(env, condition.planner, seed=seed)
+        result = run_episode(env, load_team(condition.planner, condition.n_robots), seed=seed)
         episodes.append({
             "seed": seed,
             "steps_to": {f"{m:.0%}": steps_to(result.cleaned_fraction, m, max_steps) for m in MILESTONES},

@@ -15,8 +15,9 @@ Range is in tiles: the Euclidean distance between the two robots' tile centres d
 tile size, as in the paper (robots at tiles (a, b) and (p, q) hear each other when
 sqrt((a-p)^2 + (b-q)^2) <= r).
 
-The merge rule. A private map holds TileState values, ordered UNKNOWN < DIRTY < CLEAN < OBSTACLE,
-and the receiver keeps, tile by tile, the larger of its own and the received value. So unknown
+The merge rule. A private map holds TileState values, ordered UNKNOWN < FREE < DIRTY < CLEAN <
+OBSTACLE (``tilemaps.MERGE_ORDER``; FREE is floor a LiDAR saw, its dirt unknown), and the
+receiver keeps, tile by tile, the larger of its own and the received value. So unknown
 tiles are filled in, obstacles are a union, and a tile that anyone saw clean is clean even if the
 receiver's own (older or newer) look said DIRTY: dirt never comes back, so a DIRTY entry can only
 be out of date. This is the paper's ``R_i(g) = min(R_i(g), R_j(g))`` on the reward map, where a
@@ -33,7 +34,6 @@ step it was observed. An entry older than ``max_age`` slots (``slot - learned_at
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -43,6 +43,7 @@ import numpy as np
 from swarm_clean.arena import ArenaLayout
 from swarm_clean.features import Feature
 from swarm_clean.tilemaps import merge_maps
+from swarm_clean.configs import from_mapping, to_dict
 
 MODES = ("ideal", "random_error", "rt_aloha")
 
@@ -98,20 +99,16 @@ class CommConfig:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "CommConfig":
         """Builds a config from a mapping (e.g. YAML); an unknown key is a ValueError naming it."""
-        if not isinstance(values, Mapping):
-            raise ValueError(f"comm config must be a mapping of CommConfig fields, got {type(values).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown comm key(s) {unknown}; valid keys are {sorted(known)}")
-        values = dict(values)
-        if isinstance(values.get("range"), str) and values["range"].lower() in ("inf", "infinity"):
-            values["range"] = math.inf
-        return cls(**values)
+        return from_mapping(cls, values, "comm", range=_range)
 
     def to_dict(self) -> dict[str, Any]:
         """The config as plain data (YAML/JSON friendly)."""
-        return dataclasses.asdict(self)
+        return to_dict(self)
+
+
+def _range(value):
+    """math.inf for the text 'inf' / 'infinity' (YAML and CLI spellings), else ``value``."""
+    return math.inf if isinstance(value, str) and value.lower() in ("inf", "infinity") else value
 
 
 class RadioChannel(Feature):

@@ -101,7 +101,7 @@ class Marks(Feature):
     """
 
     name = "marks"
-    stream = 2  # marks draw no random numbers; the number keeps the feature streams distinct
+    stream = 4  # marks draw no random numbers; the number keeps the feature streams distinct (battery 2, lidar 3)
 
     def __init__(self, config: MarkConfig, n_robots: int, shape: tuple[int, int], perception: str = "cross",
                  patch_radius: int = 2):

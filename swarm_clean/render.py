@@ -11,7 +11,7 @@ Rendering never runs inside a training loop; training and evaluation call these 
     with render.FloorRenderer(env, (640, 480)) as renderer:
         image = renderer.frame()                         # (480, 640, 3) uint8, any time
 
-``team`` is one ``swarm_clean.policies.Policy`` per robot, or a ``--policy`` spec string; with the
+``team`` is one ``swarm_clean.policies.Policy`` per robot (``load_team`` reads a spec); with the
 same ``seed`` as ``make_env`` the video is exactly evaluation episode ``s`` (``evaluate``).
 Videos are MP4 (H.264, via imageio-ffmpeg) or GIF (kept in memory: short clips), chosen by the
 file's extension. Frames are taken at a fixed simulated rate while the robots move (``speed``
@@ -44,8 +44,9 @@ from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
 from swarm_clean import _gl
-from swarm_clean.arena import robot_color
-from swarm_clean.evaluate import EpisodeResult, run_episode
+from swarm_clean.arena import PHYSICS_TIMESTEP, robot_color
+from swarm_clean.configs import parse_pair
+from swarm_clean.evaluate import EpisodeResult, run_episode, team_list
 from swarm_clean.policies.base import Policy
 from swarm_clean.tilemaps import TileState
 
@@ -55,6 +56,7 @@ MARK_FILL = 0.6  # a mark is a tinted square of this fraction of its tile's side
 MARK_RGB = {"visited": (0.15, 0.75, 0.25), "target": (0.2, 0.35, 0.95), "dirt_seen": (0.95, 0.55, 0.1)}
 TILE_THICKNESS = 0.001  # m
 MAX_SIZE = 4096  # px, per side
+MAX_FRAMES = 30 * 3600  # an hour of video at 30 fps: more is a mistake (a tiny --speed), not a film
 VIDEO_EXTENSIONS = (".mp4", ".gif")
 # No multisampling: it halves the frame rate of Mesa's software renderer, and tiles are axis-aligned.
 OFFSCREEN_SAMPLES = 0
@@ -91,10 +93,8 @@ def parse_camera(camera: str, n_robots: int) -> str:
 
 def parse_size(value) -> tuple[int, int]:
     """(width, height) from 'WxH' or a pair; both must be even (H.264) and at most MAX_SIZE."""
-    try:
-        width, height = (int(v) for v in (value.lower().split("x") if isinstance(value, str) else value))
-    except (TypeError, ValueError):
-        raise ValueError(f"--size={value!r}: write the frame size as WIDTHxHEIGHT, e.g. 640x480") from None
+    text = "x".join(map(str, value)) if isinstance(value, (tuple, list)) else value
+    width, height = parse_pair(text, "--size", ("WIDTH", "HEIGHT"), "640x480")
     if not (2 <= width <= MAX_SIZE and 2 <= height <= MAX_SIZE) or width % 2 or height % 2:
         raise ValueError(f"--size={value!r}: width and height must be even numbers of pixels "
                          f"between 2 and {MAX_SIZE}, e.g. 640x480")
@@ -273,18 +273,21 @@ class _FrameGrabber:
         self.steps_before = steps_before
 
     def write(self, image: np.ndarray) -> None:
-        """Appends one frame to the video."""
+        """Appends one frame to the video; a ValueError past MAX_FRAMES."""
+        if self.frames >= MAX_FRAMES:
+            raise ValueError(f"the video would pass {MAX_FRAMES} frames; raise --speed or lower --max-steps "
+                             "or --episodes")
         self.video.append_data(image)
         self.frames += 1
 
 
-def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None = None, episodes: int = 1,
+def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = None, episodes: int = 1,
            seed: int | None = None, camera: str = "top", size=(640, 480), fps: int = 30, speed: float = 4.0,
            progress: bool = True) -> Recording:
     """Plays ``episodes`` episodes (``evaluate.run_episode``, no learning) and writes them to one MP4 or GIF.
 
     Args:
-      policies: one Policy per robot, or a ``--policy`` spec string.
+      policies: one Policy per robot (``load_team(spec, n_robots)`` for a ``--policy`` spec).
       max_steps: steps per episode at most (default and upper bound: ``env.max_steps``); an
         episode also ends when no dirt is left.
       seed: episode k gives its policies seed ``seed + k`` (as ``evaluate`` does); a fresh
@@ -297,6 +300,7 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
     Returns:
       A Recording: the path, the number of frames and each episode's EpisodeResult.
     """
+    policies = team_list(policies)
     path = Path(path)
     if path.suffix.lower() not in VIDEO_EXTENSIONS:
         raise ValueError(f"video path {str(path)!r}: the file name must end in .mp4 or .gif")
@@ -307,8 +311,11 @@ def record(env, policies: Sequence[Policy] | str, path, *, max_steps: int | None
         raise ValueError(f"--episodes={episodes!r} must be a positive integer")
     if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or not 1 <= fps <= 120:
         raise ValueError(f"--fps={fps!r} must be an integer from 1 to 120")
-    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
+    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0 < speed < math.inf:
         raise ValueError(f"--speed={speed!r} must be a positive number of simulated seconds per video second")
+    if speed / fps < PHYSICS_TIMESTEP / 10:
+        raise ValueError(f"--speed={speed!r} at {fps} fps takes over ten frames per physics step "
+                         f"({PHYSICS_TIMESTEP} s); use --speed {PHYSICS_TIMESTEP * fps:g} or more")
     interval = speed / fps
     max_steps = min(int(max_steps), env.max_steps)
     tick_steps = _tick_steps(interval, env.physics.timestep(), env.task.motion.control_period)

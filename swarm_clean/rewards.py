@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
+
+from swarm_clean.configs import check_number, from_mapping, to_dict
 
 
 
@@ -20,7 +22,15 @@ class RewardConfig:
     ``collision`` is paid when a move is blocked by an obstacle or another robot (a real contact),
     ``out_of_bounds`` when it is blocked by the outer wall. ``stuck`` is paid every step from the
     ``stuck_steps``-th consecutive step on the same tile. ``proximity`` (0 = off) is paid in a
-    step where any IR reading rose above ``proximity_threshold`` raw units.
+    step where any IR reading rose above ``proximity_threshold`` raw units. ``finish`` (0 = off,
+    as in the reference) is paid to every robot in the step the last dirty tile is cleaned.
+
+    The last five are the robot vacuum's terms (the seed's chapter 5.3), scored by the battery
+    feature (``swarm_clean.battery``) and 0 unless set (``vacuum()`` sets them): ``return_bonus``
+    x the clean fraction once a robot is back on its base with the work done or its battery low;
+    ``base_nudge`` x the tiles it came closer to its base (``base_nudge_low_battery`` when the
+    battery is critical) while it should head home; ``linger`` every step it should be home and
+    is not; ``depletion`` when its battery runs out.
     """
 
     step: float = -0.1
@@ -33,12 +43,16 @@ class RewardConfig:
     shared_tile: float = -1.0
     proximity: float = 0.0
     proximity_threshold: float = 1500.0
+    finish: float = 0.0
+    return_bonus: float = 0.0
+    base_nudge: float = 0.0
+    base_nudge_low_battery: float = 0.0
+    linger: float = 0.0
+    depletion: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"RewardConfig.{f.name} must be a number, got {value!r}")
+            check_number("RewardConfig", f.name, getattr(self, f.name), integer=f.name == "stuck_steps")
         if self.stuck_steps < 1:
             raise ValueError(f"RewardConfig.stuck_steps must be >= 1, got {self.stuck_steps}")
         if not 0 < self.proximity_threshold <= 4095:
@@ -46,13 +60,21 @@ class RewardConfig:
                              f"got {self.proximity_threshold}")
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "RewardConfig":
-        """Builds a config from a mapping; an unknown key is a ValueError naming it."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown reward key(s) {unknown}; valid keys are {sorted(known)}")
+    def vacuum(cls, **changes) -> "RewardConfig":
+        """The seed's vacuum terms (+10 x clean fraction on return, +1 (+2 when critical) per tile
+        nearer the base, -0.25 per step lingering, -10 on depletion) on the reference's table."""
+        values = dict(return_bonus=10.0, base_nudge=1.0, base_nudge_low_battery=2.0, linger=-0.25, depletion=-10.0)
+        values.update(changes)
         return cls(**values)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "RewardConfig":
+        """Builds a config from a mapping; an unknown key is a ValueError naming it."""
+        return from_mapping(cls, values, "reward")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The config as plain data (YAML/JSON friendly)."""
+        return to_dict(self)
 
 
 @dataclass
@@ -67,6 +89,7 @@ class StepEvents:
     same_tile_steps: list[int]  # consecutive steps that ended on the same tile, this one included
     shared_tile: list[bool]  # ended the step on a tile another robot is on
     near: list[bool]  # an IR reading rose above the proximity threshold
+    finished: bool = False  # the last dirty tile was cleaned in this step (a team event)
 
     @classmethod
     def empty(cls, n_robots: int) -> "StepEvents":
@@ -91,6 +114,7 @@ TERMS: dict[str, Callable[[RewardConfig, StepEvents], list[float]]] = {
     "stuck": lambda c, e: _paid([s >= c.stuck_steps for s in e.same_tile_steps], c.stuck),
     "shared_tile": lambda c, e: _paid(e.shared_tile, c.shared_tile),
     "proximity": lambda c, e: _paid(e.near, c.proximity),
+    "finish": lambda c, e: [c.finish if e.finished else 0.0] * len(e.wall),
 }
 COMPONENTS = tuple(TERMS)
 

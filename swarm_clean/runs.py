@@ -1,4 +1,6 @@
-"""Training runs: the config a run is made from, and the folder it writes.
+"""Training runs: the folder a run writes, its metrics, checkpoints, summary and plots.
+
+The config a run is made from is ``swarm_clean.config.TrainConfig``.
 
 A run folder holds::
 
@@ -13,307 +15,28 @@ A run folder holds::
 
 from __future__ import annotations
 
+import contextlib
 import csv
-import dataclasses
+import fcntl
 import json
 import os
 import shutil
-from dataclasses import dataclass, field
+import warnings
+import zipfile
 from pathlib import Path
-from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.rewards import COMPONENTS, RewardConfig
-from swarm_clean.task import OBSERVATIONS
+from swarm_clean.config import TrainConfig
+from swarm_clean.rewards import COMPONENTS
 
 METRIC_COLUMNS = ("episode", "robot", "total_reward", "tiles_cleaned", "steps", "collisions",
                   "wall_time") + COMPONENTS
-UPDATE_HELP = "'episode', 'step' or 'every:N' (N env steps, N >= 1)"
+_INTEGER_COLUMNS = ("episode", "robot", "steps", "tiles_cleaned", "collisions")
 CHECKPOINTS_KEPT = 2
-
-
-def _check_number(owner: str, name: str, value, *, minimum=None, maximum=None, integer=False,
-                  exclusive_minimum=False) -> None:
-    kinds = (int, np.integer) if integer else (int, float, np.integer, np.floating)
-    if isinstance(value, bool) or not isinstance(value, kinds):
-        raise ValueError(f"{owner}.{name} must be {'an integer' if integer else 'a number'}, got {value!r}")
-    if minimum is not None and (value <= minimum if exclusive_minimum else value < minimum):
-        raise ValueError(f"{owner}.{name} must be {'>' if exclusive_minimum else '>='} {minimum}, got {value!r}")
-    if maximum is not None and value > maximum:
-        raise ValueError(f"{owner}.{name} must be <= {maximum}, got {value!r}")
-
-
-def _reject_unknown(owner: str, cls, values: Mapping) -> None:
-    if not isinstance(values, Mapping):
-        raise ValueError(f"{owner} must be a mapping of keys to values, got {values!r}")
-    known = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(values) - set(known))
-    if unknown:
-        raise ValueError(f"unknown {owner} key(s) {unknown}; valid keys are {known}")
-
-
-@dataclass(frozen=True)
-class PPOConfig:
-    """One robot's PPO hyper-parameters: the reference's (Table I), SB3's defaults for the rest."""
-
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    clip_range: float = 0.2
-    ent_coef: float = 0.01
-    net_arch: tuple[int, ...] = (128, 128)  # hidden layers (ReLU) of the actor and of the critic
-    critic_arch: tuple[int, ...] | None = None  # the critic's own hidden layers (None: net_arch), e.g. (256, 256)
-    n_epochs: int = 10
-    batch_size: int = 64
-    gae_lambda: float = 0.95
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    normalize_advantage: bool = True
-    target_kl: float | None = None
-
-    def __post_init__(self):
-        owner = "ppo"
-        _check_number(owner, "learning_rate", self.learning_rate, minimum=0, exclusive_minimum=True)
-        _check_number(owner, "gamma", self.gamma, minimum=0, maximum=1)
-        _check_number(owner, "clip_range", self.clip_range, minimum=0, exclusive_minimum=True)
-        _check_number(owner, "ent_coef", self.ent_coef, minimum=0)
-        _check_number(owner, "n_epochs", self.n_epochs, minimum=1, integer=True)
-        _check_number(owner, "batch_size", self.batch_size, minimum=2, integer=True)
-        _check_number(owner, "gae_lambda", self.gae_lambda, minimum=0, maximum=1)
-        _check_number(owner, "vf_coef", self.vf_coef, minimum=0)
-        _check_number(owner, "max_grad_norm", self.max_grad_norm, minimum=0, exclusive_minimum=True)
-        if not isinstance(self.normalize_advantage, bool):
-            raise ValueError(f"ppo.normalize_advantage must be true or false, got {self.normalize_advantage!r}")
-        if self.target_kl is not None:
-            _check_number(owner, "target_kl", self.target_kl, minimum=0, exclusive_minimum=True)
-        layers = self.net_arch
-        if (not isinstance(layers, (list, tuple)) or not layers
-                or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in layers)):
-            raise ValueError(f"ppo.net_arch must be a list of positive layer widths, e.g. [128, 128], got {layers!r}")
-        object.__setattr__(self, "net_arch", tuple(layers))
-        critic = self.critic_arch
-        if critic is not None:
-            if (not isinstance(critic, (list, tuple)) or not critic
-                    or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in critic)):
-                raise ValueError(f"ppo.critic_arch must be a list of positive layer widths, e.g. [256, 256], "
-                                 f"or null for net_arch's, got {critic!r}")
-            object.__setattr__(self, "critic_arch", tuple(critic))
-
-    @property
-    def critic_layers(self) -> tuple[int, ...]:
-        """The critic's hidden layers: ``critic_arch``, else ``net_arch``."""
-        return self.net_arch if self.critic_arch is None else self.critic_arch
-
-
-@dataclass(frozen=True)
-class EpsilonSchedule:
-    """The reference's extra epsilon-greedy exploration: epsilon = max(end, start * decay**episode).
-
-    Applied as a mixture inside each robot's policy, (1 - epsilon) * pi + epsilon * uniform, both
-    when acting and in PPO's probability ratio, so the update stays on-policy (see swarm_clean.ippo).
-    """
-
-    start: float = 0.9
-    end: float = 0.05
-    decay: float = 0.995
-
-    def __post_init__(self):
-        for name in ("start", "end", "decay"):
-            _check_number("epsilon", name, getattr(self, name), minimum=0, maximum=1)
-        if self.end > self.start:
-            raise ValueError(f"epsilon.end={self.end} must not exceed epsilon.start={self.start}")
-
-    def value(self, episode: int) -> float:
-        """Epsilon during ``episode`` (1-based)."""
-        return max(self.end, self.start * self.decay ** (episode - 1))
-
-
-def parse_update(value) -> str:
-    """Normalises an update schedule ('episode', 'step', 'every:N' or {'every': N}) to its string form."""
-    if isinstance(value, Mapping) and set(value) == {"every"}:
-        value = f"every:{value['every']}"
-    if value in ("episode", "step"):
-        return value
-    if isinstance(value, str) and value.startswith("every:"):
-        try:
-            interval = int(value.split(":", 1)[1])
-        except ValueError:
-            interval = 0
-        if interval >= 1:
-            return f"every:{interval}"
-    raise ValueError(f"update={value!r} is not a schedule; use {UPDATE_HELP}")
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Everything a training run is made from. The defaults are the reference's run 1.
-
-    ``steps`` is the episode length (env steps, one primitive per robot each); ``episodes`` the
-    run's total. ``update``: 'episode' (each learner updates once at the episode's end on all its
-    transitions), 'step' (after every action) or 'every:N' (every N steps, and at the episode's
-    end on what is left). ``comm``: None or a mapping for ``swarm_clean.comm.CommConfig``;
-    ``marks``: None or a mapping for ``swarm_clean.marks.MarkConfig`` (marks on the floor).
-    ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
-    """
-
-    name: str = "reference_run1"
-    description: str = ""
-    robots: int = 1
-    arena: ArenaSpec = field(default_factory=ArenaSpec)
-    steps: int = 1000
-    episodes: int = 300
-    update: str = "episode"
-    observation: str = "local"
-    reward: RewardConfig = field(default_factory=RewardConfig)
-    comm: dict | None = None
-    marks: dict | None = None
-    epsilon: EpsilonSchedule | None = field(default_factory=EpsilonSchedule)
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    seed: int = 0
-    checkpoint_every: int = 10
-
-    def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name or "/" in self.name:
-            raise ValueError(f"name must be a non-empty string without '/', got {self.name!r}")
-        if not isinstance(self.description, str):
-            raise ValueError(f"description must be a string, got {self.description!r}")
-        _check_number("config", "robots", self.robots, minimum=1, integer=True)
-        _check_number("config", "steps", self.steps, minimum=1, integer=True)
-        _check_number("config", "episodes", self.episodes, minimum=1, integer=True)
-        _check_number("config", "seed", self.seed, minimum=0, integer=True)
-        _check_number("config", "checkpoint_every", self.checkpoint_every, minimum=1, integer=True)
-        object.__setattr__(self, "update", parse_update(self.update))
-        if self.observation not in OBSERVATIONS:
-            raise ValueError(f"observation={self.observation!r} is not one of {list(OBSERVATIONS)}")
-        for name, cls in (("arena", ArenaSpec), ("reward", RewardConfig), ("ppo", PPOConfig)):
-            if not isinstance(getattr(self, name), cls):
-                raise ValueError(f"{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
-        if self.epsilon is not None and not isinstance(self.epsilon, EpsilonSchedule):
-            raise ValueError(f"epsilon must be an EpsilonSchedule or None, got {self.epsilon!r}")
-        n_free = len(self.arena.layout().free_tiles())
-        if self.robots > n_free:
-            raise ValueError(f"robots={self.robots} is more than the {n_free} free tiles of the arena")
-        if self.comm is not None:
-            self.comm_config()  # validates the mapping
-        if self.marks is not None:
-            self.marks_config()
-
-    @property
-    def update_interval(self) -> int | None:
-        """Env steps between updates inside an episode; None for once per episode."""
-        if self.update == "episode":
-            return None
-        if self.update == "step":
-            return 1
-        return int(self.update.split(":")[1])
-
-    def comm_config(self):
-        """The ``swarm_clean.comm.CommConfig`` of ``comm``, or None when the radio is off."""
-        if self.comm is None:
-            return None
-        from swarm_clean.comm import CommConfig
-
-        if not isinstance(self.comm, Mapping):
-            raise ValueError(f"comm must be a mapping of CommConfig keys (or null), got {self.comm!r}")
-        return CommConfig.from_dict(self.comm)
-
-    def marks_config(self):
-        """The ``swarm_clean.marks.MarkConfig`` of ``marks``, or None when the floor has no marks."""
-        if self.marks is None:
-            return None
-        from swarm_clean.marks import MarkConfig
-
-        if not isinstance(self.marks, Mapping):
-            raise ValueError(f"marks must be a mapping of MarkConfig keys (or null), got {self.marks!r}")
-        return MarkConfig.from_dict(self.marks)
-
-    def episode_seed(self, episode: int) -> int:
-        """The env seed of ``episode`` (1-based): fixed by the run's seed, so a resumed run replays it."""
-        return int(np.random.SeedSequence([self.seed, episode]).generate_state(1)[0])
-
-    def make_env(self, seed: int | None = None, **overrides):
-        """The multi-robot env this config trains on; keyword overrides go to ``make_env``."""
-        from swarm_clean.environment import make_env
-
-        kwargs = dict(arena=self.arena, n_robots=self.robots, observation=self.observation,
-                      reward=self.reward, comm=self.comm_config(), marks=self.marks_config(),
-                      max_steps=self.steps, seed=seed)
-        kwargs.update(overrides)
-        return make_env(**kwargs)
-
-    def scaled(self, factor: float) -> "TrainConfig":
-        """A quick-look copy: episodes, steps, the update interval and checkpoint_every times ``factor``.
-
-        Epsilon decays per episode, so its decay is raised to 1/factor: the scaled run explores as
-        the full run does over the same share of its episodes.
-        """
-        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not factor > 0:
-            raise ValueError(f"scale must be a positive factor, got {factor!r}")
-        update = self.update
-        if self.update_interval not in (None, 1):
-            update = f"every:{max(1, round(self.update_interval * factor))}"
-        epsilon = self.epsilon
-        if epsilon is not None:
-            epsilon = dataclasses.replace(epsilon, decay=epsilon.decay ** (1.0 / factor))
-        return dataclasses.replace(self, episodes=max(1, round(self.episodes * factor)),
-                                   steps=max(1, round(self.steps * factor)), update=update, epsilon=epsilon,
-                                   checkpoint_every=max(1, round(self.checkpoint_every * factor)))
-
-    # --- (de)serialisation ------------------------------------------------------------------
-    @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> "TrainConfig":
-        """Builds a config from a mapping (e.g. parsed YAML); an unknown key or bad value is a ValueError naming it."""
-        _reject_unknown("config", cls, values)
-        values = dict(values)
-        if "arena" in values:
-            arena = values["arena"]
-            if not isinstance(arena, ArenaSpec):
-                _reject_unknown("arena", ArenaSpec, arena)
-                values["arena"] = ArenaSpec.from_dict(arena)
-        if "reward" in values and not isinstance(values["reward"], RewardConfig):
-            _reject_unknown("reward", RewardConfig, values["reward"])
-            values["reward"] = RewardConfig.from_dict(values["reward"])
-        if "ppo" in values and not isinstance(values["ppo"], PPOConfig):
-            _reject_unknown("ppo", PPOConfig, values["ppo"])
-            values["ppo"] = PPOConfig(**values["ppo"])
-        if values.get("epsilon") is not None and not isinstance(values["epsilon"], EpsilonSchedule):
-            _reject_unknown("epsilon", EpsilonSchedule, values["epsilon"])
-            values["epsilon"] = EpsilonSchedule(**values["epsilon"])
-        return cls(**values)
-
-    @classmethod
-    def from_yaml(cls, path: str | os.PathLike) -> "TrainConfig":
-        """Loads a YAML config file; errors name the file and the key."""
-        path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"config file {path} does not exist")
-        try:
-            values = yaml.safe_load(path.read_text()) or {}
-            return cls.from_dict(values)
-        except yaml.YAMLError as error:
-            raise ValueError(f"{path}: not valid YAML: {error}") from None
-        except (ValueError, TypeError) as error:
-            raise ValueError(f"{path}: {error}") from None
-
-    def to_dict(self) -> dict[str, Any]:
-        """The config as plain data (YAML friendly); ``from_dict`` reads it back."""
-        return {
-            "name": self.name, "description": self.description, "robots": self.robots,
-            "arena": self.arena.to_dict(), "steps": self.steps, "episodes": self.episodes,
-            "update": self.update, "observation": self.observation,
-            "reward": dataclasses.asdict(self.reward), "comm": None if self.comm is None else dict(self.comm),
-            "marks": None if self.marks is None else dict(self.marks),
-            "epsilon": None if self.epsilon is None else dataclasses.asdict(self.epsilon),
-            "ppo": {**dataclasses.asdict(self.ppo), "net_arch": list(self.ppo.net_arch),
-                    "critic_arch": None if self.ppo.critic_arch is None else list(self.ppo.critic_arch)},
-            "seed": self.seed, "checkpoint_every": self.checkpoint_every,
-        }
-
-    def to_yaml(self) -> str:
-        """The config as YAML text."""
-        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+RUN_FILES = ("config.yaml", "metrics.csv", "summary.json", "checkpoints", "tensorboard", "plots")
+LOCK_FILE = ".lock"
+CHECKPOINT_STATE_KEYS = ("episodes_done", "env_steps", "wall_time", "timings", "torch_rng", "numpy_rng")
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
@@ -356,6 +79,48 @@ class RunDir:
         """True when the folder already holds a run (a config.yaml)."""
         return self.config_path.is_file()
 
+    def run_files(self) -> list[str]:
+        """The names of the run files (config, metrics, checkpoints, …) the folder already holds."""
+        return [name for name in RUN_FILES if (self.path / name).exists()]
+
+    def claim(self, overwrite: bool = False) -> None:
+        """Readies the folder for a new run: refuses one holding another run's files unless ``overwrite`` (which clears them)."""
+        if self.path.exists() and not self.path.is_dir():
+            raise ValueError(f"{self.path} is a file, not a run folder; choose another --out")
+        found = self.run_files()
+        if found and not overwrite:
+            what = "already holds a run" if "config.yaml" in found else f"holds files of another run ({', '.join(found)})"
+            raise ValueError(f"{self.path} {what}; pass --resume to continue it, --overwrite to clear it "
+                             "and start again, or choose another --out")
+        for name in found:
+            target = self.path / name
+            shutil.rmtree(target) if target.is_dir() else target.unlink()
+
+    @contextlib.contextmanager
+    def lock(self):
+        """Holds the folder's lock file while the block runs; a second process gets a ValueError.
+
+        The lock is an ``flock`` on ``.lock``, so a process that dies releases it.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        with open(self.path / LOCK_FILE, "a+") as file:
+            try:
+                fcntl.flock(file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                file.seek(0)
+                holder = file.read().strip() or "another process"
+                raise ValueError(f"{self.path} is in use by {holder}; wait for it to finish or stop it "
+                                 "(two processes must not write one run)") from None
+            file.seek(0)
+            file.truncate()
+            file.write(f"pid {os.getpid()}\n")
+            file.flush()
+            try:
+                yield
+            finally:
+                file.truncate(0)
+                fcntl.flock(file, fcntl.LOCK_UN)
+
     def load_config(self) -> TrainConfig:
         """The run's resolved config."""
         if not self.holds_run():
@@ -388,6 +153,44 @@ class RunDir:
         if not path.is_file():
             raise ValueError(f"{checkpoint} has no checkpoint for robot {robot} ({path.name})")
         return path
+
+    def checkpoint_problem(self, checkpoint: Path, n_robots: int) -> str | None:
+        """What is wrong with ``checkpoint`` (a file missing, a damaged zip, an unreadable state.pt), or None."""
+        for robot in range(n_robots):
+            path = checkpoint / f"robot_{robot}.zip"
+            if not path.is_file():
+                return f"{path.name} is missing"
+            try:
+                with zipfile.ZipFile(path) as archive:
+                    damaged = archive.testzip()
+                    names = set(archive.namelist())
+            except (zipfile.BadZipFile, OSError) as error:
+                return f"{path.name} is not a readable zip ({error})"
+            if damaged is not None:
+                return f"{path.name} is damaged ({damaged} fails its checksum)"
+            if not {"data", "policy.pth"} <= names:
+                return f"{path.name} is not a PPO checkpoint (no data / policy.pth)"
+        try:
+            import torch
+
+            state = torch.load(checkpoint / "state.pt", weights_only=False)
+        except Exception as error:  # torch raises many types for a truncated or foreign file
+            return f"state.pt does not load ({type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''})"
+        missing = [k for k in CHECKPOINT_STATE_KEYS if not isinstance(state, dict) or k not in state]
+        if missing:
+            return f"state.pt lacks {missing}"
+        if state["episodes_done"] != self.checkpoint_episodes(checkpoint):
+            return f"state.pt says {state['episodes_done']} episodes, the folder name {checkpoint.name}"
+        return None
+
+    def intact_checkpoint(self, n_robots: int) -> Path | None:
+        """The newest checkpoint without a ``checkpoint_problem`` (a warning names each one skipped), or None."""
+        for checkpoint in reversed(self.checkpoints()):
+            problem = self.checkpoint_problem(checkpoint, n_robots)
+            if problem is None:
+                return checkpoint
+            warnings.warn(f"{self.path}: skipping checkpoint {checkpoint.name}: {problem}", stacklevel=2)
+        return None
 
     def checkpoint_path(self, episodes_done: int) -> Path:
         """The folder of the checkpoint taken after ``episodes_done`` episodes."""
@@ -425,19 +228,31 @@ class RunDir:
 
     # --- metrics ---------------------------------------------------------------------------
     def read_metrics(self) -> list[dict[str, float]]:
-        """metrics.csv as a list of rows (numbers parsed), in file order."""
+        """metrics.csv as a list of rows (numbers parsed), in file order.
+
+        A torn last row (the power went while it was written) is left out; a bad row elsewhere
+        is a ValueError naming its line.
+        """
         if not self.metrics_path.is_file():
             return []
         with self.metrics_path.open(newline="") as f:
-            return [{k: (int(v) if k in ("episode", "robot", "steps", "tiles_cleaned", "collisions")
-                         else float(v)) for k, v in row.items()} for row in csv.DictReader(f)]
+            raw = list(csv.DictReader(f))
+        rows = []
+        for line, row in enumerate(raw, start=2):
+            try:
+                rows.append({k: (int(row[k]) if k in _INTEGER_COLUMNS else float(row[k])) for k in METRIC_COLUMNS})
+            except (KeyError, TypeError, ValueError):
+                if line - 2 == len(raw) - 1:
+                    break
+                raise ValueError(f"{self.metrics_path}: line {line} is not a metrics row ({row!r})") from None
+        return rows
 
     def truncate_metrics(self, episodes_done: int) -> None:
-        """Drops rows of episodes after ``episodes_done`` (run after the last checkpoint, so about to be rerun)."""
+        """Keeps the rows of episodes up to ``episodes_done`` (a torn last row goes too): the episodes
+        after the last checkpoint are about to be rerun."""
         if not self.metrics_path.is_file():
             return
-        with self.metrics_path.open(newline="") as f:
-            rows = [row for row in csv.DictReader(f) if int(row["episode"]) <= episodes_done]
+        rows = [row for row in self.read_metrics() if row["episode"] <= episodes_done]
         tmp = self.metrics_path.with_name(".metrics.csv.tmp")
         with tmp.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=METRIC_COLUMNS)

@@ -6,7 +6,7 @@ import pytest
 import swarm_clean as sc
 from swarm_clean.evaluate import run_episode
 from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
-from swarm_clean.policies import CEPPolicy, EnvSpec, load_policy
+from swarm_clean.policies import CEPPolicy, EnvSpec, load_policy, load_team
 from swarm_clean.policies.baselines import DIRECTIONS
 from swarm_clean.tilemaps import TileState
 
@@ -117,7 +117,7 @@ def test_bad_cep_settings_are_refused_by_name(kwargs, name):
 def _clean_run(seed, comm=None):
     env = sc.make_env(sc.ArenaSpec(rows=6, cols=6, dirt="all", obstacles="none"), 2, max_steps=800, seed=seed,
                       perception="tile", comm=comm)
-    return run_episode(env, "cep", seed=seed)
+    return run_episode(env, load_team("cep", 2), seed=seed)
 
 
 def test_cep_is_a_built_in_that_cleans_a_small_floor_the_same_way_for_the_same_seed():

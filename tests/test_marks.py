@@ -8,7 +8,7 @@ from swarm_clean.adapters import flat_observation_space, flatten_observation
 from swarm_clean.evaluate import run_episode
 from swarm_clean.marks import MarkConfig, Marks
 from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
-from swarm_clean.policies import GrassfirePolicy
+from swarm_clean.policies import GrassfirePolicy, load_team
 
 ARENA = sc.ArenaSpec(rows=6, cols=6, dirt="all", obstacles="none")
 
@@ -100,7 +100,7 @@ def test_marks_are_cleared_and_counters_zeroed_between_episodes():
 def _marks_run(seed):
     env = sc.make_env(sc.ArenaSpec(rows=8, cols=8, dirt="all", obstacles="none"), 3, seed=seed, max_steps=40,
                       marks=MarkConfig(kind="target", decay=0.05))
-    result = run_episode(env, "grassfire", seed=seed)
+    result = run_episode(env, load_team("grassfire", 3), seed=seed)
     return env.task.feature("marks").grid(), result.stats["marks"]
 
 
@@ -182,3 +182,17 @@ def test_make_env_takes_a_marks_mapping_and_refuses_unknown_keys():
         sc.make_env(ARENA, 1, marks={"kind": "visited", "fade": 0.2})
     with pytest.raises(ValueError, match="marks must be a MarkConfig"):
         sc.make_env(ARENA, 1, marks="visited")
+
+
+def test_the_global_state_ends_with_the_floor_marks():
+    env = sc.parallel_env(arena=ARENA, n_robots=2, seed=0, marks=MarkConfig(decay=0.1),
+                          start_poses=[(1, 1, 0), (3, 3, 0)])
+    env.reset(seed=0)
+    env.step({"robot_0": TURN_LEFT, "robot_1": TURN_LEFT})
+    state = env.state()
+    assert state.shape == env.state_space.shape
+    n_tiles = ARENA.cols * ARENA.rows
+    np.testing.assert_allclose(state[-n_tiles:], env.env.task.feature("marks").grid()["strength"].ravel())
+    assert state[-n_tiles:].sum() == pytest.approx(2.0)
+    plain = sc.parallel_env(arena=ARENA, n_robots=2, seed=0)
+    assert plain.state_space.shape[0] == env.state_space.shape[0] - n_tiles

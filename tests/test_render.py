@@ -13,6 +13,7 @@ import pytest
 from swarm_clean import FORWARD, TURN_LEFT, ArenaSpec, make_env, render
 from swarm_clean.cli import main
 from swarm_clean.evaluate import run_episode
+from swarm_clean.policies import load_team
 
 SIZE = (320, 240)
 # Robot 0 starts on (1, 1) facing +x; (2, 1) ahead of it is dirty under the reference rule.
@@ -142,8 +143,8 @@ def test_episodes_follow_one_another_in_one_video(tmp_path):
 
 
 def test_recording_does_not_change_the_episode(tmp_path):
-    plain = run_episode(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", seed=3)
-    filmed = render.record(make_env(ArenaSpec(), 2, seed=3, max_steps=6), "grassfire", tmp_path / "g.mp4",
+    plain = run_episode(make_env(ArenaSpec(), 2, seed=3, max_steps=6), load_team("grassfire", 2), seed=3)
+    filmed = render.record(make_env(ArenaSpec(), 2, seed=3, max_steps=6), load_team("grassfire", 2), tmp_path / "g.mp4",
                            seed=3, size=(64, 48), progress=False)
     assert filmed.episodes[0].stats == plain.stats
 
@@ -255,3 +256,18 @@ def test_broken_egl_is_a_one_line_message_suggesting_osmesa(tmp_path):
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert "MUJOCO_GL=egl cannot render here" in result.stderr and "MUJOCO_GL=osmesa" in result.stderr
+
+
+def test_the_video_of_a_ppo_team_shows_the_episode_evaluate_reports(tmp_path):
+    from swarm_clean import ippo
+    from swarm_clean.config import PPOConfig, TrainConfig
+    from swarm_clean.evaluate import evaluate
+
+    config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=6, episodes=1, ppo=PPOConfig(n_epochs=1, batch_size=4))
+    ippo.train(config, tmp_path / "run", progress=False)
+    spec = f"ppo:{tmp_path / 'run'}"
+    reported = evaluate(spec, episodes=1, seed=4).episodes[0]
+    filmed = render.record(config.make_env(seed=4), load_team(spec, 2), tmp_path / "ppo.mp4", seed=4,
+                           size=(64, 48), progress=False)
+    assert filmed.episodes[0].stats == reported.stats

@@ -34,7 +34,7 @@ import numpy as np
 
 from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
 from swarm_clean.policies.base import EnvSpec
-from swarm_clean.policies.baselines import DIRECTIONS, GrassfirePolicy, plan_path
+from swarm_clean.policies.baselines import DIRECTIONS, GrassfirePolicy, plan_goal
 from swarm_clean.tilemaps import TileState
 
 
@@ -171,7 +171,7 @@ class CEPPolicy(GrassfirePolicy):
                 self.mode, self._plan, self.fruitless = "explore", None, 0
                 return None
             plan["goal"] = goal = chosen[1]
-        step = plan_path(passable, tile, direction, _only(goal, passable.shape))
+        step = plan_goal(passable, tile, direction, _only(goal, passable.shape))
         if step is None:
             plan["goal"] = None
             return TURN_LEFT
