@@ -3,7 +3,9 @@
 Both wrap ``make_env`` unchanged. Observations are flattened to float32 vectors by
 ``flatten_observation``: position (m), heading, IR and the local map patch, scaled to about
 [-1, 1], and with a battery or LiDAR on, the battery, the base offset, docked and the beams. The integer tile repeats the position and the private map grows with the arena, so both
-are left out; the patch carries what the robot knows around it.
+are left out; the patch carries what the robot knows around it. With marks on the floor their
+strength patch (``marks``, in [0, strength]) comes last; who wrote a mark and the tile it names
+(``mark_writers``, ``mark_tiles``) are left out.
 
 Importing this module registers the Gymnasium ids in ``GYM_IDS`` (``gymnasium.make(
 "swarm_clean/Clean-v0", arena=..., reward=..., render_mode="rgb_array")``); ``arena``, ``reward``
@@ -32,7 +34,7 @@ from swarm_clean.rewards import RewardConfig
 from swarm_clean.tilemaps import TileState
 
 FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map", "nearest_target",
-             "battery", "base", "docked", "lidar")
+             "battery", "base", "docked", "lidar", "marks")
 # LiDAR and base distances are metres within a room of a few metres: halved, they stay near [0, 1].
 _SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0, "base": 0.5, "lidar": 0.5}
 RENDER_FPS = 4  # one frame per env step (a primitive takes about a second of simulated time)
@@ -76,9 +78,11 @@ def robot_action_space(env) -> spaces.Space:
 
 
 def state_space(env) -> spaces.Box:
-    """The Box of ``global_state`` vectors: cols*rows tile values in [0, 1], then 4 pose values per robot."""
+    """The Box of ``global_state`` vectors: cols*rows tile values in [0, 1], then 4 pose values per
+    robot, then (with marks) cols*rows mark strengths in [0, 1]."""
     n_tiles = int(np.prod(env.task.layout.shape))
-    low = np.concatenate([np.zeros(n_tiles), np.full(4 * env.n_robots, -1.0)]).astype(np.float32)
+    marks = np.zeros(n_tiles if env.task.feature("marks") is not None else 0)
+    low = np.concatenate([np.zeros(n_tiles), np.full(4 * env.n_robots, -1.0), marks]).astype(np.float32)
     return spaces.Box(low, np.ones_like(low), dtype=np.float32)
 
 
@@ -87,7 +91,8 @@ def global_state(env) -> np.ndarray:
 
     First the tile states ``task.tile_states()`` flattened [ix, iy] (index ix * rows + iy) as
     TileState / 3: 1/3 dirty, 2/3 clean, 1 obstacle; then per robot x / (width / 2),
-    y / (height / 2), sin(yaw), cos(yaw).
+    y / (height / 2), sin(yaw), cos(yaw); then, with marks on the floor, every tile's mark strength
+    / ``MarkConfig.strength`` (``Marks.grid()``), flattened the same way.
     """
     task = env.task
     poses = env.physics.robot_poses()
@@ -95,7 +100,11 @@ def global_state(env) -> np.ndarray:
     pose_part = np.column_stack([poses[:, 0] / half[0], poses[:, 1] / half[1], np.sin(poses[:, 2]),
                                  np.cos(poses[:, 2])])
     tiles = task.tile_states().ravel() / float(TileState.OBSTACLE)
-    return np.clip(np.concatenate([tiles, pose_part.ravel()]), -1.0, 1.0).astype(np.float32)
+    parts = [tiles, pose_part.ravel()]
+    marks = task.feature("marks")
+    if marks is not None:
+        parts.append(marks.grid()["strength"].ravel() / marks.config.strength)
+    return np.clip(np.concatenate(parts), -1.0, 1.0).astype(np.float32)
 
 
 def _team_action(env, actions: list) -> np.ndarray:

@@ -179,7 +179,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
              motion: MotionConfig | None = None, wheel_period: float = 0.1,
              patch_radius: int = 2, perception: str = "cross", compass: bool = False, battery=None,
-             lidar=None, features=(), single_agent: bool = False) -> CleaningEnvironment:
+             lidar=None, marks=None, features=(), single_agent: bool = False) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -202,6 +202,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         with it and no ``start_poses``, robots start on their bases facing into the room.
       lidar: None or a ``swarm_clean.lidar.LidarConfig``: a LiDAR ring per robot that also maps
         what it sees into the robot's private map.
+      marks: None (no marks) or a ``swarm_clean.marks.MarkConfig`` (marks on the floor, read on
+        the perceived tiles; see ``swarm_clean.marks``), or a mapping of its fields.
       features: extra ``swarm_clean.features.Feature`` instances (your own sensors, channels,
         reward terms), run after the built-in ones.
       single_agent: with n_robots=1, a ``SingleAgentEnvironment``: plain dict specs, scalar
@@ -264,6 +266,10 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         from swarm_clean.compass import TargetCompass
 
         features.append(TargetCompass(layout))
+    if marks is not None:
+        from swarm_clean.marks import make_marks
+
+        features.append(make_marks(marks, n_robots, layout.shape, perception, patch_radius))
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),

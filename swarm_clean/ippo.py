@@ -108,7 +108,7 @@ class RobotLearner:
         ``segments`` (``encoders.flat_segments`` of the env's spec) lays out the flat observation
         for ``ppo.policy: multi_encoder``.
         """
-        policy_kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)),
+        policy_kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.critic_layers)),
                              activation_fn=torch.nn.ReLU, **encoders.policy_kwargs(ppo.policy, segments))
         with warnings.catch_warnings():
             # n_steps only sizes SB3's own buffer, which is never used.

@@ -11,7 +11,7 @@ from swarm_clean.config import EnvSettings
 from swarm_clean.evaluate import (compare, format_table, load_fitted_team, plot_progress, shared_settings, write_csv,
                                   write_json)
 
-POLICY_HELP = ("a built-in (random, braitenberg, grassfire, boustrophedon), module:Class, path/to/file.py:Class, "
+POLICY_HELP = ("a built-in (random, braitenberg, grassfire, boustrophedon, cep), module:Class, path/to/file.py:Class, "
                "ppo:RUN_DIR, or a team 0=ppo:runs/x,1=grassfire")
 
 
