@@ -8,6 +8,7 @@
     python experiments/run_all.py --seeds 5 --ray ray://head:10001   # ... on a Ray cluster
     python experiments/run_all.py --full --jobs 2 --resume  # the full-scale suite, in resumable chunks
     python experiments/run_all.py --prune experiments/results/full   # keep only each run's latest checkpoint
+    python experiments/run_all.py --report experiments/results/full  # the table of every run so far, done or not
 
 Each (config, seed) trains in its own process into OUT/<name>[-scaleF]/seed_<S>/ (a normal run
 folder: metrics.csv, plots, summary.json); ``--resume`` continues folders that have checkpoints.
@@ -25,6 +26,8 @@ import shutil
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 
@@ -151,6 +154,77 @@ def prune(out: Path) -> list[Path]:
     return removed
 
 
+EVAL_SEED = 5000  # evaluation seeds 5000..5009: never an episode seed of training (those are hashed)
+EVAL_POLICIES = ("random", "grassfire", "boustrophedon")
+
+
+def report(out: Path, evaluate: bool) -> list[dict]:
+    """One entry per run folder below ``out``, finished or not, from its metrics.csv.
+
+    Each holds the run's summary (last 10 % of its episodes), the first 10 %'s team reward and
+    tiles for comparison, the episodes planned, and -- for finished runs with ``evaluate`` -- the
+    trained team against random, grassfire and boustrophedon on 10 unseen seeds (written once to
+    the run's ``evaluation.json`` and reused after).
+    """
+    from swarm_clean.config import TrainConfig
+    from swarm_clean.runs import RunDir, summarize
+
+    entries = []
+    for config_path in sorted(out.rglob("config.yaml")):
+        run = RunDir(config_path.parent)
+        config = TrainConfig.from_yaml(config_path)
+        rows = run.read_metrics()
+        if not rows:
+            continue
+        wall = max(r["wall_time"] for r in rows)
+        summary = summarize(rows, config.robots, wall_time=wall)
+        episodes = sorted({r["episode"] for r in rows})
+        first = set(episodes[:max(1, len(episodes) // 10)])
+        summary["first"] = {
+            "team_reward": float(np.mean([sum(r["total_reward"] for r in rows if r["episode"] == e) for e in first])),
+            "team_tiles": float(np.mean([sum(r["tiles_cleaned"] for r in rows if r["episode"] == e) for e in first]))}
+        summary.update(config=config.name, seed=config.seed, planned=config.episodes,
+                       run_dir=str(run.path.relative_to(out)))
+        if evaluate and len(episodes) >= config.episodes:
+            summary["evaluation"] = _evaluation(run.path, config)
+        entries.append(summary)
+    return entries
+
+
+def _evaluation(run_dir: Path, config) -> dict:
+    """The team's and the baselines' team metrics on 10 unseen seeds, cached in the run's evaluation.json."""
+    cached = run_dir / "evaluation.json"
+    if cached.is_file():
+        return json.loads(cached.read_text())
+    from swarm_clean.evaluate import compare, results_json
+
+    specs = [f"ppo:{run_dir}", *EVAL_POLICIES]
+    evaluations = compare(specs, episodes=10, seed=EVAL_SEED, n_robots=config.robots, arena=config.arena,
+                          max_steps=config.steps)
+    result = {spec.split(":")[0]: entry["team"] for spec, entry in results_json(evaluations).items()}
+    cached.write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def report_table(entries: list[dict]) -> str:
+    """Markdown: per run, progress, team reward and tiles first vs last 10 %, and the evaluation when done."""
+    lines = ["| run | seed | episodes | team reward first → last 10 % | team tiles first → last 10 % | "
+             "env steps/s | evaluation, tiles (10 unseen seeds): PPO / random / grassfire / boustrophedon |",
+             "|---|---|---|---|---|---|---|"]
+    for e in sorted(entries, key=lambda e: (e["config"], e["seed"])):
+        evaluation = e.get("evaluation")
+        if evaluation:
+            cells = " / ".join(f"{evaluation[k]['tiles_cleaned']['mean']:.1f} ± {evaluation[k]['tiles_cleaned']['std']:.1f}"
+                               for k in ("ppo", *EVAL_POLICIES))
+        else:
+            cells = "(run not finished)"
+        lines.append(f"| {e['config']} | {e['seed']} | {e['episodes']}/{e['planned']} | "
+                     f"{e['first']['team_reward']:.1f} → {e['team']['mean_reward']:.1f} | "
+                     f"{e['first']['team_tiles']:.1f} → {e['team']['mean_tiles_cleaned']:.1f} | "
+                     f"{e['steps_per_second']} | {cells} |")
+    return "\n".join(lines)
+
+
 def results_table(results: list[dict]) -> str:
     """A markdown table: per run, the last-10 % mean reward and tiles cleaned of each robot."""
     lines = ["| run | seed | episodes | mean steps/episode | reward per robot (last 10 %) | tiles per robot "
@@ -179,7 +253,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--full", action="store_true",
                         help=f"the full-scale suite (runs 1, 6, 7 with 3 seeds) into {FULL_OUT.relative_to(HERE.parent)}")
     parser.add_argument("--prune", metavar="DIR", help="keep only the newest checkpoint of every run below DIR, then exit")
+    parser.add_argument("--report", metavar="DIR",
+                        help="write DIR/report.md and report.json for every run below DIR (done or not), then exit")
+    parser.add_argument("--evaluate", action="store_true",
+                        help="with --report: evaluate finished runs against the baselines on 10 unseen seeds")
     args = parser.parse_args(argv)
+    if args.report:
+        entries = report(Path(args.report), args.evaluate)
+        table = report_table(entries)
+        (Path(args.report) / "report.md").write_text(table + "\n")
+        (Path(args.report) / "report.json").write_text(json.dumps(entries, indent=2) + "\n")
+        print(table)
+        return 0
     if args.prune:
         removed = prune(Path(args.prune))
         print(f"removed {len(removed)} older checkpoint(s) below {args.prune}", file=sys.stderr)
