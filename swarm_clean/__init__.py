@@ -12,11 +12,11 @@ _HOMES = {
     "CommConfig": "comm", "EnvSettings": "config", "make_env": "environment", "Feature": "features",
     "FORWARD": "motion", "TURN_LEFT": "motion", "TURN_RIGHT": "motion", "MotionConfig": "motion",
     "EnvSpec": "policies", "Policy": "policies", "load_policy": "policies", "RewardConfig": "rewards",
-    "TileState": "tilemaps", "BatteryConfig": "battery", "LidarConfig": "lidar",
+    "TileState": "tilemaps", "BatteryConfig": "battery", "LidarConfig": "lidar", "MarkConfig": "marks",
 }
 
 __all__ = ["ArenaSpec", "make_env", "gym_env", "parallel_env", "env", "RewardConfig", "MotionConfig", "CommConfig",
-           "EnvSettings", "TileState", "Feature", "BatteryConfig", "LidarConfig", "FORWARD", "TURN_LEFT",
+           "EnvSettings", "TileState", "Feature", "BatteryConfig", "LidarConfig", "MarkConfig", "FORWARD", "TURN_LEFT",
            "TURN_RIGHT", "Policy", "EnvSpec", "load_policy"]
 
 

@@ -25,6 +25,7 @@ from swarm_clean.comm import CommConfig
 from swarm_clean.configs import check_number, from_mapping, to_dict
 from swarm_clean.curriculum import CurriculumConfig
 from swarm_clean.lidar import LidarConfig
+from swarm_clean.marks import MarkConfig
 from swarm_clean.rewards import RewardConfig
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS
 from swarm_clean.tilemaps import PERCEPTION
@@ -71,10 +72,11 @@ class EnvSettings:
     compass: bool = False
     battery: BatteryConfig | None = None
     lidar: LidarConfig | None = None
+    marks: MarkConfig | None = None
 
     def __post_init__(self):
         owner = "settings"
-        for name, cls in (("battery", BatteryConfig), ("lidar", LidarConfig)):
+        for name, cls in (("battery", BatteryConfig), ("lidar", LidarConfig), ("marks", MarkConfig)):
             value = getattr(self, name)
             if isinstance(value, Mapping):
                 object.__setattr__(self, name, cls.from_dict(value))
@@ -107,7 +109,7 @@ class EnvSettings:
                         observation=self.observation or "local", reward=self.reward, comm=self.comm,
                         max_steps=self.max_steps, wheel_period=self.wheel_period,
                         patch_radius=self.patch_radius, perception=self.perception, compass=self.compass,
-                        battery=self.battery, lidar=self.lidar, seed=seed, **extra)
+                        battery=self.battery, lidar=self.lidar, marks=self.marks, seed=seed, **extra)
 
     def replace(self, **changes) -> "EnvSettings":
         """A copy with ``changes``; a change that is None keeps the current value."""
@@ -163,6 +165,7 @@ class PPOConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.01
     net_arch: tuple[int, ...] = (128, 128)  # hidden layers (ReLU) of the actor and of the critic
+    critic_arch: tuple[int, ...] | None = None  # the critic's own hidden layers (None: net_arch), e.g. (256, 256)
     n_epochs: int = 10
     batch_size: int = 64
     gae_lambda: float = 0.95
@@ -204,6 +207,18 @@ class PPOConfig:
                 or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in layers)):
             raise ValueError(f"ppo.net_arch must be a list of positive layer widths, e.g. [128, 128], got {layers!r}")
         object.__setattr__(self, "net_arch", tuple(layers))
+        critic = self.critic_arch
+        if critic is not None:
+            if (not isinstance(critic, (list, tuple)) or not critic
+                    or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in critic)):
+                raise ValueError(f"ppo.critic_arch must be a list of positive layer widths, e.g. [256, 256], "
+                                 f"or null for net_arch's, got {critic!r}")
+            object.__setattr__(self, "critic_arch", tuple(critic))
+
+    @property
+    def critic_layers(self) -> tuple[int, ...]:
+        """The critic's hidden layers: ``critic_arch``, else ``net_arch``."""
+        return self.net_arch if self.critic_arch is None else self.critic_arch
 
 
 @dataclass(frozen=True)
@@ -299,7 +314,7 @@ class TrainConfig:
     round's first) and an 'episode' update uses all K; 'every:N' counts env steps of the round
     (K * N transitions per learner). Checkpoints fall at round ends.
     ``battery`` / ``lidar``: the robot vacuum's (BatteryConfig / LidarConfig, or their mappings),
-    None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
+    None for off; ``marks``: marks on the floor (a MarkConfig, or its mapping), None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
     ``curriculum``: a CurriculumConfig (or its mapping): episodes then run on generated rooms of
     the unlocked level instead of ``arena``, which then only gives the tile size
     (``swarm_clean.curriculum``; needs a battery).
@@ -327,6 +342,7 @@ class TrainConfig:
     n_envs: int = 1
     battery: BatteryConfig | None = None
     lidar: LidarConfig | None = None
+    marks: MarkConfig | None = None
     patch_radius: int = 2
     curriculum: CurriculumConfig | None = None
     sharing: str = "independent"
@@ -351,6 +367,10 @@ class TrainConfig:
             raise ValueError(f"epsilon must be an EpsilonSchedule or None, got {self.epsilon!r}")
         if self.comm is not None and not isinstance(self.comm, CommConfig):
             object.__setattr__(self, "comm", _comm(self.comm))
+        if isinstance(self.marks, Mapping):
+            object.__setattr__(self, "marks", MarkConfig.from_dict(self.marks))
+        if self.marks is not None and not isinstance(self.marks, MarkConfig):
+            raise ValueError(f"marks must be a mapping of MarkConfig fields or null, got {self.marks!r}")
         if self.curriculum is not None:
             if isinstance(self.curriculum, Mapping):
                 object.__setattr__(self, "curriculum", CurriculumConfig.from_dict(self.curriculum))
@@ -391,7 +411,8 @@ class TrainConfig:
         return EnvSettings(arena=arena, n_robots=self.robots, action_mode="discrete",
                            observation=self.observation, reward=self.reward, comm=self.comm,
                            max_steps=self.steps, perception=self.perception, compass=self.compass,
-                           battery=self.battery, lidar=self.lidar, patch_radius=self.patch_radius)
+                           battery=self.battery, lidar=self.lidar, marks=self.marks,
+                           patch_radius=self.patch_radius)
 
     def make_env(self, seed: int | None = None, **overrides):
         """The multi-robot env this config trains on; ``overrides`` replace EnvSettings fields
@@ -426,6 +447,7 @@ class TrainConfig:
             ppo=lambda v: from_mapping(PPOConfig, v, "ppo"),
             battery=lambda v: None if v is None else BatteryConfig.from_dict(v),
             lidar=lambda v: None if v is None else LidarConfig.from_dict(v),
+            marks=lambda v: None if v is None else MarkConfig.from_dict(v),
             curriculum=lambda v: None if v is None else CurriculumConfig.from_dict(v),
             epsilon=lambda v: None if v is None else from_mapping(EpsilonSchedule, v, "epsilon"))
 

@@ -176,7 +176,7 @@ def policy_kwargs(ppo, layout: Layout | None) -> dict:
     """
     from swarm_clean import encoders
 
-    kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.net_arch)), activation_fn=nn.ReLU)
+    kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.critic_layers)), activation_fn=nn.ReLU)
     if ppo.policy == "mlp":
         return kwargs
     if layout is None:

@@ -12,6 +12,7 @@ by what it heard). Unknown tiles are assumed passable until seen.
 from __future__ import annotations
 
 import collections
+import math
 
 import numpy as np
 
@@ -71,6 +72,30 @@ def plan_path(passable: np.ndarray, tile: tuple[int, int], direction: int,
     return None
 
 
+def plan_goal(passable: np.ndarray, tile: tuple[int, int], direction: int,
+              targets: np.ndarray) -> tuple[int, tuple[int, int]] | None:
+    """(first action, target tile reached) of a shortest path to any target tile (``plan_first_action``), or None."""
+    cols, rows = passable.shape
+    start = (tile[0], tile[1], direction)
+    first_action = {start: None}
+    frontier = collections.deque([start])
+    while frontier:
+        state = frontier.popleft()
+        x, y, d = state
+        if (x, y) != tile and targets[x, y]:
+            return first_action[state], (x, y)
+        dx, dy = DIRECTIONS[d]
+        successors = ((FORWARD, (x + dx, y + dy, d)), (TURN_LEFT, (x, y, (d + 1) % 4)),
+                      (TURN_RIGHT, (x, y, (d - 1) % 4)))
+        for action, (nx, ny, nd) in successors:
+            nxt = (nx, ny, nd)
+            if nxt in first_action or not (0 <= nx < cols and 0 <= ny < rows) or not passable[nx, ny]:
+                continue
+            first_action[nxt] = action if first_action[state] is None else first_action[state]
+            frontier.append(nxt)
+    return None
+
+
 class _MapFollower:
     """Shared bookkeeping of the map planners: pose from the observation, and blocked moves.
 
@@ -122,8 +147,37 @@ class GrassfirePolicy(_MapFollower):
     """The communication paper's planner: BFS to the nearest tile believed dirty, else unknown.
 
     Uses only the robot's private map, so tiles cleaned by others are avoided only once the robot
-    has seen them or heard of them. With nothing left to seek it turns in place.
+    has seen them or heard of them. With nothing left to seek it turns in place. ``target()`` is
+    the tile it is heading for (what "target" marks write).
+
+    With marks on the floor (``make_env(marks=...)``, read from ``observation["marks"]`` on the
+    perceived tiles and remembered while the mark would last) the choice of target changes:
+
+    - "target": a tile another robot's mark names is left to that robot. Tie rule: when robot i
+      is already heading for a tile that robot j's mark names, the lower id keeps it (i keeps it
+      if i < j, else it yields). When every candidate is claimed, the claims are ignored.
+    - "visited": among unknown tiles it prefers those with no other robot's mark on or next to
+      them (that robot has likely cleaned around it), if such a tile is at most ``detour`` tiles
+      (Manhattan) farther than the nearest unknown tile; known-dirty tiles are chosen as without marks.
+    - "dirt_seen": a tile another robot's mark names as dirty counts as believed dirty while its
+      own map shows it unknown.
     """
+
+    def __init__(self, blocked_steps: int = 3, use_marks: bool = True, detour: int = 2):
+        super().__init__(blocked_steps)
+        self.use_marks = use_marks
+        self.detour = detour
+
+    def reset(self, robot_id: int, env_spec: EnvSpec) -> None:
+        """Forgets the previous episode, its goal and the marks it read."""
+        super().reset(robot_id, env_spec)
+        config = env_spec.marks if self.use_marks else None
+        self.mark_kind = None if config is None else config.kind
+        self._mark_decay = 0.0 if config is None else float(config.decay)
+        self._goal: tuple[int, int] | None = None
+        self._claims: dict[tuple[int, int], tuple[int, float]] = {}  # tile -> (writer, expiry step)
+        self._tips: dict[tuple[int, int], float] = {}  # tile named dirty by a mark -> expiry step
+        self._trail: dict[tuple[int, int], float] = {}  # tile with another robot's "visited" mark -> expiry
 
     def act(self, observation: dict) -> int:
         """The first action of a shortest path to the nearest believed-dirty (else unknown) tile."""
@@ -132,13 +186,99 @@ class GrassfirePolicy(_MapFollower):
         return self._remember(tile, direction, TURN_LEFT if action is None else action)
 
     def _explore(self, observation: dict, passable: np.ndarray, tile, direction: int) -> int | None:
-        """Towards the nearest believed-dirty tile, else unsensed floor; None when there is none."""
-        knowledge = observation["private_map"]
-        action = plan_first_action(passable, tile, direction, knowledge == int(TileState.DIRTY))
-        if action is None:  # then floor whose dirt it has not sensed (FREE: seen by a LiDAR)
-            unsensed = (knowledge == int(TileState.UNKNOWN)) | (knowledge == int(TileState.FREE))
-            action = plan_first_action(passable, tile, direction, unsensed)
-        return action
+        """Towards the nearest believed-dirty tile, else unsensed floor (``choose``); None when there is none."""
+        self._read_marks(observation, tile)
+        plan = self.choose(passable, tile, direction, observation["private_map"])
+        self._goal = None if plan is None else plan[1]
+        return None if plan is None else plan[0]
+
+    def target(self) -> tuple[int, int] | None:
+        """The tile the robot is heading for (None: nothing left to seek)."""
+        return self._goal
+
+    def choose(self, passable: np.ndarray, tile: tuple[int, int], direction: int,
+               knowledge: np.ndarray) -> tuple[int, tuple[int, int]] | None:
+        """(first action, goal) towards the nearest believed-dirty, else unsensed, tile, marks considered.
+
+        Unsensed: UNKNOWN, or FREE (seen by a LiDAR, its dirt not sensed).
+        """
+        unknown = (knowledge == int(TileState.UNKNOWN)) | (knowledge == int(TileState.FREE))
+        dirty = knowledge == int(TileState.DIRTY)
+        if self._tips:
+            dirty = dirty | (self._mask(self._tips, knowledge.shape) & unknown)
+        for stage, is_unknown in ((dirty, False), (unknown, True)):
+            if not stage.any():
+                continue
+            for candidates in self._preferences(stage):
+                plan = plan_goal(passable, tile, direction, candidates)
+                if plan is None:
+                    continue
+                if self.mark_kind == "visited" and is_unknown and self._trail:
+                    away = plan_goal(passable, tile, direction, candidates & ~self._near_trail(stage.shape))
+                    if away is not None and _manhattan(tile, away[1]) <= _manhattan(tile, plan[1]) + self.detour:
+                        return away
+                return plan
+        return None
+
+    # --- marks ----------------------------------------------------------------------------------
+    def _read_marks(self, observation: dict, tile: tuple[int, int]) -> None:
+        """Remembers what the marks on the perceived tiles say, until they would have faded."""
+        step = self._step
+        for memory in (self._claims, self._tips, self._trail):
+            for key in [k for k, v in memory.items() if (v[1] if isinstance(v, tuple) else v) <= step]:
+                del memory[key]
+        if self.mark_kind is None or "marks" not in observation:
+            return
+        strength = observation["marks"]
+        r = strength.shape[0] // 2
+        writers = observation["mark_writers"]
+        for dx, dy in np.argwhere((strength > 0) & (writers != self.robot_id)):
+            lasts = math.inf if self._mark_decay == 0 else step + strength[dx, dy] / self._mark_decay
+            if self.mark_kind == "visited":
+                self._trail[(tile[0] + dx - r, tile[1] + dy - r)] = lasts
+                continue
+            named = (int(observation["mark_tiles"][dx, dy, 0]), int(observation["mark_tiles"][dx, dy, 1]))
+            if named[0] < 0:
+                continue
+            if self.mark_kind == "target":
+                self._claims[named] = (int(writers[dx, dy]), lasts)
+            else:
+                self._tips[named] = lasts
+
+    def _preferences(self, stage: np.ndarray) -> list[np.ndarray]:
+        """The candidate masks to try in order: without the tiles others claimed ("target"), then all."""
+        masks = []
+        if self.mark_kind == "target" and self._claims:
+            claimed = np.zeros_like(stage)
+            for named, (writer, _) in self._claims.items():
+                if named == self._goal and self.robot_id < writer:  # the tie rule: the lower id keeps it
+                    continue
+                claimed[named] = True
+            masks.append(stage & ~claimed)
+        masks.append(stage)
+        return [m for m in masks if m.any()]
+
+    def _near_trail(self, shape: tuple[int, int]) -> np.ndarray:
+        """Bool [ix, iy]: tiles holding another robot's "visited" mark it read, and their 4 neighbours."""
+        marked = self._mask(self._trail, shape)
+        near = marked.copy()
+        near[1:, :] |= marked[:-1, :]
+        near[:-1, :] |= marked[1:, :]
+        near[:, 1:] |= marked[:, :-1]
+        near[:, :-1] |= marked[:, 1:]
+        return near
+
+    @staticmethod
+    def _mask(memory: dict, shape: tuple[int, int]) -> np.ndarray:
+        mask = np.zeros(shape, dtype=bool)
+        for (x, y) in memory:
+            if 0 <= x < shape[0] and 0 <= y < shape[1]:
+                mask[x, y] = True
+        return mask
+
+
+def _manhattan(a: tuple[int, int], b: tuple[int, int]) -> int:
+    return abs(a[0] - b[0]) + abs(a[1] - b[1])
 
 
 class BoustrophedonPolicy(_MapFollower):

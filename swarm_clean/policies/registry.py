@@ -2,7 +2,7 @@
 
 A spec is one of
 - a built-in name: ``random``, ``braitenberg``, ``grassfire``, ``boustrophedon``, ``grassfire+return``,
-  ``boustrophedon+return``;
+  ``boustrophedon+return``, ``cep``;
 - ``module:Class`` (an importable module) or ``path/to/file.py:Class`` (any file);
 - ``ppo:RUN_DIR`` (robot i gets the run's robot i), or ``ppo:RUN_DIR@K`` (every robot gets robot K);
 - a team: ``0=ppo:runs/x,1=grassfire`` or ``0-3=grassfire,4=random``, every robot assigned once.
@@ -24,6 +24,7 @@ from typing import Any, Callable
 from swarm_clean.policies.base import Policy
 from swarm_clean.policies.baselines import (BoustrophedonPolicy, BoustrophedonReturnPolicy, BraitenbergPolicy,
                                             GrassfirePolicy, GrassfireReturnPolicy, RandomPolicy)
+from swarm_clean.policies.cep import CEPPolicy
 from swarm_clean.task import ACTION_MODES, OBSERVATIONS
 
 BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
@@ -33,6 +34,7 @@ BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
     "boustrophedon": BoustrophedonPolicy,
     "grassfire+return": GrassfireReturnPolicy,  # these two need a battery (make_env(battery=...))
     "boustrophedon+return": BoustrophedonReturnPolicy,
+    "cep": CEPPolicy,
 }
 
 MAX_TEAM = 10_000  # robot ids a team spec may name when the team size is not known yet
