@@ -36,6 +36,7 @@ from swarm_clean.tilemaps import TileState
 FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map", "nearest_target",
              "battery", "base", "docked", "lidar", "marks")
 # LiDAR and base distances are metres within a room of a few metres: halved, they stay near [0, 1].
+# local_map: 1/3 puts the first four TileStates in [0, 1] as trained policies saw them; FREE (4) reads 4/3.
 _SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0, "base": 0.5, "lidar": 0.5}
 RENDER_FPS = 4  # one frame per env step (a primitive takes about a second of simulated time)
 RENDER_SIZE = (320, 240)

@@ -53,8 +53,8 @@ class ObservationSplit(nn.Module):
             raise ValueError(f"the observation layout describes {size} values, the observation space has "
                              f"shape {observation_space.shape}")
         self.side = patch_shape[0]
-        # flatten_observation scales map states into [0, 1]; the space's bound gives the scale back.
-        self.map_scale = float(int(TileState.OBSTACLE) / observation_space.high[patch_offset])
+        # flatten_observation scales map states by a constant; the space's bound (the largest state) gives it back.
+        self.map_scale = float(max(int(state) for state in TileState) / observation_space.high[patch_offset])
         self.patch_slice = slice(patch_offset, patch_offset + self.side ** 2)
         self.extra_patches, scalar_index = [], []
         for key, (shape, offset) in entries.items():

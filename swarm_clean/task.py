@@ -26,6 +26,7 @@ from swarm_clean.stats import EpisodeStats
 from swarm_clean.tilemaps import TileMaps, TileState
 
 ACTION_MODES = ("discrete", "wheels")
+_STATE_MAX = max(int(state) for state in TileState)  # FREE (a LiDAR's free cells) is the largest value
 OBSERVATIONS = ("local", "paper")
 
 
@@ -235,8 +236,8 @@ class CleaningTask(base.Task):
                 position=specs.BoundedArray((2,), np.float64, -max(w, h) / 2, max(w, h) / 2, name="position"),
                 heading=specs.BoundedArray((2,), np.float64, -1.0, 1.0, name="heading"),
                 proximity=specs.BoundedArray((8,), np.float64, 0.0, epuck.IR_MAX_RAW, name="proximity"),
-                local_map=specs.BoundedArray((side, side), np.int8, 0, int(TileState.OBSTACLE), name="local_map"),
-                private_map=specs.BoundedArray(self.layout.shape, np.int8, 0, int(TileState.OBSTACLE),
+                local_map=specs.BoundedArray((side, side), np.int8, 0, _STATE_MAX, name="local_map"),
+                private_map=specs.BoundedArray(self.layout.shape, np.int8, 0, _STATE_MAX,
                                                name="private_map"),
             )
         for feature in self.features:

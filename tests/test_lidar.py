@@ -90,3 +90,21 @@ def test_bad_lidar_configs_name_the_field():
         sc.LidarConfig(range=0.01)
     with pytest.raises(ValueError, match="rays"):
         sc.LidarConfig.from_dict({"rays": 8})
+
+
+def test_map_observations_stay_inside_their_specs_and_spaces_with_free_cells():
+    import swarm_clean as sc
+    from swarm_clean import rooms
+    from swarm_clean.adapters import flat_observation_space, flatten_observation
+
+    env = sc.make_env(rooms.generate(1, 0), 1, battery=sc.BatteryConfig(), lidar=sc.LidarConfig(beams=36), seed=0)
+    spec = env.observation_spec()[0]
+    space = flat_observation_space(env)
+    timestep = env.reset()
+    for _ in range(3):
+        observation = timestep.observation[0]
+        assert (observation["private_map"] == sc.TileState.FREE).any()  # the LiDAR mapped free cells
+        for key in ("local_map", "private_map"):
+            spec[key].validate(observation[key])
+        assert space.contains(flatten_observation(observation))
+        timestep = env.step([0])
