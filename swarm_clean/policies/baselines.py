@@ -50,6 +50,20 @@ def plan_first_action(passable: np.ndarray, tile: tuple[int, int], direction: in
 def plan_path(passable: np.ndarray, tile: tuple[int, int], direction: int,
               targets: np.ndarray) -> tuple[int, int] | None:
     """(first action, number of actions) of a shortest path to any target tile (``plan_first_action``), or None."""
+    plan = _search(passable, tile, direction, targets)
+    return None if plan is None else (plan[0], plan[1])
+
+
+def plan_goal(passable: np.ndarray, tile: tuple[int, int], direction: int,
+              targets: np.ndarray) -> tuple[int, tuple[int, int]] | None:
+    """(first action, target tile reached) of a shortest path to any target tile (``plan_first_action``), or None."""
+    plan = _search(passable, tile, direction, targets)
+    return None if plan is None else (plan[0], plan[2])
+
+
+def _search(passable: np.ndarray, tile: tuple[int, int], direction: int,
+            targets: np.ndarray) -> tuple[int, int, tuple[int, int]] | None:
+    """Breadth-first search over (tile, heading): (first action, number of actions, target tile) or None."""
     cols, rows = passable.shape
     start = (tile[0], tile[1], direction)
     first_action = {start: (None, 0)}
@@ -59,7 +73,7 @@ def plan_path(passable: np.ndarray, tile: tuple[int, int], direction: int,
         x, y, d = state
         action_here, length = first_action[state]
         if (x, y) != tile and targets[x, y]:
-            return action_here, length
+            return action_here, length, (x, y)
         dx, dy = DIRECTIONS[d]
         successors = ((FORWARD, (x + dx, y + dy, d)), (TURN_LEFT, (x, y, (d + 1) % 4)),
                       (TURN_RIGHT, (x, y, (d - 1) % 4)))
@@ -68,30 +82,6 @@ def plan_path(passable: np.ndarray, tile: tuple[int, int], direction: int,
             if nxt in first_action or not (0 <= nx < cols and 0 <= ny < rows) or not passable[nx, ny]:
                 continue
             first_action[nxt] = (action if action_here is None else action_here, length + 1)
-            frontier.append(nxt)
-    return None
-
-
-def plan_goal(passable: np.ndarray, tile: tuple[int, int], direction: int,
-              targets: np.ndarray) -> tuple[int, tuple[int, int]] | None:
-    """(first action, target tile reached) of a shortest path to any target tile (``plan_first_action``), or None."""
-    cols, rows = passable.shape
-    start = (tile[0], tile[1], direction)
-    first_action = {start: None}
-    frontier = collections.deque([start])
-    while frontier:
-        state = frontier.popleft()
-        x, y, d = state
-        if (x, y) != tile and targets[x, y]:
-            return first_action[state], (x, y)
-        dx, dy = DIRECTIONS[d]
-        successors = ((FORWARD, (x + dx, y + dy, d)), (TURN_LEFT, (x, y, (d + 1) % 4)),
-                      (TURN_RIGHT, (x, y, (d - 1) % 4)))
-        for action, (nx, ny, nd) in successors:
-            nxt = (nx, ny, nd)
-            if nxt in first_action or not (0 <= nx < cols and 0 <= ny < rows) or not passable[nx, ny]:
-                continue
-            first_action[nxt] = action if first_action[state] is None else first_action[state]
             frontier.append(nxt)
     return None
 
