@@ -23,6 +23,7 @@ import concurrent.futures
 import json
 import multiprocessing
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -84,13 +85,50 @@ def jobs_for(configs: list[Path], out: Path, scale: float, seeds: int) -> list[t
     return jobs
 
 
+_STOP = None  # in a worker: the sweep's stop event (set on Ctrl-C / SIGTERM of the sweep)
+
+
+def _init_worker(stop) -> None:
+    global _STOP
+    _STOP = stop
+
+
+def _run_unless_stopped(*job):
+    """``run_one`` in a worker, unless the sweep was stopped before this job began."""
+    if _STOP is not None and _STOP.is_set():
+        raise KeyboardInterrupt("the sweep was stopped before this run began")
+    return run_one(*job)
+
+
 def run_local(jobs: list[tuple], n_jobs: int, resume: bool):
-    """Yields summaries as runs finish, ``n_jobs`` processes at a time."""
+    """Yields summaries as runs finish, ``n_jobs`` processes at a time.
+
+    Ctrl-C or SIGTERM of the sweep stops it cleanly: the runs in flight save the checkpoint of
+    their last finished episode (``ippo.train``), no further run starts, and the sweep exits 130.
+    """
     context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(max_workers=n_jobs, mp_context=context) as pool:
-        futures = {pool.submit(run_one, *job, resume): job for job in jobs}
+    stop = context.Event()
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=n_jobs, mp_context=context,
+                                                  initializer=_init_worker, initargs=(stop,))
+    futures = {pool.submit(_run_unless_stopped, *job, resume): job for job in jobs}
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
         for future in concurrent.futures.as_completed(futures):
             yield futures[future], future
+    except KeyboardInterrupt:
+        stop.set()
+        for process in list(pool._processes.values()):  # the runs in flight: save and stop
+            if process.is_alive():
+                process.terminate()  # SIGTERM: ippo.train saves its last finished episode
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    pool.shutdown(wait=True)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def run_ray(jobs: list[tuple], address: str | None, n_jobs: int, resume: bool):
@@ -289,16 +327,21 @@ def main(argv: list[str] | None = None) -> int:
     runs = (run_ray(jobs, args.ray or None, args.jobs, args.resume) if args.ray is not None
             else run_local(jobs, args.jobs, args.resume))
     results, failed = [], 0
-    for job, future in runs:
-        try:
-            summary = future.result()
-        except Exception as error:  # report and go on: one bad run should not lose the others
-            failed += 1
-            print(f"FAILED {job[1]}: {type(error).__name__}: {error}", file=sys.stderr)
-            continue
-        results.append(summary)
-        print(f"done {job[1]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min, team tiles "
-              f"{summary['team']['mean_tiles_cleaned']:.1f}", file=sys.stderr)
+    try:
+        for job, future in runs:
+            try:
+                summary = future.result()
+            except Exception as error:  # report and go on: one bad run should not lose the others
+                failed += 1
+                print(f"FAILED {job[1]}: {type(error).__name__}: {error}", file=sys.stderr)
+                continue
+            results.append(summary)
+            print(f"done {job[1]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min, "
+                  f"team tiles {summary['team']['mean_tiles_cleaned']:.1f}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("stopped: the runs in flight saved their last finished episode; continue them with --resume",
+              file=sys.stderr)
+        return 130
     out.mkdir(parents=True, exist_ok=True)
     table = results_table(results)
     (out / "results.md").write_text(table + "\n")
