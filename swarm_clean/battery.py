@@ -37,6 +37,7 @@ import numpy as np
 from dm_env import specs
 
 from swarm_clean.arena import ArenaLayout
+from swarm_clean.configs import check_number, from_mapping, to_dict
 from swarm_clean.features import Feature
 from swarm_clean.floorplan import path_lengths
 
@@ -66,31 +67,19 @@ class BatteryConfig:
     nudge_clean: float = 0.99
 
     def __post_init__(self):
+        fractions = ("return_threshold", "low_battery", "critical_battery", "nudge_clean")
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                    or value < 0:
-                raise ValueError(f"BatteryConfig.{f.name} must be a finite number >= 0, got {value!r}")
-        if not self.capacity > 0:
-            raise ValueError(f"BatteryConfig.capacity must be > 0, got {self.capacity}")
-        for name in ("return_threshold", "low_battery", "critical_battery", "nudge_clean"):
-            if getattr(self, name) > 1:
-                raise ValueError(f"BatteryConfig.{name} is a fraction in [0, 1], got {getattr(self, name)}")
+            check_number("BatteryConfig", f.name, getattr(self, f.name), minimum=0,
+                         exclusive_minimum=f.name == "capacity", maximum=1 if f.name in fractions else None)
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "BatteryConfig":
         """Builds a config from a mapping (e.g. YAML); an unknown key is a ValueError naming it."""
-        if not isinstance(values, Mapping):
-            raise ValueError(f"battery config must be a mapping of BatteryConfig fields, got {type(values).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown battery key(s) {unknown}; valid keys are {sorted(known)}")
-        return cls(**values)
+        return from_mapping(cls, values, "battery")
 
     def to_dict(self) -> dict[str, Any]:
         """The config as plain data."""
-        return dataclasses.asdict(self)
+        return to_dict(self)
 
 
 def start_poses(layout: ArenaLayout, n_robots: int) -> list[tuple[int, int, float]]:

@@ -27,7 +27,6 @@ from swarm_clean.arena import ArenaSpec
 from swarm_clean.config import EnvSettings
 from swarm_clean.policies.base import EnvSpec, Policy
 from swarm_clean.policies.registry import implied_settings, load_team, team_requirements
-from swarm_clean.tilemaps import TileState
 
 METRICS = ("tiles_cleaned", "steps_to_90", "steps_to_100", "reached_100", "collisions")
 

@@ -22,8 +22,6 @@ still marks the box, not the floor beside it.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -33,6 +31,7 @@ from dm_env import specs
 
 from swarm_clean import epuck
 from swarm_clean.arena import ArenaLayout
+from swarm_clean.configs import check_number, from_mapping, to_dict
 from swarm_clean.features import Feature
 from swarm_clean.tilemaps import TileState
 
@@ -50,13 +49,9 @@ class LidarConfig:
     mapping: bool = True
 
     def __post_init__(self):
-        if isinstance(self.beams, bool) or not isinstance(self.beams, (int, np.integer)) or self.beams < 1:
-            raise ValueError(f"LidarConfig.beams must be a positive integer, got {self.beams!r}")
-        for name in ("range", "noise"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                    or value < 0:
-                raise ValueError(f"LidarConfig.{name} must be a finite number >= 0 (metres), got {value!r}")
+        check_number("LidarConfig", "beams", self.beams, minimum=1, integer=True)
+        check_number("LidarConfig", "range", self.range, minimum=0)  # metres
+        check_number("LidarConfig", "noise", self.noise, minimum=0)  # metres
         if not self.range > epuck.BODY_RADIUS:
             raise ValueError(f"LidarConfig.range must exceed the robot's radius ({epuck.BODY_RADIUS} m), "
                              f"got {self.range}")
@@ -66,17 +61,11 @@ class LidarConfig:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "LidarConfig":
         """Builds a config from a mapping (e.g. YAML); an unknown key is a ValueError naming it."""
-        if not isinstance(values, Mapping):
-            raise ValueError(f"lidar config must be a mapping of LidarConfig fields, got {type(values).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown lidar key(s) {unknown}; valid keys are {sorted(known)}")
-        return cls(**values)
+        return from_mapping(cls, values, "lidar")
 
     def to_dict(self) -> dict[str, Any]:
         """The config as plain data."""
-        return dataclasses.asdict(self)
+        return to_dict(self)
 
 
 class Lidar(Feature):

@@ -32,7 +32,6 @@ the observation entry ``marks`` is the (2r+1)^2 window around the robot, ``[dx, 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -40,6 +39,7 @@ from typing import Any, Mapping
 import numpy as np
 from dm_env import specs
 
+from swarm_clean.configs import check_number, from_mapping, to_dict
 from swarm_clean.features import Feature
 from swarm_clean.tilemaps import PERCEPTION, TileState
 
@@ -63,15 +63,8 @@ class MarkConfig:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"MarkConfig.kind={self.kind!r} is not one of {list(KINDS)}")
-        for name in ("decay", "strength"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(value):
-                raise ValueError(f"MarkConfig.{name} must be a finite number, got {value!r}")
-        if self.decay < 0:
-            raise ValueError(f"MarkConfig.decay must be >= 0 (strength lost per step), got {self.decay}")
-        if self.strength <= 0:
-            raise ValueError(f"MarkConfig.strength must be > 0, got {self.strength}")
+        check_number("MarkConfig", "decay", self.decay, minimum=0)  # strength lost per step
+        check_number("MarkConfig", "strength", self.strength, minimum=0, exclusive_minimum=True)
 
     @property
     def lifetime(self) -> float:
@@ -81,17 +74,11 @@ class MarkConfig:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "MarkConfig":
         """Builds a config from a mapping (e.g. YAML); an unknown key is a ValueError naming it."""
-        if not isinstance(values, Mapping):
-            raise ValueError(f"marks config must be a mapping of MarkConfig fields, got {type(values).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown marks key(s) {unknown}; valid keys are {sorted(known)}")
-        return cls(**values)
+        return from_mapping(cls, values, "marks")
 
     def to_dict(self) -> dict[str, Any]:
         """The config as plain data (YAML/JSON friendly)."""
-        return dataclasses.asdict(self)
+        return to_dict(self)
 
 
 class Marks(Feature):

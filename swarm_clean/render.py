@@ -48,7 +48,6 @@ from swarm_clean.arena import PHYSICS_TIMESTEP, robot_color
 from swarm_clean.configs import parse_pair
 from swarm_clean.evaluate import EpisodeResult, run_episode, team_list
 from swarm_clean.policies.base import Policy
-from swarm_clean.tilemaps import TileState
 
 DIRTY_RGBA = np.array([0.10, 0.08, 0.06, 1.0], dtype=np.float32)
 TILE_FILL = 0.94  # a dirty patch covers this fraction of its tile's side, so the grid stays visible
