@@ -19,6 +19,12 @@ GEOM_OTHER, GEOM_WALL, GEOM_OBSTACLE = 0, 1, 2
 _SENSORS_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
+def _planar_pose(free_joint: list[float]) -> tuple[float, float, float]:
+    """(x, y, yaw) of a free joint's [x, y, z, qw, qx, qy, qz], in plain floats."""
+    x, y, _, w, qx, qy, qz = free_joint
+    return x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+
 class CleaningPhysics(dm_mujoco.Physics):
     """Physics of one arena with ``n_robots`` e-pucks."""
 
@@ -81,15 +87,12 @@ class CleaningPhysics(dm_mujoco.Physics):
         """``robot_poses`` as a list of (x, y, yaw) floats, for the per-control-period hot path."""
         # Scalar maths on a few robots: several times cheaper than numpy's per-call cost here.
         q = self._qpos
-        poses = []
-        for adr in self._qpos_adr_list:
-            x, y, _, w, qx, qy, qz = q[adr:adr + 7].tolist()
-            poses.append((x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))))
-        return poses
+        return [_planar_pose(q[adr:adr + 7].tolist()) for adr in self._qpos_adr_list]
 
     def robot_pose(self, i: int) -> np.ndarray:
-        """x (m), y (m), yaw (rad) of robot ``i``."""
-        return self.robot_poses()[i]
+        """x (m), y (m), yaw (rad) of robot ``i`` (only its own pose is computed)."""
+        adr = self._qpos_adr_list[i]
+        return np.array(_planar_pose(self._qpos[adr:adr + 7].tolist()))
 
     def robot_tiles(self) -> np.ndarray:
         """(n, 2) integer tile (ix, iy) under each robot's centre."""
