@@ -24,11 +24,10 @@ from swarm_clean.battery import BatteryConfig
 from swarm_clean.comm import CommConfig
 from swarm_clean.configs import check_number, from_mapping, to_dict
 from swarm_clean.curriculum import CurriculumConfig
+from swarm_clean.environment import check_settings
 from swarm_clean.lidar import LidarConfig
 from swarm_clean.marks import MarkConfig
 from swarm_clean.rewards import RewardConfig
-from swarm_clean.task import ACTION_MODES, OBSERVATIONS
-from swarm_clean.tilemaps import PERCEPTION
 
 UPDATE_HELP = "'episode', 'step' or 'every:N' (N env steps, N >= 1)"
 
@@ -87,19 +86,9 @@ class EnvSettings:
                 raise ValueError(f"{owner}.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
         if self.comm is not None and not isinstance(self.comm, CommConfig):
             object.__setattr__(self, "comm", _comm(self.comm))
-        if self.action_mode is not None and self.action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode={self.action_mode!r} is not one of {list(ACTION_MODES)}")
-        if self.observation is not None and self.observation not in OBSERVATIONS:
-            raise ValueError(f"observation={self.observation!r} is not one of {list(OBSERVATIONS)}")
-        check_number(owner, "n_robots", self.n_robots, minimum=1, integer=True)
-        check_number(owner, "max_steps", self.max_steps, minimum=1, integer=True)
-        check_number(owner, "wheel_period", self.wheel_period, minimum=0, exclusive_minimum=True, maximum=60)
-        check_number(owner, "patch_radius", self.patch_radius, minimum=0, integer=True)
-        if self.perception not in PERCEPTION:
-            raise ValueError(f"perception={self.perception!r} is not one of {list(PERCEPTION)}")
-        if not isinstance(self.compass, bool):
-            raise ValueError(f"compass must be true or false, got {self.compass!r}")
-        self.arena.layout().check_team(self.n_robots)
+        check_settings(owner, arena=self.arena, n_robots=self.n_robots, action_mode=self.action_mode,
+                       observation=self.observation, max_steps=self.max_steps, wheel_period=self.wheel_period,
+                       patch_radius=self.patch_radius, perception=self.perception, compass=self.compass)
 
     def make_env(self, seed: int | None = None, **extra):
         """A fresh environment with these settings; ``extra`` (start_poses, motion) goes to ``make_env``."""

@@ -174,6 +174,32 @@ def _validate_start_poses(start_poses, layout, n_robots):
     return [(int(ix), int(iy), float(h)) for ix, iy, h in poses]
 
 
+def check_settings(owner: str, *, arena, n_robots, action_mode, observation, max_steps, wheel_period,
+                   patch_radius, perception, compass):
+    """The arena's layout, once every environment setting is valid; else a ValueError naming ``owner.<field>``.
+
+    The one check behind ``make_env`` and ``EnvSettings``; ``action_mode``/``observation`` None are allowed
+    (the defaults).
+    """
+    if not isinstance(arena, ArenaSpec):
+        raise ValueError(f"{owner}.arena must be an ArenaSpec, got {type(arena).__name__}")
+    if action_mode is not None and action_mode not in ACTION_MODES:
+        raise ValueError(f"action_mode={action_mode!r} is not one of {list(ACTION_MODES)}")
+    if observation is not None and observation not in OBSERVATIONS:
+        raise ValueError(f"observation={observation!r} is not one of {list(OBSERVATIONS)}")
+    check_number(owner, "n_robots", n_robots, minimum=1, integer=True)
+    check_number(owner, "max_steps", max_steps, minimum=1, integer=True)
+    check_number(owner, "wheel_period", wheel_period, minimum=0, exclusive_minimum=True, maximum=60)
+    check_number(owner, "patch_radius", patch_radius, minimum=0, integer=True)
+    if perception not in PERCEPTION:
+        raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
+    if not isinstance(compass, (bool, np.bool_)):
+        raise ValueError(f"{owner}.compass must be true or false, got {compass!r}")
+    layout = arena.layout()
+    layout.check_team(n_robots)
+    return layout
+
+
 def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: str = "discrete",
              observation: str = "local", reward: RewardConfig | None = None, comm=None,
              max_steps: int = 1000, start_poses=None, seed: int | None = None,
@@ -210,29 +236,15 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         reward, for dm_control converters (Shimmy, torchrl).
     """
     arena = ArenaSpec() if arena is None else arena
-    if not isinstance(arena, ArenaSpec):
-        raise ValueError(f"arena must be an ArenaSpec, got {type(arena).__name__}")
-    if action_mode not in ACTION_MODES:
-        raise ValueError(f"action_mode={action_mode!r} is not one of {list(ACTION_MODES)}")
-    if observation not in OBSERVATIONS:
-        raise ValueError(f"observation={observation!r} is not one of {list(OBSERVATIONS)}")
-    if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 1:
-        raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
-    check_number("make_env", "wheel_period", wheel_period, minimum=0, exclusive_minimum=True, maximum=60)
+    layout = check_settings("make_env", arena=arena, n_robots=n_robots, action_mode=action_mode,
+                            observation=observation, max_steps=max_steps, wheel_period=wheel_period,
+                            patch_radius=patch_radius, perception=perception, compass=compass)
     if seed is not None:
         check_number("make_env", "seed", seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
     if isinstance(reward, Mapping):
         reward = RewardConfig.from_dict(reward)
     if reward is not None and not isinstance(reward, RewardConfig):
         raise ValueError(f"reward must be a RewardConfig, a mapping of its fields, or None; got {reward!r}")
-    if isinstance(patch_radius, bool) or not isinstance(patch_radius, int) or patch_radius < 0:
-        raise ValueError(f"patch_radius must be a non-negative integer, got {patch_radius!r}")
-    if perception not in PERCEPTION:
-        raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
-    layout = arena.layout()
-    layout.check_team(n_robots)
     if single_agent not in (True, False):
         raise ValueError(f"single_agent must be true or false, got {single_agent!r}")
     if single_agent and n_robots != 1:
@@ -247,8 +259,6 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     for feature in extra:
         if not isinstance(feature, Feature):
             raise ValueError(f"features must be swarm_clean.features.Feature instances, got {type(feature).__name__}")
-    if not isinstance(compass, (bool, np.bool_)):
-        raise ValueError(f"compass must be true or false, got {compass!r}")
     features = []
     if lidar is not None:
         from swarm_clean.lidar import make_lidar

@@ -269,3 +269,13 @@ def test_complex_wheel_speeds_are_refused():
     env.reset()
     with pytest.raises(ValueError, match="real numbers"):
         env.step(np.array([[1 + 2j, 1.0]]))
+
+
+@pytest.mark.parametrize("field, value", [("n_robots", 0), ("max_steps", 0), ("patch_radius", -1),
+                                          ("wheel_period", 0.0), ("perception", "ring"), ("compass", "yes")])
+def test_make_env_and_settings_reject_the_same_bad_value_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field) as direct:
+        sc.make_env(sc.ArenaSpec(rows=4, cols=4), **({"n_robots": 1} | {field: value}))
+    with pytest.raises(ValueError, match=field) as settings:
+        sc.EnvSettings(arena=sc.ArenaSpec(rows=4, cols=4), **{field: value})
+    assert str(direct.value).split(".", 1)[-1] == str(settings.value).split(".", 1)[-1]
