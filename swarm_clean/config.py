@@ -244,7 +244,7 @@ class EpsilonSchedule:
         return max(self.end, self.start * self.decay ** (episode - 1))
 
 
-EXPERTS = ("grassfire", "boustrophedon")
+EXPERTS = ("grassfire", "boustrophedon", "grassfire+return", "boustrophedon+return")  # +return: needs a battery
 SHARING = ("independent", "shared")
 
 
@@ -254,7 +254,8 @@ class ImitationConfig:
 
     The first ``episodes`` episodes are imitation episodes; after them each episode is one with
     probability ``mix`` (drawn from the run's seed and the episode number). In an imitation episode
-    ``expert`` ("grassfire" or "boustrophedon") drives every robot; afterwards each network adds
+    ``expert`` ("grassfire", "boustrophedon", or with a battery "grassfire+return" or
+    "boustrophedon+return", which also go home to their base) drives every robot; afterwards each network adds
     its robots' (observation, expert action) pairs to its memory of the latest ``memory`` pairs and
     takes ``epochs`` passes of cross-entropy minibatch steps over it, with PPO's optimiser, batch
     size and gradient clipping (see ``swarm_clean.imitation``). The critic is not trained on them.
@@ -385,6 +386,9 @@ class TrainConfig:
         if self.imitation is not None and self.observation != "local":
             raise ValueError(f"imitation's experts plan on the private map, which only observation 'local' gives "
                              f"(got {self.observation!r})")
+        if self.imitation is not None and self.imitation.expert.endswith("+return") and self.battery is None:
+            raise ValueError(f"imitation.expert={self.imitation.expert!r} goes home on its battery: add battery: {{}} "
+                             "(or use a plain expert)")
         self.env_settings()  # checks the observation and that the robots fit the arena
         if self.ppo.policy in ("cnn", "relational") and self.observation != "local":
             raise ValueError(f"ppo.policy={self.ppo.policy!r} reads the robot's map patch, which only "

@@ -1,6 +1,7 @@
 """Imitation from a planner (PRIMAL's imitation episodes): the expert drives, the actors clone its actions.
 
-In an imitation episode the expert (grassfire or boustrophedon, ``swarm_clean.policies``) drives
+In an imitation episode the expert (grassfire, boustrophedon, or with a battery their ``+return``
+versions that also go home to charge, ``swarm_clean.policies``) drives
 every robot from the same observations the learners see; ``expert_episode`` records each robot's
 flat observations and the expert's actions. ``clone`` then trains an actor on them: cross-entropy
 of pi's logits (not the epsilon mixture: exploration is not part of what is imitated) with the
@@ -18,9 +19,12 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 
 from swarm_clean.adapters import flatten_observation
 from swarm_clean.policies.base import EnvSpec
-from swarm_clean.policies.baselines import BoustrophedonPolicy, GrassfirePolicy
+from swarm_clean.policies.baselines import (BoustrophedonPolicy, BoustrophedonReturnPolicy, GrassfirePolicy,
+                                            GrassfireReturnPolicy)
 
-EXPERTS = {"grassfire": GrassfirePolicy, "boustrophedon": BoustrophedonPolicy}
+# The +return experts need a battery (make_env(battery=...)): they clean, then dock on their base.
+EXPERTS = {"grassfire": GrassfirePolicy, "boustrophedon": BoustrophedonPolicy,
+           "grassfire+return": GrassfireReturnPolicy, "boustrophedon+return": BoustrophedonReturnPolicy}
 
 
 def make_experts(name: str, n_robots: int) -> list:

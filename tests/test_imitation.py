@@ -35,6 +35,20 @@ def test_an_expert_episode_records_what_the_expert_did_from_the_learners_observa
     assert set(np.concatenate(actions)) <= {0, 1, 2}
 
 
+def test_a_return_expert_cleans_and_docks_and_needs_a_battery():
+    from swarm_clean import rooms
+
+    config = small_floor(arena=rooms.generate(0, 3), battery={}, steps=200)
+    stats, observations, actions = imitation.expert_episode(config.make_env(seed=1), imitation.make_experts(
+        "grassfire+return", 1))
+    assert stats["battery"]["returned"] == [True] and stats["dirty_remaining"] == 0
+    assert len(actions[0]) == stats["steps"] < 200
+    assert small_floor(imitation={"expert": "boustrophedon+return"}, battery={}).imitation.expert == \
+        "boustrophedon+return"
+    with pytest.raises(ValueError, match="battery"):
+        small_floor(imitation={"expert": "grassfire+return"})
+
+
 def test_the_memory_keeps_the_newest_pairs():
     memory = imitation.ExpertMemory(5)
     memory.add(np.arange(8, dtype=np.float32).reshape(4, 2), np.arange(4))
