@@ -8,7 +8,8 @@ Every ``eval_every`` episodes the learners run (acting, not learning) once on ea
 reaches ``threshold`` the next level unlocks. Success: every robot returned to its base with at
 least ``min_clean`` of the dirt cleaned. The seed also asks for zero collisions; with the
 e-puck's bump-and-back primitives almost every episode touches a wall, so it is left out (say
-``max_collisions`` to require it).
+``max_collisions`` to require it). With ``deterministic`` the held-out episodes take each
+policy's most likely action instead of sampling (training episodes always sample).
 
 The record, one row per evaluation (episode, level, success_rate, unlocked), goes to
 ``curriculum.csv`` and ``curriculum.png`` in the run folder.
@@ -42,6 +43,7 @@ class CurriculumConfig:
     min_clean: float = 0.8
     max_collisions: int | None = None
     augment: bool = True
+    deterministic: bool = False
 
     def __post_init__(self):
         owner = "curriculum"
@@ -57,8 +59,9 @@ class CurriculumConfig:
         check_number(owner, "min_clean", self.min_clean, minimum=0, maximum=1)
         if self.max_collisions is not None:
             check_number(owner, "max_collisions", self.max_collisions, minimum=0, integer=True)
-        if not isinstance(self.augment, bool):
-            raise ValueError(f"{owner}.augment must be true or false, got {self.augment!r}")
+        for name in ("augment", "deterministic"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{owner}.{name} must be true or false, got {getattr(self, name)!r}")
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "CurriculumConfig":

@@ -352,11 +352,12 @@ def imitation_round(arenas: Arenas, learners: list[RobotLearner], memories: list
     return round_stats, [results[id(learner)] for learner in learners]
 
 
-def evaluation_episode(env, learners: list[RobotLearner]) -> dict:
-    """Runs one episode with every robot acting on its policy and nothing learnt; returns ``env.task.stats()``."""
+def evaluation_episode(env, learners: list[RobotLearner], deterministic: bool = False) -> dict:
+    """Runs one episode with every robot acting on its policy (its most likely action with
+    ``deterministic``) and nothing learnt; returns ``env.task.stats()``."""
     timestep = env.reset()
     while not timestep.last():
-        actions = [int(learner.model.predict(flatten_observation(obs), deterministic=False)[0])
+        actions = [int(learner.model.predict(flatten_observation(obs), deterministic=deterministic)[0])
                    for learner, obs in zip(learners, timestep.observation)]
         timestep = env.step(np.array(actions))
     return env.task.stats()
@@ -599,20 +600,27 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                     round_stats = run_episodes(arenas, learners, actor, config.update_interval, timings,
                                                on_step=show_step if config.steps >= 2000 else None)
                 wall_time = time.perf_counter() - started
-                for episode, stats in zip(episodes, round_stats):
-                    rows = episode_rows(episode, stats, wall_time, cloned)
-                    metrics.write_episode(rows)
-                    for learner, row in zip(distinct(learners), rows):  # shared: robot 0's row
-                        learner.log_episode(episode, row)
                 state.update(episodes_done=episodes[-1],
                              env_steps=state["env_steps"] + sum(stats["steps"] for stats in round_stats),
                              wall_time=wall_time, timings=timings.seconds)
+            progress = None if curriculum is None else {"curriculum_level": curriculum.level}
             if curriculum is not None and any(curriculum.due(e) for e in episodes):
                 with timings("evaluation"):
                     rate = curriculum.evaluate(
-                        lambda arena: evaluation_episode(config.make_env(seed=0, arena=arena), learners))
-                curriculum.record(episodes[-1], rate)
+                        lambda arena: evaluation_episode(config.make_env(seed=0, arena=arena), learners,
+                                                         curriculum.config.deterministic))
+                unlocked = curriculum.record(episodes[-1], rate)
                 state["curriculum"] = curriculum.state()
+                evaluated = {**progress, "success_rate": round(rate, 6), "unlocked": int(unlocked)}
+            else:
+                evaluated = progress
+            with timings("total"):
+                for episode, stats in zip(episodes, round_stats):  # the evaluation goes with the round's last
+                    rows = episode_rows(episode, stats, wall_time, cloned,
+                                        evaluated if episode == episodes[-1] else progress)
+                    metrics.write_episode(rows)
+                    for learner, row in zip(distinct(learners), rows):  # shared: robot 0's row
+                        learner.log_episode(episode, row)
             checkpoint_due = (any(e % config.checkpoint_every == 0 for e in episodes)
                               or episodes[-1] == config.episodes)
             if checkpoint_due:
@@ -640,6 +648,11 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         summary = summarize(run.read_metrics(), config.robots, wall_time=state["wall_time"],
                             timings=timings.seconds)
         summary.update(name=config.name, interrupted=interrupted)
+        if curriculum is not None:
+            summary["curriculum"] = {"level": curriculum.level, "unlock_episodes": curriculum.unlock_episodes(),
+                                     "evaluations": len(curriculum.history),
+                                     "last_success_rate": (curriculum.history[-1]["success_rate"]
+                                                           if curriculum.history else None)}
         run.write_summary(summary)
         plot_run(run, config.robots)
         if curriculum is not None:

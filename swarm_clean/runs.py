@@ -33,10 +33,17 @@ from swarm_clean.rewards import COMPONENTS
 # An imitation episode (swarm_clean.imitation) has imitation 1 and the robot's network's
 # cross-entropy and agreement with the expert; other episodes have 0 and empty cells (read as None).
 IMITATION_COLUMNS = ("imitation", "imitation_loss", "expert_agreement")
+# With a curriculum (swarm_clean.curriculum): the room level the episode was drawn from, and on the
+# episode after which the held-out rooms were evaluated, the success rate and whether it unlocked
+# the next level (1); other episodes have an empty success_rate and unlocked 0; runs without a
+# curriculum leave curriculum_level empty too.
+CURRICULUM_COLUMNS = ("curriculum_level", "success_rate", "unlocked")
 METRIC_COLUMNS = ("episode", "robot", "total_reward", "tiles_cleaned", "steps", "collisions",
-                  "wall_time") + COMPONENTS + IMITATION_COLUMNS
-_INTEGER_COLUMNS = ("episode", "robot", "steps", "tiles_cleaned", "collisions", "imitation")
-_ABSENT = {"imitation": 0, "imitation_loss": None, "expert_agreement": None}  # also for older runs' files
+                  "wall_time") + COMPONENTS + IMITATION_COLUMNS + CURRICULUM_COLUMNS
+_INTEGER_COLUMNS = ("episode", "robot", "steps", "tiles_cleaned", "collisions", "imitation", "curriculum_level",
+                    "unlocked")
+_ABSENT = {"imitation": 0, "imitation_loss": None, "expert_agreement": None,  # also for older runs' files
+           "curriculum_level": None, "success_rate": None, "unlocked": 0}
 CHECKPOINTS_KEPT = 2
 RUN_FILES = ("config.yaml", "metrics.csv", "summary.json", "checkpoints", "tensorboard", "plots")
 LOCK_FILE = ".lock"
@@ -295,10 +302,13 @@ class MetricsLog:
         self._file.close()
 
 
-def episode_rows(episode: int, stats: dict, wall_time: float, imitation: list[dict] | None = None) -> list[dict]:
+def episode_rows(episode: int, stats: dict, wall_time: float, imitation: list[dict] | None = None,
+                 curriculum: dict | None = None) -> list[dict]:
     """The metrics rows of one finished episode, from ``task.stats()``; ``wall_time`` in s since the run began.
 
     ``imitation``: for an imitation episode, each robot's ``imitation_loss`` and ``expert_agreement``.
+    ``curriculum``: with a curriculum, ``curriculum_level`` and, after an evaluation, ``success_rate``
+    and ``unlocked`` (the same for every robot).
     """
     rows = []
     for robot, reward in enumerate(stats["reward_per_robot"]):
@@ -308,6 +318,9 @@ def episode_rows(episode: int, stats: dict, wall_time: float, imitation: list[di
         row.update({name: round(stats["reward_components"][name][robot], 6) for name in COMPONENTS})
         row.update(_ABSENT if imitation is None else
                    {"imitation": 1, **{k: round(imitation[robot][k], 6) for k in IMITATION_COLUMNS[1:]}})
+        row.update({k: _ABSENT[k] for k in CURRICULUM_COLUMNS})
+        if curriculum is not None:
+            row.update({k: curriculum[k] for k in CURRICULUM_COLUMNS if curriculum.get(k) is not None})
         rows.append(row)
     return rows
 
@@ -388,4 +401,38 @@ def plot_run(run: RunDir, n_robots: int) -> list[Path]:
     path = run.plots_dir / "cumulative_steps.png"
     fig.savefig(path, dpi=100, bbox_inches="tight")
     paths.append(path)
+    if any(r["curriculum_level"] is not None for r in rows):
+        paths.append(plot_curriculum(run, rows))
     return paths
+
+
+def plot_curriculum(run: RunDir, rows: list[dict]) -> Path:
+    """Writes plots/curriculum.png from metrics.csv: the level per episode, the held-out success rates, the unlocks."""
+    from matplotlib.figure import Figure
+
+    first = {}
+    for r in rows:
+        first.setdefault(r["episode"], r)
+    episodes = sorted(first)
+    evaluated = [e for e in episodes if first[e]["success_rate"] is not None]
+    fig = Figure(figsize=(7, 4))
+    ax = fig.add_subplot()
+    ax.plot(evaluated, [first[e]["success_rate"] for e in evaluated], marker="o", ms=3, label="held-out success rate")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("episode")
+    ax.set_ylabel("held-out success rate")
+    levels = ax.twinx()
+    levels.step(episodes, [first[e]["curriculum_level"] for e in episodes], where="post", color="tab:orange")
+    levels.set_ylabel("curriculum level (orange)")
+    levels.yaxis.get_major_locator().set_params(integer=True)
+    for e in episodes:
+        if first[e]["unlocked"]:
+            ax.axvline(e, color="tab:orange", alpha=0.4, ls="--")
+    imitation = [e for e in episodes if first[e]["imitation"]]
+    if imitation:
+        ax.plot(imitation, [-0.03] * len(imitation), "|", color="tab:green", label="imitation episode")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    path = run.plots_dir / "curriculum.png"
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    return path

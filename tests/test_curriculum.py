@@ -86,6 +86,28 @@ def test_a_curriculum_run_unlocks_levels_and_writes_its_record(tmp_path):
     assert TrainConfig.from_dict(config.to_dict()) == config
 
 
+def test_metrics_carry_the_level_the_success_rate_and_the_unlocks(tmp_path):
+    config = TrainConfig.from_dict({
+        "name": "curriculum_metrics", "steps": 10, "episodes": 3, "battery": {}, "lidar": {"beams": 12},
+        "curriculum": {"levels": [0, 1], "threshold": 0.0, "eval_every": 2, "held_out": 1},
+        "ppo": {"batch_size": 4, "n_epochs": 1}})
+    summary = train(config, tmp_path / "run", progress=False)
+    rows = list(csv.DictReader((tmp_path / "run" / "metrics.csv").open()))
+    assert [(r["episode"], r["curriculum_level"], r["success_rate"], r["unlocked"]) for r in rows] == [
+        ("1", "0", "", "0"), ("2", "0", "0.0", "1"), ("3", "1", "", "0")]
+    assert (tmp_path / "run" / "plots" / "curriculum.png").is_file()
+    assert summary["curriculum"]["level"] == 1
+    assert summary["curriculum"]["unlock_episodes"] == {0: 0, 1: 2}
+
+
+def test_a_run_without_curriculum_leaves_its_columns_empty(tmp_path):
+    train(TrainConfig.from_dict({"steps": 5, "episodes": 1, "ppo": {"batch_size": 4, "n_epochs": 1}}),
+          tmp_path / "run", progress=False)
+    row = next(csv.DictReader((tmp_path / "run" / "metrics.csv").open()))
+    assert (row["curriculum_level"], row["success_rate"], row["unlocked"]) == ("", "", "0")
+    assert not (tmp_path / "run" / "plots" / "curriculum.png").exists()
+
+
 def test_a_curriculum_needs_a_battery():
     with pytest.raises(ValueError, match="battery"):
         TrainConfig.from_dict({"curriculum": {}})
