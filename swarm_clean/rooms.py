@@ -185,16 +185,29 @@ _LAYOUTS = {0: _level0, 1: _level1, 2: _level2, 3: _level3, 4: _level4}
 
 def place_bases(grid: np.ndarray, count: int, rng) -> bool:
     """Turns ``count`` random edge tiles of a [line, column] character grid (a wall or the border
-    behind, floor ahead) into bases; False when there are not enough."""
+    behind, floor ahead) into bases; False when there are not enough.
+
+    No base lies on the tile in front of another: a robot docked for good on its base would wall
+    in the base behind it."""
     lines = grid.shape[0]
     walkable = np.isin(grid, ("d", ".")).T[:, ::-1]  # [ix, iy] with iy = lines - 1 - line
     candidates = [(ix, iy) for ix, iy in zip(*np.nonzero(walkable)) if base_heading((ix, iy), walkable) is not None]
     # A base needs room in front: the robot leaves it facing into the room.
     candidates = [t for t in candidates if _front_clear(t, walkable)]
-    if len(candidates) < count:
+    chosen, fronts = [], set()
+    for k in rng.permutation(len(candidates)):  # the draws of rng.choice(..., replace=False)
+        tile = candidates[k]
+        dx, dy = STEPS[base_heading(tile, walkable)]
+        front = (tile[0] + dx, tile[1] + dy)
+        if tile in fronts or front in chosen:
+            continue
+        chosen.append(tile)
+        fronts.add(front)
+        if len(chosen) == count:
+            break
+    if len(chosen) < count:
         return False
-    for k in rng.choice(len(candidates), size=count, replace=False):
-        ix, iy = candidates[k]
+    for ix, iy in chosen:
         grid[lines - 1 - iy, ix] = "B"
     return True
 

@@ -111,6 +111,20 @@ def test_several_bases_on_distinct_edge_tiles():
     assert len(set(layout.bases)) == 3
 
 
+def test_no_base_stands_in_front_of_another():
+    # A robot docked for good on a base in front of another base would wall that base in.
+    from swarm_clean.floorplan import STEPS, base_heading
+
+    for level in rooms.LEVELS:
+        for seed in (5002, *range(20)):
+            grid = rooms.grid_of(rooms.generate(level, seed, bases=3))
+            walkable = np.isin(grid, ("d", ".", "B")).T[:, ::-1]
+            bases = [(ix, grid.shape[0] - 1 - line) for line, ix in zip(*np.nonzero(grid == "B"))]
+            for base in bases:
+                dx, dy = STEPS[base_heading(base, walkable)]
+                assert (base[0] + dx, base[1] + dy) not in bases, (level, seed, base)
+
+
 def test_the_hand_written_maps_load():
     assert len(rooms.map_names()) == 5
     for name in rooms.map_names():
