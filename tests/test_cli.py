@@ -80,6 +80,8 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(monkeypatch, capsys):
     (["render", "--policy", "random", "--speed", "nan", "--out", "{tmp}/v.mp4"], "--speed"),
     (["train", "--dry-run", "--seed", "99999999999999999999"], "--seed"),
     (["bench", "--seed", "-1"], "--seed"),
+    (["render", "--policy", "random", "--room", "9:1", "--out", "{tmp}/v.mp4"], "--room"),
+    (["render", "--policy", "random", "--room", "2:5", "--arena", "5x5", "--out", "{tmp}/v.mp4"], "--room"),
 ])
 def test_edge_numbers_are_refused_in_one_line(tmp_path, capsys, argv, named):
     from swarm_clean.cli import main
@@ -167,3 +169,18 @@ def test_runs_check_says_what_is_wrong_with_a_run_folder(tmp_path, capsys):
     assert "rows end at episode 1 but the checkpoint is after episode 2" in captured.err
     assert "2 problem(s)" in captured.out
     assert main(["runs", "check", str(tmp_path / "nothing")]) == 2
+
+
+def test_render_room_films_the_generated_room_with_a_base_per_robot():
+    import argparse
+
+    from swarm_clean import rooms
+    from swarm_clean.commands import render as render_command
+
+    parser = argparse.ArgumentParser()
+    render_command.register(parser.add_subparsers())
+    args = parser.parse_args(["render", "--policy", "random", "--robots", "2", "--room", "2:5000", "--out", "v.mp4"])
+    env, team = render_command.env_and_team(args)
+    expected = rooms.generate(2, 5000, bases=2).layout()
+    assert env.task.layout.bases == expected.bases and env.task.layout.shape == expected.shape
+    assert len(team) == 2

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 import time
 
-from swarm_clean import render
+from swarm_clean import render, rooms
 from swarm_clean.commands._args import (add_arena_arguments, arena_from_args, check_output, given_arena_flags, integer,
                                        number, seed_argument)
 from swarm_clean.commands.evaluate import POLICY_HELP
@@ -23,8 +24,23 @@ def env_and_team(args):
     else:
         settings = resolve_settings(args.policy, n_robots=args.robots, max_steps=args.max_steps)
         settings = settings.replace(arena=arena_from_args(args, settings.arena))
+    if args.room is not None:
+        if given_arena_flags(args):
+            raise ValueError(f"--room is the whole arena; drop {', '.join(given_arena_flags(args))} or drop --room")
+        level, seed = args.room
+        settings = settings.replace(arena=rooms.generate(level, seed, bases=settings.n_robots,
+                                                         tile_size=settings.arena.tile_size))
     settings, team = load_fitted_team(args.policy, settings, deterministic=args.deterministic)
     return settings.make_env(seed=args.seed), team
+
+
+def room_argument(text: str) -> tuple[int, int]:
+    """An argparse type: LEVEL:SEED, a generated room (``rooms.generate``)."""
+    level, _, seed = text.partition(":")
+    if not (level.isdigit() and seed.isdigit() and int(level) in rooms.LEVELS):
+        raise argparse.ArgumentTypeError(f"{text!r} is not LEVEL:SEED with a level from {list(rooms.LEVELS)} "
+                                         "and a whole-number seed, e.g. 2:5000")
+    return int(level), int(seed)
 
 
 def run(args) -> int:
@@ -54,6 +70,9 @@ def register(subparsers) -> None:
                                                          "length; replaces --robots and the arena flags")
     parser.add_argument("--robots", type=integer(1), default=None, help="team size (default: the PPO run's, else 1)")
     add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
+    parser.add_argument("--room", type=room_argument, metavar="LEVEL:SEED",
+                        help="film on the generated room rooms.generate(LEVEL, SEED), one base per robot "
+                             "(replaces the arena flags; e.g. a held-out vacuum room 2:5000)")
     parser.add_argument("--max-steps", type=integer(1), default=None,
                         help="steps per episode (default: the config's or PPO run's, else 1000)")
     parser.add_argument("--episodes", type=integer(1), default=1, help="episodes, one after the other (default 1)")
