@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import sys
 import time
@@ -110,7 +111,8 @@ def main(argv=None) -> int:
     settings = settings.replace(n_robots=args.robots or settings.n_robots,
                                 max_steps=args.max_steps or settings.max_steps)
     min_clean = config.curriculum.min_clean if config.curriculum is not None else 0.8
-    runs = [(spec, "", settings.replace(lidar=None) if args.no_lidar else settings, False) for spec in args.planners]
+    planner_settings = dataclasses.replace(settings, lidar=None) if args.no_lidar else settings  # replace() keeps None out
+    runs = [(spec, "", planner_settings, False) for spec in args.planners]
     runs += [("ppo", directory, settings, True) for directory in args.ppo]
     runs += [("ppo-sampled", directory, settings, False) for directory in args.ppo if args.sampled]
     rows = [read_row(row) for path in args.include for row in csv.DictReader(open(path, newline=""))]
