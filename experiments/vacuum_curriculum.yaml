@@ -1,7 +1,8 @@
 # The robot vacuum of issue 11 (the seed's chapters 3-6) for one robot: battery, charging base,
 # 36-beam LiDAR mapping into the private map, an 11 x 11 map patch, the seed's reward terms, the
-# multi-encoder PPO policy and a curriculum over the five room levels. NOT TRAINED YET: a run of
-# this size needs far more CPU than the shared 2-core machine it was written on.
+# multi-encoder PPO policy and a curriculum over the five room levels. NOT TRAINED at this size: it
+# needs far more CPU than the shared 2-core machine it was written on; vacuum_curriculum_small.yaml
+# is the reduced-scale version that was trained (experiments/README.md).
 name: vacuum_curriculum
 description: 1 robot vacuum, levels 0-4 unlocked at 70 % held-out success, multi-encoder PPO
 robots: 1

@@ -118,18 +118,21 @@ def main(argv=None) -> int:
     rows = [read_row(row) for path in args.include for row in csv.DictReader(open(path, newline=""))]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    file = (out / "episodes.csv").open("w", newline="")
+    writer = csv.DictWriter(file, fieldnames=COLUMNS)
+    writer.writeheader()
+    writer.writerows(rows)
     for policy, directory, policy_settings, greedy in runs:
         spec = f"ppo:{directory}" if directory else policy
         for level in args.levels:
             for k in range(args.rooms):
                 row = episode_row(spec, policy_settings, level, args.room_seed + k, k, min_clean, greedy)
                 rows.append({"policy": policy, "run": Path(directory).name if directory else "", **row})
+                writer.writerow(rows[-1])
+                file.flush()
                 print(f"{policy} {Path(directory).name} level {level} room {args.room_seed + k}: "
                       f"success {row['success']} clean {row['clean']:.2f} steps {row['steps']}", flush=True)
-    with (out / "episodes.csv").open("w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    file.close()
     summary = summarise(rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(table(summary))
