@@ -13,6 +13,10 @@ entity (its scalars) last. The arrays saved:
 - ``cell_offsets``: (side * side, 2) each cell entity's (dx, dy); ``obstacles``, ``initial_dirt``:
   (cols, rows) masks of the floor, indexed [ix, iy].
 
+``LiveAttention`` keeps only each robot's latest weights, for ``swarm-clean render --attention``:
+the tiles of every robot's patch tinted in its colour, more opaque the more attention its own
+entity pays them at the step being acted.
+
 The picture: the floor, with each tile shaded by the mean attention the robots' own entities
 (last block, heads averaged) paid to it while it lay in a patch, the robots' paths, and per block
 the mean attention of the robot entity over its patch, in the robot-centred (dx, dy) frame.
@@ -50,6 +54,74 @@ class _Recorder:
         self.tiles.append(np.asarray(observation["tile"], dtype=np.int32))
         self.local_maps.append(np.asarray(observation["local_map"], dtype=np.int8))
         return action
+
+
+class _Latest:
+    """Wraps one robot's PPO policy: acts as it does and keeps its own entity's attention over its patch cells."""
+
+    def __init__(self, policy, extractor: RelationalExtractor):
+        self.policy = policy
+        self.extractor = extractor
+        self.action_mode = policy.action_mode
+        self.observation = policy.observation
+        self.tile: np.ndarray | None = None
+        self.weights: np.ndarray | None = None  # (cells,): last block, heads averaged
+
+    def reset(self, robot_id: int, env_spec) -> None:
+        self.policy.reset(robot_id, env_spec)
+        self.tile = self.weights = None
+
+    def act(self, observation: dict) -> int:
+        action = self.policy.act(observation)
+        cells = self.extractor.split.side ** 2
+        self.weights = self.extractor.attention[0, -1, :, -1, :cells].mean(dim=0).numpy()
+        self.tile = np.asarray(observation["tile"], dtype=np.int64)
+        return action
+
+
+class LiveAttention:
+    """A relational team whose latest attention ``render`` draws on the floor (see the module doc).
+
+    ``policies`` act as the team does; ``cells()`` gives the tints of the step being acted.
+    ValueError when a robot's policy is not a relational PPO one.
+    """
+
+    MAX_ALPHA = 0.8  # the most-attended cell of a patch; the others in proportion
+    MIN_ALPHA = 0.04  # fainter cells are not drawn
+
+    def __init__(self, team):
+        extractors = [relational_extractor(policy, robot) for robot, policy in enumerate(team)]
+        self.policies = [_Latest(policy, extractor) for policy, extractor in zip(team, extractors)]
+        for extractor in extractors:
+            extractor.keep_attention = True
+        side = extractors[0].split.side
+        radius = (side - 1) // 2
+        dx, dy = np.meshgrid(np.arange(side) - radius, np.arange(side) - radius, indexing="ij")
+        self.cell_offsets = np.stack([dx.ravel(), dy.ravel()], axis=1)
+        self.max_cells = len(team) * side * side
+
+    def cells(self, shape: tuple[int, int]) -> list[tuple[int, int, tuple[float, float, float, float]]]:
+        """(ix, iy, rgba) per patch cell on a (cols, rows) floor, each robot's in its colour, alpha by attention."""
+        from swarm_clean.arena import robot_color
+
+        cols, rows = shape
+        tints = []
+        for robot, policy in enumerate(self.policies):
+            if policy.weights is None:
+                continue
+            alpha = self.MAX_ALPHA * policy.weights / max(float(policy.weights.max()), 1e-12)
+            rgb = robot_color(robot)[:3]
+            for (dx, dy), a in zip(self.cell_offsets, alpha):
+                ix, iy = int(policy.tile[0] + dx), int(policy.tile[1] + dy)
+                if a >= self.MIN_ALPHA and 0 <= ix < cols and 0 <= iy < rows:
+                    tints.append((ix, iy, (*rgb, float(a))))
+        return tints
+
+    def close(self) -> None:
+        """Stops the extractors keeping attention."""
+        for policy in self.policies:
+            policy.extractor.keep_attention = False
+            policy.extractor.attention = None
 
 
 def relational_extractor(policy, robot: int) -> RelationalExtractor:

@@ -20,7 +20,8 @@ percentage of the dirt cleaned and the tiles each robot cleaned.
 Dirty tiles are drawn dark over the light floor at render time (the physics model has no tile
 geoms); obstacles are the model's red boxes and every robot has its own shell colour. Marks on
 the floor (``make_env(marks=...)``) are tinted squares on their tiles, green (visited), blue
-(target) or orange (dirt_seen), more opaque the stronger the mark.
+(target) or orange (dirt_seen), more opaque the stronger the mark. ``tints`` (e.g. a relational
+team's ``attention.LiveAttention``) adds squares of any colour, asked for at every frame.
 
 Cameras: ``"top"`` (the whole arena, framed for 4:3) or ``"robot:K"`` (behind robot K).
 When no OpenGL backend works, ``_gl.GLBackendError`` (a ValueError) says what to install.
@@ -52,6 +53,7 @@ from swarm_clean.policies.base import Policy
 DIRTY_RGBA = np.array([0.10, 0.08, 0.06, 1.0], dtype=np.float32)
 TILE_FILL = 0.94  # a dirty patch covers this fraction of its tile's side, so the grid stays visible
 MARK_FILL = 0.6  # a mark is a tinted square of this fraction of its tile's side
+TINT_FILL = 0.8  # a tint (``tints``) is a square of this fraction of its tile's side
 MARK_RGB = {"visited": (0.15, 0.75, 0.25), "target": (0.2, 0.35, 0.95), "dirt_seen": (0.95, 0.55, 0.1)}
 TILE_THICKNESS = 0.001  # m
 MAX_SIZE = 4096  # px, per side
@@ -103,13 +105,16 @@ def parse_size(value) -> tuple[int, int]:
 class FloorRenderer:
     """Offscreen frames of one environment: tiles coloured by their current state, optional overlay.
 
-    Use it as a context manager (or call ``close``): it owns a GL context.
+    Use it as a context manager (or call ``close``): it owns a GL context. ``tints``: anything with
+    ``cells((cols, rows))`` -> [(ix, iy, rgba)] and ``max_cells``, drawn as squares above the floor.
     """
 
-    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True, max_steps: int | None = None):
+    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True, max_steps: int | None = None,
+                 tints=None):
         self.width, self.height = parse_size(size)
         self.camera = parse_camera(camera, env.n_robots)
         self.env = env
+        self.tints = tints
         self.max_steps = max_steps  # the overlay's "step k/max_steps" (default: env.max_steps)
         self._overlay = _Overlay(self.width, self.height) if overlay else None
         layout = env.task.layout
@@ -130,7 +135,8 @@ class FloorRenderer:
         model.vis.quality.offsamples = OFFSCREEN_SAMPLES
         try:
             self._renderer = mujoco.Renderer(model, self.height, self.width,
-                                             max_geom=model.ngeom + 2 * cols * rows + 64)
+                                             max_geom=model.ngeom + 2 * cols * rows + 64
+                                             + (tints.max_cells if tints is not None else 0))
         except Exception as error:  # EGL, OSMesa and PyOpenGL fail with many types; all mean "no context"
             raise _gl.context_error(error) from error
         finally:
@@ -146,6 +152,7 @@ class FloorRenderer:
             light.specular *= LIGHT_SPECULAR_SCALE
         self._add_dirt(scene)
         self._add_marks(scene)
+        self._add_tints(scene)
         image = self._renderer.render()
         if self._overlay is not None:
             self._overlay.draw(image, self.env.task, self.max_steps or self.env.max_steps)
@@ -173,6 +180,18 @@ class FloorRenderer:
             geom = scene.geoms[scene.ngeom]
             mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, size, self._tile_pos[ix, iy] + lift,
                                 self._identity, np.array([*rgb, alpha], dtype=np.float32))
+            geom.specular = 0.0
+            scene.ngeom += 1
+
+    def _add_tints(self, scene: mujoco.MjvScene) -> None:
+        if self.tints is None:
+            return
+        size = self._tile_size * np.array([TINT_FILL / TILE_FILL, TINT_FILL / TILE_FILL, 1.0])
+        lift = np.array([0.0, 0.0, 2 * TILE_THICKNESS])  # above the dirt and the marks
+        for ix, iy, rgba in self.tints.cells(self.env.task.layout.shape):
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_BOX, size, self._tile_pos[ix, iy] + lift,
+                                self._identity, np.asarray(rgba, dtype=np.float32))
             geom.specular = 0.0
             scene.ngeom += 1
 
@@ -282,7 +301,7 @@ class _FrameGrabber:
 
 def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = None, episodes: int = 1,
            seed: int | None = None, camera: str = "top", size=(640, 480), fps: int = 30, speed: float = 4.0,
-           progress: bool = True) -> Recording:
+           progress: bool = True, tints=None) -> Recording:
     """Plays ``episodes`` episodes (``evaluate.run_episode``, no learning) and writes them to one MP4 or GIF.
 
     Args:
@@ -296,6 +315,8 @@ def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = Non
       speed: simulated seconds per second of video; a frame is taken every ``speed / fps``
         simulated seconds of motion.
       progress: show a progress bar (steps) on stderr.
+      tints: squares drawn over the floor at every frame (see ``FloorRenderer``), e.g. the
+        ``attention.LiveAttention`` of a relational team, whose ``policies`` are then the team.
     Returns:
       A Recording: the path, the number of frames and each episode's EpisodeResult.
     """
@@ -319,7 +340,7 @@ def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = Non
     max_steps = min(int(max_steps), env.max_steps)
     tick_steps = _tick_steps(interval, env.physics.timestep(), env.task.motion.control_period)
     results = []
-    with FloorRenderer(env, size, camera, max_steps=max_steps) as renderer, _open_video(path, fps) as video, \
+    with FloorRenderer(env, size, camera, max_steps=max_steps, tints=tints) as renderer, _open_video(path, fps) as video, \
             tqdm(total=max_steps * episodes, unit="step", desc=path.name, disable=not progress, leave=False) as bar:
         grabber = _FrameGrabber(renderer, video, interval, bar)
         for k in range(episodes):

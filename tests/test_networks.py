@@ -181,3 +181,46 @@ def test_attention_of_a_policy_without_it_is_one_line_error(relational_run, tmp_
     assert "ppo.policy 'relational'" in err and len(err.strip().splitlines()) == 1
     assert cli.main(["evaluate", "--policy", f"ppo:{relational_run}", "--attention", str(tmp_path / "a.png")]) == 2
     assert "must end in .npz" in capsys.readouterr().err
+
+
+def test_live_attention_tints_each_robots_patch_in_its_colour(relational_run):
+    from swarm_clean import render
+    from swarm_clean.arena import robot_color
+    from swarm_clean.evaluate import load_fitted_team, resolve_settings, run_episode
+
+    spec = f"ppo:{relational_run}"
+    settings, team = load_fitted_team(spec, resolve_settings(spec, max_steps=3), deterministic=True)
+    env = settings.make_env(seed=0)
+    live = attention.LiveAttention(team)
+    run_episode(env, live.policies, seed=0, max_steps=3)
+    tints = live.cells(env.task.layout.shape)
+    for robot, policy in enumerate(live.policies):
+        mine = [(ix, iy, rgba) for ix, iy, rgba in tints if rgba[:3] == robot_color(robot)[:3]]
+        assert mine and all(abs(ix - policy.tile[0]) <= 2 and abs(iy - policy.tile[1]) <= 2 for ix, iy, _ in mine)
+        assert max(rgba[3] for _, _, rgba in mine) == pytest.approx(attention.LiveAttention.MAX_ALPHA)
+        np.testing.assert_allclose(policy.weights.sum(), 1.0 - float(
+            policy.extractor.attention[0, -1, :, -1, -1].mean()), rtol=1e-5)  # the cells' share; the rest is its own
+    with render.FloorRenderer(env, (160, 160), overlay=False, tints=live) as renderer:
+        tinted = renderer.frame()
+        renderer.tints = None
+        plain = renderer.frame()
+    live.close()
+    assert np.abs(tinted.astype(int) - plain).sum(axis=-1).max() > 60
+    assert not any(policy.extractor.keep_attention for policy in live.policies)
+
+
+def test_render_attention_overlay_changes_the_frames_and_needs_a_relational_team(relational_run, tmp_path, capsys):
+    import imageio.v2 as imageio
+
+    args = ["render", "--policy", f"ppo:{relational_run}", "--max-steps", "2", "--size", "96x96", "--fps", "5",
+            "--deterministic", "--quiet"]
+    assert cli.main(args + ["--out", str(tmp_path / "plain.gif")]) == 0
+    assert cli.main(args + ["--attention", "--out", str(tmp_path / "tinted.gif")]) == 0
+    plain, tinted = (np.stack(imageio.mimread(tmp_path / name)) for name in ("plain.gif", "tinted.gif"))
+    assert plain.shape == tinted.shape and not np.array_equal(plain, tinted)
+    capsys.readouterr()
+    assert cli.main(["render", "--policy", "grassfire", "--robots", "2", "--arena", "6x6", "--max-steps", "1",
+                     "--attention", "--quiet", "--out", str(tmp_path / "g.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "ppo.policy 'relational'" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "g.gif").exists()

@@ -31,9 +31,19 @@ def run(args) -> int:
     size = render.parse_size(args.size)
     check_output(args.out, "--out", render.VIDEO_EXTENSIONS)
     env, team = env_and_team(args)
+    tints = None
+    if args.attention:
+        from swarm_clean.attention import LiveAttention
+
+        tints = LiveAttention(team)
+        team = tints.policies
     start = time.perf_counter()
-    recording = render.record(env, team, args.out, episodes=args.episodes, seed=args.seed, camera=args.camera,
-                              size=size, fps=args.fps, speed=args.speed, progress=not args.quiet)
+    try:
+        recording = render.record(env, team, args.out, episodes=args.episodes, seed=args.seed, camera=args.camera,
+                                  size=size, fps=args.fps, speed=args.speed, progress=not args.quiet, tints=tints)
+    finally:
+        if tints is not None:
+            tints.close()
     elapsed = time.perf_counter() - start
     print(f"wrote {recording.path}: {recording.frames} frames, {recording.seconds:.1f} s at {args.fps} fps, "
           f"{size[0]}x{size[1]}, camera {args.camera} ({recording.frames / elapsed:.0f} frames/s)")
@@ -68,5 +78,8 @@ def register(subparsers) -> None:
     parser.add_argument("--fps", type=integer(1, 120), default=30, help="video frames per second (default 30)")
     parser.add_argument("--speed", type=number(0, above=True), default=4.0,
                         help="simulated seconds per video second (default 4)")
+    parser.add_argument("--attention", action="store_true",
+                        help="tint each robot's patch tiles by its attention to them (last block, heads averaged), "
+                             "in its colour; needs PPO robots trained with ppo.policy relational")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
