@@ -1,0 +1,74 @@
+"""experiments/generalisation.py: the interior-wall test map, resumable runs and the results it writes."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarm_clean.evaluate import evaluate
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+@pytest.fixture(scope="module")
+def generalisation():
+    spec = importlib.util.spec_from_file_location("generalisation", EXPERIMENTS / "generalisation.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["generalisation"] = module  # its dataclass looks its module up while it is made
+    try:
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        del sys.modules["generalisation"]
+
+
+def test_walls_map_is_four_rooms_joined_by_doorways_and_cleanable_without_a_base(generalisation):
+    settings = generalisation.test_settings("walls_15x15", 0.1)
+    layout = settings.arena.layout()
+    assert layout.shape == (15, 15) and settings.n_robots == 3 and settings.max_steps == 150
+    walls = layout.wall_mask()
+    assert walls[6, 0] and walls[6, 14] and walls[0, 8] and not layout.bases  # interior walls, no base
+    assert len(layout.dirt) == int((~walls & ~layout.obstacle_mask()).sum())  # every floor tile starts dirty
+    episode = evaluate("grassfire", episodes=1, seed=0, settings=settings).episodes[0]
+    assert episode.cleaned_fraction[-1] > 0.3  # the planner gets through the doorways
+
+
+def test_a_finished_run_is_skipped_and_another_plan_refused(generalisation, monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(generalisation, "TESTS", {"walls_15x15": generalisation.TESTS["walls_15x15"]})
+    argv = ["--policies", "mlp", "--imitation", "yes", "--sharing", "independent", "--train-episodes", "2",
+            "--train-steps", "6", "--test-scale", "0.01", "--episodes", "1", "--out", str(tmp_path)]
+    assert generalisation.main(argv + ["--seeds", "1"]) == 0
+    run = tmp_path / "mlp-imitation-independent" / "seed_0"
+    assert sorted(p.name for p in run.iterdir()) == ["config.yaml", "metrics.csv", "summary.json", "zero_shot.json"]
+    first = (run / "zero_shot.json").stat().st_mtime_ns
+    result = json.loads((run / "zero_shot.json").read_text())
+    assert len(result["curve"]) == 2 and result["tests"]["walls_15x15"]["max_steps"] == 20
+    assert result["cpu_s"]["train"] > 0 and result["cpu_s"]["evaluate"] > 0
+
+    assert generalisation.main(argv + ["--seeds", "2"]) == 0  # adds seed 1, reads seed 0 back
+    assert (run / "zero_shot.json").stat().st_mtime_ns == first
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert [(r["condition"], r["seed"]) for r in results["runs"]] == [
+        ("grassfire", None), ("boustrophedon", None), ("mlp-imitation-independent", 0),
+        ("mlp-imitation-independent", 1)]
+    row = next(r for r in results["rows"] if r["condition"] == "mlp-imitation-independent")
+    shares = [r["tests"]["walls_15x15"]["cleaned_share"] for r in results["runs"][2:]]
+    assert row["seeds"] == 2 and row["cleaned_share"]["mean"] == pytest.approx(np.mean(shares))
+    assert row["cleaned_share"]["std"] == pytest.approx(np.std(shares))
+    table = (tmp_path / "results.md").read_text()
+    assert "| mlp-imitation-independent | 2 |" in table and "training 2 episodes x 6 steps" in table
+    assert (tmp_path / "training_curves.png").stat().st_size > 5_000
+
+    capsys.readouterr()
+    assert generalisation.main(argv[:-2] + ["--train-steps", "7", "--out", str(tmp_path)]) == 2
+    assert "give another --out" in capsys.readouterr().err
+
+
+def test_separations_name_only_the_pairs_whose_spreads_do_not_overlap(generalisation, monkeypatch):
+    monkeypatch.setattr(generalisation, "TESTS", {"t": None})
+    rows = [{"condition": name, "test": "t", "cleaned_share": {"mean": mean, "std": std}}
+            for name, mean, std in (("a", 0.9, 0.05), ("b", 0.7, 0.1), ("c", 0.62, 0.02))]
+    assert generalisation.separations(rows) == {"t": [("a", "b"), ("a", "c")]}
