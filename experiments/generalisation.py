@@ -13,8 +13,9 @@ epsilon's decay rescaled so it explores over the same share of the run), ``--see
 Each run goes to OUT/<condition>/seed_<S>/ (config.yaml, metrics.csv, summary.json, zero_shot.json).
 
 Evaluated zero-shot (robot i of a team drives with the run's robot i mod 2), with grassfire and
-boustrophedon as the yardstick (OUT/baselines/<name>/zero_shot.json), ``--episodes`` seeded
-episodes per test, on (steps times ``--test-scale``, at least 20):
+boustrophedon as the yardstick and uniformly random actions as the floor
+(OUT/baselines/<name>/zero_shot.json), ``--episodes`` seeded episodes per test, on (steps times
+``--test-scale``, at least 20):
   in_distribution  the reference 10 x 10 with 2 robots, 1000 steps
   large_20x20      the reference's large floor (run 7), 6 robots, 2000 steps
   large_30x30      30 x 30 with 10 robots and 60 random obstacles, 3000 steps
@@ -53,7 +54,7 @@ TESTS = {  # name: (rows, cols, robots, obstacles or a map file, steps)
     "large_30x30": (30, 30, 10, 60, 3000),
     "walls_15x15": (15, 15, 3, WALLS_MAP, 1500),
 }
-BASELINES = ("grassfire", "boustrophedon")
+BASELINES = ("grassfire", "boustrophedon", "random")  # planners, and a uniform random walk as the floor
 METRICS = (("cleaned_share", 2), ("steps_to_90", 0), ("collisions", 0))  # (name, decimals shown)
 FINISHED = "zero_shot.json"
 FULL = {"train_episodes": 600, "train_steps": 1000, "test_scale": 1.0}
@@ -188,11 +189,36 @@ def run_baseline(name: str, out: str, plan: dict) -> dict:
 
 
 def collect(out: Path, plan: dict) -> list[dict]:
-    """Every finished baseline and run under ``out``: baselines first, then conditions in the table's order."""
+    """Every finished baseline and run under ``out``: baselines first, then conditions in the table's order.
+
+    A run's result gains ``imitation`` (per training episode: whether the expert drove it) and
+    ``agreement`` (its robots' mean expert agreement in that episode, None in the others) from its metrics.csv.
+    """
     order = list(BASELINES) + [c.name for c in conditions(POLICIES, (False, True), SHARING)]
-    results = [read_finished(path.parent, plan) for path in sorted(out.glob(f"*/*/{FINISHED}"))]
-    results = [r for r in results if r is not None and r["condition"] in order]
+    results = []
+    for path in sorted(out.glob(f"*/*/{FINISHED}")):
+        result = read_finished(path.parent, plan)
+        if result is None or result["condition"] not in order:
+            continue
+        if result["curve"] is not None and (path.parent / "metrics.csv").is_file():
+            result.update(imitation_log(path.parent / "metrics.csv", len(result["curve"])))
+        results.append(result)
     return sorted(results, key=lambda r: (order.index(r["condition"]), r["seed"] or 0))
+
+
+def imitation_log(metrics: Path, episodes: int) -> dict:
+    """Per training episode: whether it was an imitation episode, and the robots' mean expert agreement in it."""
+    import csv
+
+    with open(metrics, newline="") as file:
+        rows = list(csv.DictReader(file))
+    imitation, agreement = [False] * episodes, [None] * episodes
+    for e in range(1, episodes + 1):
+        mine = [r for r in rows if int(r["episode"]) == e]
+        if mine and all(r["imitation"] == "1" for r in mine):
+            imitation[e - 1] = True
+            agreement[e - 1] = sum(float(r["expert_agreement"]) for r in mine) / len(mine)
+    return {"imitation": imitation, "agreement": agreement}
 
 
 def summary_rows(results: list[dict]) -> list[dict]:
@@ -256,30 +282,57 @@ def plan_text(plan: dict) -> str:
             f"{plan['episodes']} evaluation episode(s) per test")
 
 
+def moving_mean(values, window: int):
+    """Mean of the non-NaN values in each window of ``window`` episodes (NaN where a window has none)."""
+    import numpy as np
+
+    values = np.asarray(values, dtype=float)
+    out = np.full(len(values) - window + 1, np.nan)
+    for i in range(len(out)):
+        chunk = values[i:i + window]
+        if np.isfinite(chunk).any():
+            out[i] = np.nanmean(chunk)
+    return out
+
+
 def plot_curves(results: list[dict], path: Path, plan: dict) -> None:
-    """Team tiles cleaned per training episode, mean over seeds (band: ± std), one line per condition."""
+    """Left: team tiles cleaned in the learners' own episodes (the expert's left out), mean over seeds, band
+    ± std; right: the actors' expert agreement in the imitation episodes. One line per condition."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    figure, axis = plt.subplots(figsize=(9, 5))
+    figure, (tiles, agree) = plt.subplots(1, 2, figsize=(13, 5), gridspec_kw={"width_ratios": [1.6, 1]})
+    window = 1
     for name in dict.fromkeys(r["condition"] for r in results if r["curve"] is not None):
-        curves = np.array([r["curve"] for r in results if r["condition"] == name])
-        window = max(1, curves.shape[1] // 10)
-        kernel = np.ones(window) / window
-        smooth = np.array([np.convolve(c, kernel, mode="valid") for c in curves])
-        x = np.arange(smooth.shape[1]) + (window + 1) / 2
-        mean, std = smooth.mean(axis=0), smooth.std(axis=0)
-        line, = axis.plot(x, mean, label=f"{name} ({len(curves)} seeds)")
-        axis.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.15)
-    axis.set_xlabel("training episode")
-    axis.set_ylabel("team tiles cleaned (of 32)")
-    axis.set_title(f"10 x 10, 2 robots, {plan['train_steps']} steps per episode; "
-                   f"moving mean over {window} episodes, band ± std over seeds", fontsize="small")
-    axis.grid(alpha=0.3)
-    axis.legend(fontsize="x-small", ncol=2)
+        runs = [r for r in results if r["condition"] == name]
+        curves = np.array([[np.nan if expert else tiles_ for tiles_, expert in
+                            zip(r["curve"], r.get("imitation", [False] * len(r["curve"])))] for r in runs])
+        window = max(1, curves.shape[1] // 8)
+        smooth = np.array([moving_mean(c, window) for c in curves])
+        shown = np.isfinite(smooth).any(axis=0)  # windows of expert episodes only are left out
+        x = (np.arange(smooth.shape[1]) + (window + 1) / 2)[shown]
+        mean, std = np.nanmean(smooth[:, shown], axis=0), np.nanstd(smooth[:, shown], axis=0)
+        line, = tiles.plot(x, mean, label=f"{name} ({len(runs)} seeds)")
+        tiles.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+        agreement = np.array([[np.nan if a is None else a for a in r.get("agreement", [])] for r in runs])
+        if agreement.size and np.isfinite(agreement).any():
+            episodes = np.flatnonzero(np.isfinite(agreement).any(axis=0)) + 1
+            agree.plot(episodes, np.nanmean(agreement[:, episodes - 1], axis=0), "o-", color=line.get_color(),
+                       ms=3, label=name)
+    tiles.set_xlabel("training episode")
+    tiles.set_ylabel("team tiles cleaned (of 32), learner's episodes only")
+    tiles.set_title(f"10 x 10, 2 robots, {plan['train_steps']} steps per episode; "
+                    f"moving mean over {window} episodes, band ± std over seeds", fontsize="small")
+    agree.set_xlabel("training episode (imitation episodes)")
+    agree.set_ylabel("actor's agreement with grassfire (mean over robots and seeds)")
+    agree.set_ylim(0, 1)
+    agree.set_title("measured on each expert episode before training on it", fontsize="small")
+    for axis in (tiles, agree):
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize="x-small")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

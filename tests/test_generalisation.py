@@ -52,10 +52,10 @@ def test_a_finished_run_is_skipped_and_another_plan_refused(generalisation, monk
     assert (run / "zero_shot.json").stat().st_mtime_ns == first
     results = json.loads((tmp_path / "results.json").read_text())
     assert [(r["condition"], r["seed"]) for r in results["runs"]] == [
-        ("grassfire", None), ("boustrophedon", None), ("mlp-imitation-independent", 0),
+        ("grassfire", None), ("boustrophedon", None), ("random", None), ("mlp-imitation-independent", 0),
         ("mlp-imitation-independent", 1)]
     row = next(r for r in results["rows"] if r["condition"] == "mlp-imitation-independent")
-    shares = [r["tests"]["walls_15x15"]["cleaned_share"] for r in results["runs"][2:]]
+    shares = [r["tests"]["walls_15x15"]["cleaned_share"] for r in results["runs"][3:]]
     assert row["seeds"] == 2 and row["cleaned_share"]["mean"] == pytest.approx(np.mean(shares))
     assert row["cleaned_share"]["std"] == pytest.approx(np.std(shares))
     table = (tmp_path / "results.md").read_text()
