@@ -240,10 +240,15 @@ def summary_rows(results: list[dict]) -> list[dict]:
 
 
 def separations(rows: list[dict], metric: str = "cleaned_share") -> dict[str, list[tuple[str, str]]]:
-    """Per test, the (better, worse) condition pairs whose mean ± std intervals of ``metric`` do not overlap."""
+    """Per test, the (better, worse) condition pairs whose mean ± std intervals of ``metric`` do not overlap.
+
+    A learner trained on fewer than 2 seeds has no spread and enters no pair; a baseline (seeds
+    None in the runs, 1 here) is a fixed yardstick on the same start poses and enters them all.
+    """
     pairs = {}
     for test in TESTS:
-        in_test = sorted((r for r in rows if r["test"] == test), key=lambda r: -r[metric]["mean"])
+        in_test = sorted((r for r in rows if r["test"] == test and (r["seeds"] >= 2 or r["condition"] in BASELINES)),
+                         key=lambda r: -r[metric]["mean"])
         pairs[test] = [(a["condition"], b["condition"]) for i, a in enumerate(in_test) for b in in_test[i + 1:]
                        if a[metric]["mean"] - a[metric]["std"] > b[metric]["mean"] + b[metric]["std"]]
     return pairs
@@ -254,10 +259,10 @@ def markdown(rows: list[dict], plan: dict, cpu: dict) -> str:
     lines = [f"Scale: {plan_text(plan)}. CPU time: {cpu['train'] / 60:.1f} min training, "
              f"{cpu['evaluate'] / 60:.1f} min evaluation (process time of the runs, all of them).", "",
              "Each cell: tiles cleaned (share of the dirt) / steps to 90 % (max_steps if never) / collisions, "
-             "mean ± std over seeds (planners, which have no seeds: ± std over their evaluation episodes).", ""]
-    steps = {test: next(r for r in rows if r["test"] == test) for test in TESTS}
+             "mean ± std over seeds (planners and random, which have no seeds: ± std over their evaluation "
+             "episodes; every condition is tested on the same seeded start poses).", ""]
     header = "| condition | seeds | " + " | ".join(
-        f"{t} ({TESTS[t][2]} robots, {max(20, round(TESTS[t][4] * plan['test_scale']))} steps)" for t in steps) + " |"
+        f"{t} ({TESTS[t][2]} robots, {max(20, round(TESTS[t][4] * plan['test_scale']))} steps)" for t in TESTS) + " |"
     lines += [header, "|---|---|" + "---|" * len(TESTS)]
     for name in dict.fromkeys(r["condition"] for r in rows):
         cells = []
@@ -267,10 +272,16 @@ def markdown(rows: list[dict], plan: dict, cpu: dict) -> str:
         seeds = next(r["seeds"] for r in rows if r["condition"] == name)
         lines.append(f"| {name} | {seeds} | " + " | ".join(cells) + " |")
     lines += ["", "Differences in tiles cleaned that exceed the spread (the better one's mean - std above the "
-              "worse one's mean + std):", ""]
+              "worse one's mean + std; learners with fewer than 2 seeds left out):", ""]
     for test, pairs in separations(rows).items():
-        listed = "; ".join(f"{a} > {b}" for a, b in pairs) or "none"
-        lines.append(f"- {test}: {listed}")
+        learners = [f"{a} > {b}" for a, b in pairs if a not in BASELINES and b not in BASELINES]
+        above_random = [a for a, b in pairs if b == "random" and a not in BASELINES]
+        below_random = [b for a, b in pairs if a == "random" and b not in BASELINES]
+        below_planners = [b for a, b in pairs if a == "grassfire" and ("boustrophedon", b) in pairs
+                          and b not in BASELINES]
+        lines.append(f"- {test}: between learners: {'; '.join(learners) or 'none'}. Above random: "
+                     f"{', '.join(above_random) or 'none'}; below random: {', '.join(below_random) or 'none'}. "
+                     f"Below both planners: {', '.join(below_planners) or 'none'}.")
     return "\n".join(lines)
 
 
@@ -320,7 +331,7 @@ def plot_curves(results: list[dict], path: Path, plan: dict) -> None:
         agreement = np.array([[np.nan if a is None else a for a in r.get("agreement", [])] for r in runs])
         if agreement.size and np.isfinite(agreement).any():
             episodes = np.flatnonzero(np.isfinite(agreement).any(axis=0)) + 1
-            agree.plot(episodes, np.nanmean(agreement[:, episodes - 1], axis=0), "o-", color=line.get_color(),
+            agree.plot(episodes, np.nanmean(agreement[:, episodes - 1], axis=0), "o", color=line.get_color(),
                        ms=3, label=name)
     tiles.set_xlabel("training episode")
     tiles.set_ylabel("team tiles cleaned (of 32), learner's episodes only")
@@ -329,7 +340,8 @@ def plot_curves(results: list[dict], path: Path, plan: dict) -> None:
     agree.set_xlabel("training episode (imitation episodes)")
     agree.set_ylabel("actor's agreement with grassfire (mean over robots and seeds)")
     agree.set_ylim(0, 1)
-    agree.set_title("measured on each expert episode before training on it", fontsize="small")
+    agree.set_title("measured on each expert episode before training on it (mean over the seeds that had one)",
+                    fontsize="small")
     for axis in (tiles, agree):
         axis.grid(alpha=0.3)
         axis.legend(fontsize="x-small")
@@ -372,6 +384,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=5, help="evaluation episodes per test (default 5)")
     parser.add_argument("--jobs", type=int, default=1, help="training runs at once (processes)")
     parser.add_argument("--out", default=str(HERE / "results" / "generalisation"))
+    parser.add_argument("--report-only", action="store_true",
+                        help="train and test nothing: rewrite the results from the finished runs under --out")
     args = parser.parse_args(argv)
     if min(args.seeds, args.episodes, args.jobs, args.train_episodes, args.train_steps) < 1 or not args.test_scale > 0:
         parser.error("--seeds, --episodes, --jobs, --train-episodes and --train-steps must be >= 1, --test-scale > 0")
@@ -385,10 +399,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     wanted = conditions(args.policies, [a == "yes" for a in args.imitation], args.sharing)
-    jobs = [(c, str(out / c.name / f"seed_{seed}"), plan, seed) for seed in range(args.seeds) for c in wanted]
+    jobs = [] if args.report_only else [(c, str(out / c.name / f"seed_{seed}"), plan, seed)
+                                        for seed in range(args.seeds) for c in wanted]
     print(f"{len(jobs)} training run(s) and {len(BASELINES)} baselines into {out} ({plan_text(plan)}), "
           f"{args.jobs} process(es)", file=sys.stderr)
-    for name in BASELINES:
+    for name in BASELINES if not args.report_only else ():
         run_baseline(name, str(out / "baselines" / name), plan)
     failed = 0
     for job, outcome in run_jobs(jobs, args.jobs):

@@ -62,6 +62,10 @@ def test_a_finished_run_is_skipped_and_another_plan_refused(generalisation, monk
     assert "| mlp-imitation-independent | 2 |" in table and "training 2 episodes x 6 steps" in table
     assert (tmp_path / "training_curves.png").stat().st_size > 5_000
 
+    assert generalisation.main(argv + ["--seeds", "5", "--report-only"]) == 0  # trains nothing
+    assert not (run.parent / "seed_2").exists()
+    assert json.loads((tmp_path / "results.json").read_text())["rows"] == results["rows"]
+
     capsys.readouterr()
     assert generalisation.main(argv[:-2] + ["--train-steps", "7", "--out", str(tmp_path)]) == 2
     assert "give another --out" in capsys.readouterr().err
@@ -69,6 +73,7 @@ def test_a_finished_run_is_skipped_and_another_plan_refused(generalisation, monk
 
 def test_separations_name_only_the_pairs_whose_spreads_do_not_overlap(generalisation, monkeypatch):
     monkeypatch.setattr(generalisation, "TESTS", {"t": None})
-    rows = [{"condition": name, "test": "t", "cleaned_share": {"mean": mean, "std": std}}
-            for name, mean, std in (("a", 0.9, 0.05), ("b", 0.7, 0.1), ("c", 0.62, 0.02))]
-    assert generalisation.separations(rows) == {"t": [("a", "b"), ("a", "c")]}
+    rows = [{"condition": name, "test": "t", "seeds": seeds, "cleaned_share": {"mean": mean, "std": std}}
+            for name, seeds, mean, std in (("a", 3, 0.9, 0.05), ("one_seed", 1, 0.8, 0.0), ("b", 3, 0.7, 0.1),
+                                           ("random", 1, 0.65, 0.0), ("c", 3, 0.62, 0.02))]
+    assert generalisation.separations(rows) == {"t": [("a", "b"), ("a", "random"), ("a", "c"), ("random", "c")]}
