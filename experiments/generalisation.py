@@ -340,7 +340,7 @@ def plot_curves(results: list[dict], path: Path, plan: dict) -> None:
     agree.set_xlabel("training episode (imitation episodes)")
     agree.set_ylabel("actor's agreement with grassfire (mean over robots and seeds)")
     agree.set_ylim(0, 1)
-    agree.set_title("measured on each expert episode before training on it (mean over the seeds that had one)",
+    agree.set_title("measured on each expert episode before training on it\n(mean over the seeds that had one)",
                     fontsize="small")
     for axis in (tiles, agree):
         axis.grid(alpha=0.3)
