@@ -190,13 +190,13 @@ def evaluate(spec: str, *, episodes: int = 5, seed: int = 0, deterministic: bool
 
 
 def shared_settings(specs: Sequence[str]) -> EnvSettings:
-    """The settings all of ``specs`` run on by default: the first PPO run's arena, team size, steps
-    and radio (not its observation: each team declares its own), else ``EnvSettings()``."""
+    """The settings all of ``specs`` run on by default: the first PPO run's arena, team size, steps,
+    radio and marks (not its observation: each team declares its own), else ``EnvSettings()``."""
     implied = next(filter(None, (implied_settings(spec) for spec in specs)), None)
     if implied is None:
         return EnvSettings()
     return EnvSettings(arena=implied.arena, n_robots=implied.n_robots, max_steps=implied.max_steps,
-                       comm=implied.comm)
+                       comm=implied.comm, marks=implied.marks)
 
 
 def compare(specs: Sequence[str], *, settings: EnvSettings | None = None, **kwargs) -> dict[str, Evaluation]:

@@ -280,3 +280,29 @@ def test_a_huge_team_range_is_refused_before_it_is_expanded():
 def test_load_policy_names_a_spec_that_is_not_a_string():
     with pytest.raises(ValueError, match="policy spec must be a non-empty string"):
         sc.load_policy(None)
+
+
+def test_marks_flags_lay_marks_of_the_kind_and_decay_given():
+    from swarm_clean.commands.evaluate import settings_from_args
+    from swarm_clean.marks import MarkConfig
+
+    args = cli.build_parser().parse_args(["evaluate", "--policy", "grassfire", "--arena", "4x4", "--dirt", "all",
+                                          "--obstacles", "none", "--marks", "target", "--mark-decay", "0.2"])
+    settings = settings_from_args(args, args.policy)
+    assert settings.marks == MarkConfig(kind="target", decay=0.2)
+    result = evaluate("grassfire", settings=settings, max_steps=6, episodes=1)
+    assert result.episodes[0].stats["marks"]["deposits"] == 6  # one robot, one deposit per step
+    unmarked = settings_from_args(cli.build_parser().parse_args(["evaluate", "--policy", "grassfire"]), ["grassfire"])
+    assert unmarked.marks is None
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--marks", "pheromone"], "'visited', 'target', 'dirt_seen'"),
+    (["--mark-decay", "-0.1", "--marks", "visited"], "--mark-decay"),
+    (["--mark-decay", "0.1"], "--marks KIND (visited | target | dirt_seen)"),
+    (["--marks", "off", "--mark-decay", "0.1"], "--marks off"),
+])
+def test_bad_marks_flags_fail_in_one_line_naming_the_kinds(argv, named, capsys):
+    assert cli.main(["evaluate", "--policy", "grassfire", "--episodes", "1", *argv]) == 2
+    error = capsys.readouterr().err
+    assert named in error and len(error.strip().splitlines()) == 1 and "Traceback" not in error

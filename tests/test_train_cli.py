@@ -76,6 +76,26 @@ def test_train_then_resume_to_more_episodes(tmp_path, capsys):
     assert "steps" in capsys.readouterr().err
 
 
+def test_marks_flags_set_and_clear_the_configs_marks(capsys):
+    config = dry_run(capsys, "--marks", "dirt_seen", "--mark-decay", "0.05")
+    assert config["marks"] == {"kind": "dirt_seen", "decay": 0.05, "strength": 1.0}
+    marked = str(Path(__file__).parent.parent / "experiments" / "marks_ppo_2robots_visited.yaml")
+    assert dry_run(capsys, "--config", marked, "--mark-decay", "0")["marks"]["kind"] == "visited"
+    assert dry_run(capsys, "--config", marked, "--mark-decay", "0")["marks"]["decay"] == 0
+    assert dry_run(capsys, "--config", marked, "--marks", "off")["marks"] is None
+    assert main(["train", "--dry-run", "--marks", "trail"]) == 2
+    err = capsys.readouterr().err
+    assert "--marks" in err and "'visited', 'target', 'dirt_seen'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_run_trained_with_marks_is_evaluated_on_a_marked_floor(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", *TINY, "--episodes", "1", "--marks", "visited", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", f"ppo:{out}", "--episodes", "1"]) == 0
+    assert "marks visited" in capsys.readouterr().out
+
+
 def test_ctrl_c_exits_cleanly_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

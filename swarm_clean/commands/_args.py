@@ -3,7 +3,9 @@
 Every command that builds an arena (arena, train, evaluate, compare, render) takes the same
 flags: ``--arena ROWSxCOLS`` (or ``--rows`` / ``--cols``), ``--tile-size``, ``--dirt``,
 ``--obstacles`` and ``--arena-seed``. A flag left out keeps the base arena's value (the config's,
-the PPO run's, else the reference 10 x 10 floor).
+the PPO run's, else the reference 10 x 10 floor). The commands that run teams (train, evaluate,
+compare) also take ``--marks KIND`` and ``--mark-decay D``: marks on the floor
+(``swarm_clean.marks``), over the config's or PPO run's own.
 """
 
 from __future__ import annotations
@@ -65,6 +67,41 @@ def given_arena_flags(args: argparse.Namespace) -> list[str]:
     """The arena flags set on the command line, as spelt there (e.g. ['--arena', '--dirt'])."""
     return [f"--{name.replace('_', '-')}" for name in ("arena", "rows", "cols", "tile_size", "dirt", "obstacles",
                                                         "arena_seed") if getattr(args, name) is not None]
+
+
+MARKS_OFF = "off"
+
+
+def add_marks_arguments(parser: argparse.ArgumentParser, *, default: str) -> None:
+    """Adds ``--marks KIND`` and ``--mark-decay D``; ``default`` says in the help where unset values come from."""
+    from swarm_clean.marks import KINDS
+
+    group = parser.add_argument_group("marks", f"marks on the floor, read on the perceived tiles (unset: {default})")
+    group.add_argument("--marks", choices=(MARKS_OFF, *KINDS), metavar="KIND",
+                       help=f"what each robot leaves on its tile: {' | '.join((MARKS_OFF, *KINDS))}")
+    group.add_argument("--mark-decay", type=number(0), metavar="D",
+                       help="strength a mark (1.0 when fresh) loses per step; 0 keeps marks all episode "
+                            "(default 0.01, or the config's)")
+
+
+def marks_from_args(args: argparse.Namespace, base):
+    """The MarkConfig the marks flags make of ``base`` (a MarkConfig or None); None for ``--marks off``."""
+    from swarm_clean.marks import KINDS, MarkConfig
+
+    if args.marks == MARKS_OFF:
+        if args.mark_decay is not None:
+            raise ValueError("--mark-decay with --marks off: give a kind (--marks visited) or leave --mark-decay out")
+        return None
+    if args.marks is None and args.mark_decay is None:
+        return base
+    if args.marks is None and base is None:
+        raise ValueError(f"--mark-decay needs marks on the floor; add --marks KIND ({' | '.join(KINDS)})")
+    changes = {}
+    if args.marks is not None:
+        changes["kind"] = args.marks
+    if args.mark_decay is not None:
+        changes["decay"] = args.mark_decay
+    return dataclasses.replace(base or MarkConfig(), **changes)
 
 
 SEED_MAX = 2 ** 32 - 1  # numpy's seeds

@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from swarm_clean.commands._args import (SEED_MAX, add_arena_arguments, arena_from_args, check_output, integer,
-                                       seed_argument)
+from swarm_clean.commands._args import (SEED_MAX, add_arena_arguments, add_marks_arguments, arena_from_args,
+                                       check_output, integer, marks_from_args, seed_argument)
 from swarm_clean.config import EnvSettings
 from swarm_clean.evaluate import (compare, format_table, load_fitted_team, plot_progress, shared_settings, write_csv,
                                   write_json)
@@ -25,6 +25,7 @@ def add_evaluation_arguments(parser) -> None:
     parser.add_argument("--comm", default=None, metavar="MODE[,KEY=VALUE…]",
                         help="radio for every team: off | ideal | random_error | rt_aloha, then CommConfig "
                              "fields, e.g. rt_aloha,p=0.3,range=2 (default: the PPO run's, else off)")
+    add_marks_arguments(parser, default="the PPO run's, else off")
     parser.add_argument("--episodes", type=integer(1), default=5, help="episodes per policy (default 5)")
     seed_argument(parser, default=0, help="episode k runs on seed SEED+k (default 0)")
     parser.add_argument("--deterministic", action="store_true",
@@ -38,13 +39,13 @@ def add_evaluation_arguments(parser) -> None:
 
 
 def settings_from_args(args, specs: list[str]) -> EnvSettings:
-    """The settings every team runs on: the first PPO run's (arena, team, steps, radio), else the
-    defaults, with the flags given applied over them."""
+    """The settings every team runs on: the first PPO run's (arena, team, steps, radio, marks), else
+    the defaults, with the flags given applied over them."""
     base = shared_settings(specs)
     settings = base.replace(arena=arena_from_args(args, base.arena), n_robots=args.robots, max_steps=args.max_steps)
     if args.comm is not None:
         settings = dataclasses.replace(settings, comm=parse_comm_arg(args.comm))
-    return settings
+    return dataclasses.replace(settings, marks=marks_from_args(args, settings.marks))
 
 
 def parse_comm_arg(value: str | None):
@@ -90,10 +91,10 @@ def run_evaluation(args, specs: list[str]) -> int:
             check_output(getattr(args, flag[2:]), flag, suffixes)
     evaluations = compare(specs, settings=settings, episodes=args.episodes, seed=args.seed,
                           deterministic=args.deterministic)
-    arena, radio = settings.arena, settings.comm
+    arena, radio, marks = settings.arena, settings.comm, settings.marks
     print(f"{settings.n_robots} robot(s) on {arena.rows}x{arena.cols} tiles, {args.episodes} episode(s) of "
           f"at most {settings.max_steps} steps, seeds {args.seed}..{args.seed + args.episodes - 1}, "
-          f"radio {'off' if radio is None else radio.mode}")
+          f"radio {'off' if radio is None else radio.mode}, marks {'off' if marks is None else marks.kind}")
     print(format_table(evaluations))
     for path, write in ((args.json, write_json), (args.csv, write_csv), (args.plot, plot_progress)):
         if path:

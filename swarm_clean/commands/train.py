@@ -7,7 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from swarm_clean.commands._args import add_arena_arguments, arena_changes, check_output, integer, seed_argument
+from swarm_clean.commands._args import (add_arena_arguments, add_marks_arguments, arena_changes, check_output, integer,
+                                       marks_from_args, seed_argument)
 from swarm_clean.config import UPDATE_HELP, TrainConfig, parse_update
 from swarm_clean.runs import RunDir
 
@@ -42,6 +43,9 @@ def resolve_config(args) -> TrainConfig:
     arena = arena_changes(args)
     if arena:
         changes["arena"] = dataclasses.replace(config.arena, **arena)
+    marks = marks_from_args(args, config.marks)
+    if marks != config.marks:
+        changes["marks"] = marks
     return dataclasses.replace(config, **changes) if changes else config
 
 
@@ -109,6 +113,7 @@ def register(subparsers) -> None:
     parser.add_argument("--steps", type=integer(1), help="env steps per episode")
     parser.add_argument("--episodes", type=integer(1), help="episodes in the run, in total (a resumed run does what is left)")
     parser.add_argument("--update", help=f"update schedule: {UPDATE_HELP}")
+    add_marks_arguments(parser, default="the config's")
     parser.add_argument("--envs", type=integer(1, 64), metavar="K",
                         help="arenas per learner (n_envs): K episodes at once in lock-step, physics in parallel "
                              "threads, each update on all K")
