@@ -164,9 +164,10 @@ class TeamActor:
     """All robots' actors and critics as stacked numpy weights: one batched forward pass per env step.
 
     ``policies``: the robots' SB3 MixturePolicy objects (same architecture, ReLU hidden layers,
-    actor and critic of the same widths). Actor and critic run side by side as one network of
-    twice the width (first layers concatenated, deeper layers block-diagonal, one head giving the
-    logits and the value), so a forward pass is one matmul per layer for every robot and arena.
+    actor and critic of the same depth; their widths may differ, e.g. a 2 x 256 critic beside a
+    2 x 128 actor). Actor and critic run side by side as one network as wide as both (first
+    layers concatenated, deeper layers block-diagonal, one head giving the logits and the value),
+    so a forward pass is one matmul per layer for every robot and arena.
     Call ``sync(robot)`` after that robot's parameters change (an update or a load).
 
     Policies with their own features extractor (``ppo.policy`` other than ``mlp``) are run with
@@ -185,16 +186,16 @@ class TeamActor:
                 raise ValueError(f"TeamActor needs ReLU hidden layers; robot {i} uses {policy.activation_fn.__name__}")
             widths = [[layer.out_features for layer in _layers(net)]
                       for net in (policy.mlp_extractor.policy_net, policy.mlp_extractor.value_net)]
-            if widths[0] != widths[1]:
-                raise ValueError(f"TeamActor needs actor and critic of the same widths; robot {i} has {widths}")
+            if len(widths[0]) != len(widths[1]):
+                raise ValueError(f"TeamActor needs actor and critic of the same depth; robot {i} has {widths}")
         shapes = {tuple(tuple(p.shape) for p in policy.parameters()) for policy in policies}
         if len(shapes) != 1:
             raise ValueError("TeamActor needs every robot's network to have the same shape")
         self.policies = policies
         n = len(policies)
         pairs = self._pairs(policies[0])
-        self._layers = [(np.zeros((n, pi.in_features * (1 if k == 0 else 2), pi.out_features + vf.out_features),
-                                  dtype=np.float32),
+        self._layers = [(np.zeros((n, pi.in_features + (0 if k == 0 else vf.in_features),
+                                   pi.out_features + vf.out_features), dtype=np.float32),
                          np.zeros((n, 1, pi.out_features + vf.out_features), dtype=np.float32))
                         for k, (pi, vf) in enumerate(pairs)]
         self.n_actions = pairs[-1][0].out_features

@@ -118,6 +118,20 @@ def test_the_team_actor_is_each_robots_sb3_distribution_and_value():
     check()
 
 
+def test_the_team_actor_runs_a_critic_wider_than_the_actor():
+    robots = [learner(seed=s, net_arch=(16, 16), critic_arch=(32, 32)) for s in (3, 4)]
+    actor = lean_ppo.TeamActor([r.model.policy for r in robots])
+    observations = np.random.default_rng(2).uniform(-1, 1, (2, 4, 5)).astype(np.float32)
+    probs, values = actor.probabilities(observations), actor.values(observations)
+    for i, robot in enumerate(robots):
+        obs = torch.as_tensor(observations[i])
+        with torch.no_grad():
+            expected = robot.model.policy.get_distribution(obs).distribution.probs.numpy()
+            expected_values = robot.model.policy.predict_values(obs).numpy()[:, 0]
+        assert np.allclose(probs[i], expected, atol=1e-6)
+        assert np.allclose(values[i], expected_values, atol=1e-5)
+
+
 def test_acting_samples_the_distribution_reproducibly_with_its_log_probability():
     robot = learner(seed=2)
     robot.epsilon = 0.2
