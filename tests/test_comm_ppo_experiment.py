@@ -1,0 +1,43 @@
+"""experiments/comm_ppo_experiment.py: its reduced-scale conditions and its beyond-the-spread test."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    path = Path(__file__).parent.parent / "experiments" / "comm_ppo_experiment.py"
+    spec = importlib.util.spec_from_file_location("comm_ppo_experiment", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_conditions_differ_only_in_radio_marks_and_critic(experiment):
+    configs = {label: experiment.condition_config(2, label, 0.1, 500) for label in experiment.CONDITIONS_2}
+    for config in configs.values():
+        assert (config.robots, config.episodes, config.steps) == (2, 60, 500)
+        assert config.epsilon.decay == pytest.approx(0.995 ** 10)  # explores as run 6 over the same share
+    assert configs["none"].comm is None and configs["none"].marks is None
+    assert configs["rt-ALOHA p=0.3"].comm.mode == "rt_aloha" and configs["rt-ALOHA p=0.3"].comm.p == 0.3
+    assert configs["marks visited"].marks.kind == "visited" and configs["marks visited"].comm is None
+    critic = configs["marks visited, critic 2x256"]
+    assert critic.ppo.critic_layers == (256, 256) and critic.ppo.net_arch == configs["marks visited"].ppo.net_arch
+    six = experiment.condition_config(6, "marks visited", 0.1, 500)
+    assert six.robots == 6 and six.marks.kind == "visited" and six.arena.rows == 20
+
+
+def test_a_difference_counts_only_beyond_twice_its_standard_error(experiment):
+    def row(condition, tiles):
+        stats = experiment._stats(tiles)
+        return {"robots": 2, "condition": condition, "ppo_tiles_cleaned": stats, "ppo_steps_to_90": stats,
+                "train_tiles_last10": stats}
+
+    rows = [row("none", [20.0, 21.0, 22.0]), row("rt-ALOHA p=0.3", [26.0, 27.0, 28.0]),
+            row("marks visited", [20.5, 21.5, 22.5])]
+    pairs = {(p["condition"], p["metric"]): p for p in experiment.comparisons(rows)}
+    radio, marks = pairs["rt-ALOHA p=0.3", "ppo_tiles_cleaned"], pairs["marks visited", "ppo_tiles_cleaned"]
+    assert radio["delta"] == pytest.approx(6.0) and radio["beyond_spread"]
+    assert marks["delta"] == pytest.approx(0.5) and not marks["beyond_spread"]
