@@ -141,7 +141,8 @@ def collect(out: Path) -> list[dict]:
 
 
 def aggregate(entries: list[dict]) -> list[dict]:
-    """Per (robots, condition): mean ± std over seeds of each seed's mean over its evaluation episodes."""
+    """Per (robots, condition): mean ± std over training seeds of each seed's mean over its evaluation
+    episodes; for the baselines (which do not train), mean ± std over the evaluation episodes."""
     rows = []
     for key in dict.fromkeys((e["robots"], e["condition"]) for e in entries):
         runs = [e for e in entries if (e["robots"], e["condition"]) == key]
@@ -151,9 +152,10 @@ def aggregate(entries: list[dict]) -> list[dict]:
                "steps": runs[0]["summary"]["env_steps"] // max(1, runs[0]["summary"]["episodes"])}
         tail = [float(np.mean(e["curve"][-max(1, len(e["curve"]) // 10):])) for e in runs]
         row["train_tiles_last10"] = _stats(tail)
-        for who in ("ppo", *BASELINES):
-            for metric in ("tiles_cleaned", "steps_to_90"):
-                row[f"{who}_{metric}"] = _stats([float(np.mean(e["evaluation"][who][metric])) for e in runs])
+        for metric in ("tiles_cleaned", "steps_to_90"):
+            row[f"ppo_{metric}"] = _stats([float(np.mean(e["evaluation"]["ppo"][metric])) for e in runs])
+            for who in BASELINES:  # the same episodes for every training seed: their spread is over episodes
+                row[f"{who}_{metric}"] = _stats(runs[0]["evaluation"][who][metric])
         rows.append(row)
     order = list(CONDITIONS_2) + list(CONDITIONS_6)
     return sorted(rows, key=lambda r: (r["robots"], order.index(r["condition"])))
@@ -178,6 +180,13 @@ def comparisons(rows: list[dict]) -> list[dict]:
             delta = a["mean"] - b["mean"]
             pairs.append({"robots": row["robots"], "condition": row["condition"], "metric": metric,
                           "delta": delta, "two_se": 2 * error, "beyond_spread": bool(abs(delta) > 2 * error)})
+    for row in rows:  # did the team learn more than a random walk? (random: spread over its episodes)
+        if "random_tiles_cleaned" in row:
+            a, b = row["ppo_tiles_cleaned"], row["random_tiles_cleaned"]
+            error = float(np.sqrt(a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]))
+            pairs.append({"robots": row["robots"], "condition": f"{row['condition']}: PPO vs random",
+                          "metric": "ppo_tiles_cleaned", "delta": a["mean"] - b["mean"], "two_se": 2 * error,
+                          "beyond_spread": bool(abs(a["mean"] - b["mean"]) > 2 * error)})
     critic = {r["robots"]: r for r in rows if r["condition"] == "marks visited, critic 2x256"}
     for robots, row in critic.items():
         base = next((r for r in rows if r["robots"] == robots and r["condition"] == "marks visited"), None)
@@ -204,7 +213,9 @@ def markdown(rows: list[dict], pairs: list[dict], eval_episodes: int) -> str:
     lines = [f"Mean ± std over training seeds; each seed's value is its team's mean over {eval_episodes} unseen "
              f"evaluation seeds ({EVAL_SEED}..{EVAL_SEED + eval_episodes - 1}), sampled actions. Steps to 90 %: an "
              "episode that never gets there counts as its length. Grassfire and random run on the same seeds "
-             "with the same radio / marks. CPU: process time of training and evaluation, all seeds.", "",
+             "with the same radio / marks (mean ± std over those episodes: they do not train). Steps: mean "
+             "episode length in training (an episode ends early when the floor is clean). CPU: process time of "
+             "training and evaluation, all seeds.", "",
              "| robots | condition | seeds | episodes × steps | team tiles, last 10 % of training | PPO tiles "
              "(eval) | PPO steps to 90 % | grassfire tiles | grassfire steps to 90 % | random tiles | CPU min |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -214,7 +225,7 @@ def markdown(rows: list[dict], pairs: list[dict], eval_episodes: int) -> str:
                      f"{cell(r['ppo_steps_to_90'], 0)} | {cell(r['grassfire_tiles_cleaned'])} | "
                      f"{cell(r['grassfire_steps_to_90'], 0)} | {cell(r['random_tiles_cleaned'])} | "
                      f"{r['cpu_s'] / 60:.1f} |")
-    lines += ["", "| robots | condition vs none | metric | Δ | 2 × s.e. | beyond the spread |", "|---|---|---|---|---|---|"]
+    lines += ["", "| robots | condition vs none (or as named) | metric | Δ | 2 × s.e. | beyond the spread |", "|---|---|---|---|---|---|"]
     for p in pairs:
         lines.append(f"| {p['robots']} | {p['condition']} | {METRIC_NAMES[p['metric']]} | {p['delta']:+.1f} | "
                      f"{p['two_se']:.1f} | {'yes' if p['beyond_spread'] else 'no'} |")
@@ -240,6 +251,8 @@ def plot_curves(entries: list[dict], path: Path, window: int = 5) -> None:
             mean, std = smooth.mean(axis=0), smooth.std(axis=0, ddof=1) if len(curves) > 1 else 0 * smooth[0]
             ax.plot(x, mean, label=f"{condition} ({len(curves)} seeds)")
             ax.fill_between(x, mean - std, mean + std, alpha=0.2)
+        random = [np.mean(e["evaluation"]["random"]["tiles_cleaned"]) for e in entries if e["robots"] == robots]
+        ax.axhline(float(np.mean(random)), color="grey", linestyle="--", label="random walk (evaluation seeds)")
         ax.set_xlabel("training episode")
         ax.set_ylabel(f"team tiles cleaned (moving mean of {window})")
         ax.set_title(f"independent PPO, {robots} robots")

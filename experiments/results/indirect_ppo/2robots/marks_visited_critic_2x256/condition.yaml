@@ -1,0 +1,2 @@
+condition: marks visited, critic 2x256
+robots: 2
