@@ -35,18 +35,25 @@ from swarm_clean.networks import RelationalExtractor
 KEYS = ("attention", "tiles", "local_maps", "cell_offsets", "obstacles", "initial_dirt")
 
 
-class _Recorder:
-    """Wraps one robot's PPO policy: acts as it does and keeps the attention of every step."""
+class _Wrapped:
+    """One robot's PPO policy, wrapped: acts as it does, with its relational extractor at hand."""
 
     def __init__(self, policy, extractor: RelationalExtractor):
         self.policy = policy
         self.extractor = extractor
         self.action_mode = policy.action_mode
         self.observation = policy.observation
-        self.attention, self.tiles, self.local_maps = [], [], []
 
     def reset(self, robot_id: int, env_spec) -> None:
         self.policy.reset(robot_id, env_spec)
+
+
+class _Recorder(_Wrapped):
+    """Wraps one robot's PPO policy: acts as it does and keeps the attention of every step."""
+
+    def __init__(self, policy, extractor: RelationalExtractor):
+        super().__init__(policy, extractor)
+        self.attention, self.tiles, self.local_maps = [], [], []
 
     def act(self, observation: dict) -> int:
         action = self.policy.act(observation)
@@ -56,19 +63,16 @@ class _Recorder:
         return action
 
 
-class _Latest:
+class _Latest(_Wrapped):
     """Wraps one robot's PPO policy: acts as it does and keeps its own entity's attention over its patch cells."""
 
     def __init__(self, policy, extractor: RelationalExtractor):
-        self.policy = policy
-        self.extractor = extractor
-        self.action_mode = policy.action_mode
-        self.observation = policy.observation
+        super().__init__(policy, extractor)
         self.tile: np.ndarray | None = None
         self.weights: np.ndarray | None = None  # (cells,): last block, heads averaged
 
     def reset(self, robot_id: int, env_spec) -> None:
-        self.policy.reset(robot_id, env_spec)
+        super().reset(robot_id, env_spec)
         self.tile = self.weights = None
 
     def act(self, observation: dict) -> int:

@@ -92,6 +92,18 @@ def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, termina
         assert torch.allclose(lean_adam["state"][i]["exp_avg_sq"], state["exp_avg_sq"], atol=1e-9, rtol=1e-4)
 
 
+def assert_actor_matches_sb3(actor, robots, observations):
+    """The team actor's probabilities and values are each robot's SB3 distribution and critic value."""
+    probs, values = actor.probabilities(observations), actor.values(observations)
+    for i, robot in enumerate(robots):
+        obs = torch.as_tensor(observations[i])
+        with torch.no_grad():
+            expected = robot.model.policy.get_distribution(obs).distribution.probs.numpy()
+            expected_values = robot.model.policy.predict_values(obs).numpy()[:, 0]
+        assert np.allclose(probs[i], expected, atol=1e-6)
+        assert np.allclose(values[i], expected_values, atol=1e-5)
+
+
 def test_the_team_actor_is_each_robots_sb3_distribution_and_value():
     robots = [learner(seed=s) for s in (0, 1)]
     robots[1].epsilon = 0.3
@@ -99,14 +111,7 @@ def test_the_team_actor_is_each_robots_sb3_distribution_and_value():
     observations = np.random.default_rng(0).uniform(-1, 1, (2, 3, 5)).astype(np.float32)  # 2 robots, 3 arenas
 
     def check():
-        probs, values = actor.probabilities(observations), actor.values(observations)
-        for i, robot in enumerate(robots):
-            obs = torch.as_tensor(observations[i])
-            with torch.no_grad():
-                expected = robot.model.policy.get_distribution(obs).distribution.probs.numpy()
-                expected_values = robot.model.policy.predict_values(obs).numpy()[:, 0]
-            assert np.allclose(probs[i], expected, atol=1e-6)
-            assert np.allclose(values[i], expected_values, atol=1e-5)
+        assert_actor_matches_sb3(actor, robots, observations)
 
     check()
     probs_before = actor.probabilities(observations)[0]
@@ -122,14 +127,7 @@ def test_the_team_actor_runs_a_critic_wider_than_the_actor():
     robots = [learner(seed=s, net_arch=(16, 16), critic_arch=(32, 32)) for s in (3, 4)]
     actor = lean_ppo.TeamActor([r.model.policy for r in robots])
     observations = np.random.default_rng(2).uniform(-1, 1, (2, 4, 5)).astype(np.float32)
-    probs, values = actor.probabilities(observations), actor.values(observations)
-    for i, robot in enumerate(robots):
-        obs = torch.as_tensor(observations[i])
-        with torch.no_grad():
-            expected = robot.model.policy.get_distribution(obs).distribution.probs.numpy()
-            expected_values = robot.model.policy.predict_values(obs).numpy()[:, 0]
-        assert np.allclose(probs[i], expected, atol=1e-6)
-        assert np.allclose(values[i], expected_values, atol=1e-5)
+    assert_actor_matches_sb3(actor, robots, observations)
 
 
 def test_acting_samples_the_distribution_reproducibly_with_its_log_probability():
