@@ -160,9 +160,11 @@ FULL_SUITE = (("run1", 3), ("run2", 1), ("run3", 1), ("run4", 1), ("run5", 1), (
 FULL_OUT = HERE / "results" / "full"
 
 
-def full_jobs(out: Path) -> list[tuple]:
+def full_jobs(out: Path, n_jobs: int = 1) -> list[tuple]:
     """The jobs of the full suite, the smallest budget (episodes x steps x robots) first: the suite
-    spans several sessions, and finished runs report something after each."""
+    spans several sessions, and finished runs report something after each. With more than one
+    process the largest run goes first, so the longest job (run 8, hours of one core by itself)
+    holds one process from the start while the others work through the rest."""
     import yaml
 
     def budget(job: tuple) -> int:
@@ -172,7 +174,8 @@ def full_jobs(out: Path) -> list[tuple]:
     jobs = []
     for name, seeds in FULL_SUITE:
         jobs += jobs_for(select([name]), out, 1.0, seeds)
-    return sorted(jobs, key=budget)
+    jobs = sorted(jobs, key=budget)
+    return jobs[-1:] + jobs[:-1] if n_jobs > 1 else jobs
 
 
 def prune(out: Path) -> list[Path]:
@@ -313,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.names or args.scale != 1.0 or args.seeds != 1:
             parser.error("--full runs the fixed full-scale suite; leave out names, --scale and --seeds")
         out = FULL_OUT if args.out == parser.get_default("out") else Path(args.out)
-        jobs = full_jobs(out)
+        jobs = full_jobs(out, args.jobs)
     else:
         try:
             configs = select(args.names)
