@@ -33,6 +33,7 @@ from swarm_clean.arena import parse_grid_arg
 from swarm_clean.comm import CommConfig
 from swarm_clean.evaluate import run_episode, steps_to
 from swarm_clean.policies import load_team
+from swarm_clean.runs import cached_result, store_result
 
 MILESTONES = (0.25, 0.5, 0.75, 0.9, 1.0)
 RESULTS = Path(__file__).resolve().parent / "results" / "comm"
@@ -199,15 +200,14 @@ def main() -> None:
     results = []
     for condition in conditions(args.range):
         path = out / "conditions" / f"{condition.slug}.json"
-        if path.exists():
-            cached = json.loads(path.read_text())
-            if cached.get("settings") == settings:
-                results.append(cached["result"])
-                print(f"  {condition.label:28s} (cached)")
-                continue
+        cached = cached_result(path, settings)
+        if cached is not None:
+            results.append(cached)
+            print(f"  {condition.label:28s} (cached)")
+            continue
         start = time.perf_counter()
         result = run_condition(condition, arena, seeds, args.max_steps)
-        path.write_text(json.dumps({"settings": settings, "result": result}))
+        store_result(path, settings, result)
         results.append(result)
         done = np.mean([e["steps_to"]["100%"] for e in result["episodes"]])
         print(f"  {condition.label:28s} 100 % after {done:7.1f} steps  ({time.perf_counter() - start:.0f} s)",

@@ -46,6 +46,7 @@ from swarm_clean.comm import CommConfig
 from swarm_clean.evaluate import run_episode, steps_to
 from swarm_clean.marks import KINDS, MarkConfig
 from swarm_clean.policies import load_team
+from swarm_clean.runs import cached_result, store_result
 
 MILESTONES = (0.5, 0.9, 1.0)
 RESULTS = Path(__file__).resolve().parent / "results" / "indirect"
@@ -321,16 +322,15 @@ def main() -> None:
     results = []
     for condition in conditions():
         path = out / "conditions" / f"{condition.slug}.json"
-        if path.exists():
-            cached = json.loads(path.read_text())
-            if cached.get("settings") == settings:
-                results.append(cached["result"])
-                continue
+        cached = cached_result(path, settings)
+        if cached is not None:
+            results.append(cached)
+            continue
         if args.report_only or condition.tier not in tiers or (only is not None and not only.search(condition.label)):
             continue
         start = time.process_time()
         result = run_condition(condition, arena, seeds, args.max_steps, args.range, args.decay)
-        path.write_text(json.dumps({"settings": settings, "result": result}))
+        store_result(path, settings, result)
         results.append(result)
         done = np.mean([e["steps_to"]["100%"] for e in result["episodes"]])
         print(f"  {condition.label:40s} 100 % after {done:7.1f} steps  ({time.process_time() - start:.0f} s CPU)",

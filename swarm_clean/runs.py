@@ -56,6 +56,23 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def cached_result(path: Path, settings: dict):
+    """The result stored at ``path`` by ``store_result`` under the same ``settings``; None if absent or stale.
+
+    The experiment scripts keep one JSON file per finished condition, so a sweep stopped halfway
+    resumes where it was and a change of settings recomputes instead of reusing old figures.
+    """
+    if not path.exists():
+        return None
+    cached = json.loads(path.read_text())
+    return cached["result"] if cached.get("settings") == settings else None
+
+
+def store_result(path: Path, settings: dict, result) -> None:
+    """Writes ``result`` with the ``settings`` it was computed under, atomically (see ``cached_result``)."""
+    _atomic_write_text(path, json.dumps({"settings": settings, "result": result}))
+
+
 class RunDir:
     """A run folder (see the module docstring for its layout)."""
 

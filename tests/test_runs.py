@@ -5,7 +5,7 @@ import pytest
 from swarm_clean.arena import ArenaSpec
 from swarm_clean.rewards import COMPONENTS, RewardConfig
 from swarm_clean.config import EpsilonSchedule, PPOConfig, TrainConfig, parse_update
-from swarm_clean.runs import METRIC_COLUMNS, RunDir, episode_rows, plot_run, summarize
+from swarm_clean.runs import METRIC_COLUMNS, RunDir, cached_result, episode_rows, plot_run, store_result, summarize
 
 
 def test_defaults_are_reference_run_1():
@@ -219,3 +219,13 @@ def test_marks_and_a_larger_critic_round_trip_and_reach_the_env_and_the_learner(
     extractor = learner.model.policy.mlp_extractor
     assert [m.out_features for m in extractor.policy_net if hasattr(m, "out_features")] == [128, 128]
     assert [m.out_features for m in extractor.value_net if hasattr(m, "out_features")] == [256, 256]
+
+
+def test_a_cached_condition_is_reused_only_under_the_same_settings(tmp_path):
+    path = tmp_path / "condition.json"
+    settings = {"seeds": 10, "max_steps": 4000}
+    assert cached_result(path, settings) is None
+    store_result(path, settings, {"steps": [120, 130]})
+    assert cached_result(path, settings) == {"steps": [120, 130]}
+    assert cached_result(path, {**settings, "seeds": 3}) is None
+    assert [p.name for p in tmp_path.iterdir()] == ["condition.json"]
