@@ -10,8 +10,10 @@ once, each learner stores its transition; when the schedule says so (episode end
 every N steps) each learner computes GAE returns bootstrapped from its critic's value of the last
 observation (zero only when the floor is clean, i.e. a true terminal state; a truncated episode
 or a chunk end bootstraps) and runs ``lean_ppo.update``, SB3's ``PPO.train()`` maths on the SB3
-model's own parameters and optimiser. With ``n_envs`` K > 1, K arenas run in lock-step (their
-physics in parallel threads) and every update uses all K arenas' transitions.
+model's own parameters and optimiser. With ``n_envs`` K > 1 the K arenas run in worker processes
+(``swarm_clean.rollout``), each playing the segment between two updates by itself with a copy of
+the team's weights; the main process gathers the K segments, feeds them to the learners in the
+order the lock-step loop would, and updates on all K arenas' transitions.
 
 Epsilon-greedy exploration (the reference's 0.9 -> 0.05) would make PPO off-policy: an action
 taken at random has a different probability than the policy's, and PPO's ratio
@@ -31,7 +33,6 @@ import signal
 import threading
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import gymnasium
@@ -47,6 +48,7 @@ from swarm_clean import imitation, lean_ppo, networks
 from swarm_clean.adapters import flat_observation_space, flatten_observation, observation_layout, robot_action_space
 from swarm_clean.config import PPOConfig, TrainConfig
 from swarm_clean.curriculum import Curriculum
+from swarm_clean.rollout import ArenaWorkers
 from swarm_clean.runs import RunDir, episode_rows, plot_run, summarize
 
 
@@ -167,6 +169,22 @@ class RobotLearner:
         """Completes the last transition in ``stream`` with the reward it earned."""
         self._arenas[stream].rewards.append(float(reward))
 
+    def store_segment(self, stream: int, observations: np.ndarray, actions: np.ndarray, values: np.ndarray,
+                      log_probs: np.ndarray, rewards: np.ndarray, episode_start: bool) -> None:
+        """Stores T complete transitions in ``stream`` at once (``store`` then ``reward`` for each; arrays over T).
+
+        ``episode_start``: the first of them opens an episode.
+        """
+        transitions = self._arenas.get(stream)
+        if transitions is None:
+            transitions = self._arenas[stream] = _Transitions()
+        transitions.observations.extend(observations)
+        transitions.actions.extend(int(action) for action in actions)
+        transitions.values.extend(values.tolist())
+        transitions.log_probs.extend(log_probs.tolist())
+        transitions.rewards.extend(float(reward) for reward in rewards)
+        transitions.episode_starts.extend([bool(episode_start)] + [False] * (len(actions) - 1))
+
     def pending(self) -> int:
         """Transitions gathered since the last update, all streams together."""
         return sum(len(t.rewards) for t in self._arenas.values())
@@ -217,7 +235,7 @@ class Timings:
 
     ``total`` is the whole episode loop: those three plus the metrics and TensorBoard logging
     (checkpoints left out). CPU time, not wall time: the shares stay true on a machine shared
-    with other work; with several arenas it counts every thread.
+    with other work; with several arenas it counts the worker processes' too.
     """
 
     def __init__(self, seconds: dict | None = None):
@@ -233,40 +251,28 @@ class Timings:
 
 
 class Arenas:
-    """K copies of the arena stepped in lock-step; with K > 1 their physics runs in parallel threads.
+    """Arenas stepped in lock-step in this process: K = 1 training, imitation rounds and the bare-env benchmarks."""
 
-    ``mj_step`` releases the GIL, so two arenas' physics overlap on two cores while their tasks'
-    Python takes turns. Each arena has its own MuJoCo data and seed, so results do not depend on
-    the threads' timing.
-    """
-
-    def __init__(self, n_arenas: int):
+    def __init__(self):
         self.envs: list = []
-        self._pool = ThreadPoolExecutor(n_arenas, thread_name_prefix="arena") if n_arenas > 1 else None
-
-    def _map(self, function, items) -> list:
-        if self._pool is None or len(items) == 1:
-            return [function(item) for item in items]
-        return list(self._pool.map(function, items))
 
     def build(self, make_env, episodes: list[int]) -> None:
         """Builds one env per episode number with ``make_env(episode)``."""
-        self.envs = self._map(make_env, episodes)
+        self.envs = [make_env(episode) for episode in episodes]
 
     def reset(self) -> list:
         """Every arena's first TimeStep."""
-        return self._map(lambda env: env.reset(), self.envs)
+        return [env.reset() for env in self.envs]
 
     def step(self, arenas: list[int], actions: np.ndarray) -> list:
         """Steps arenas ``arenas`` (indices) with ``actions`` (one row of robot actions per arena); their TimeSteps."""
-        return self._map(lambda item: self.envs[item[0]].step(item[1]), list(zip(arenas, actions)))
+        return [self.envs[arena].step(action) for arena, action in zip(arenas, actions)]
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
+        self.envs = []
 
 
-def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.TeamActor,
+def run_episodes(arenas: Arenas | ArenaWorkers, learners: list[RobotLearner], actor: lean_ppo.TeamActor,
                  update_interval: int | None, timings: Timings, on_step=None) -> list[dict]:
     """Runs one episode in every arena of ``arenas`` with every robot learning; returns each arena's ``task.stats()``.
 
@@ -274,7 +280,13 @@ def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.T
     ``update_interval``: env steps between updates (None: only when every arena's episode has
     ended; a partial chunk left at the end is always used). An update uses every arena's
     transitions since the last one. ``on_step(step)`` is called after each env step.
+
+    ``arenas``: built ``Arenas``, stepped here one env step at a time, acting from numpy's global
+    generator; or ``ArenaWorkers`` after ``start``, where each arena plays the steps up to the
+    next update by itself (see ``run_segments``).
     """
+    if isinstance(arenas, ArenaWorkers):
+        return run_segments(arenas, learners, actor, update_interval, timings, on_step)
     with timings("simulation"):
         timesteps = arenas.reset()
     # observations[robot, arena]: each robot's latest flat observation in each arena.
@@ -322,6 +334,52 @@ def run_episodes(arenas: Arenas, learners: list[RobotLearner], actor: lean_ppo.T
         if on_step is not None:
             on_step(step)
     return [env.task.stats() for env in arenas.envs]
+
+
+def run_segments(arenas: ArenaWorkers, learners: list[RobotLearner], actor: lean_ppo.TeamActor,
+                 update_interval: int | None, timings: Timings, on_step=None) -> list[dict]:
+    """``run_episodes`` for arenas that play in worker processes: one segment per arena between updates.
+
+    Each arena plays up to ``update_interval`` env steps (None: its whole episode) with the
+    weights of the last update and its own acting generator (``rollout.acting_state``); their
+    transitions go to the learners in the streams the lock-step loop uses (robot * n_arenas +
+    arena), so an update sees the same batch layout. ``on_step(step)`` is called for every env
+    step of a segment once all arenas' segments are back and the update is done. The workers'
+    CPU time is added to ``timings`` (simulation, acting, total).
+    """
+    n_robots, n_arenas = len(learners), arenas.round_size
+    last_observations = [None] * n_arenas
+    terminated = [False] * n_arenas
+    stats = [None] * n_arenas
+    running = list(range(n_arenas))
+    step = 0
+    while running:
+        segments = arenas.play(running, update_interval)
+        with timings("acting"):
+            for arena, segment in zip(running, segments):
+                for robot, learner in enumerate(learners):
+                    learner.store_segment(robot * n_arenas + arena, segment.observations[:, robot],
+                                          segment.actions[:, robot], segment.values[:, robot],
+                                          segment.log_probs[:, robot], segment.rewards[:, robot], segment.episode_start)
+                last_observations[arena] = segment.last_observations
+                if segment.done:
+                    terminated[arena], stats[arena] = segment.terminated, segment.stats
+        for segment in segments:
+            for key in ("simulation", "acting", "total") if arenas.processes else ("simulation", "acting"):
+                timings.seconds[key] += segment.cpu[key]
+        running = [arena for arena, segment in zip(running, segments) if not segment.done]
+        with timings("updates"):
+            last_values = actor.values(np.stack(last_observations, axis=1)).reshape(-1)
+            for learner in distinct(learners):
+                learner.update(last_values, np.tile(terminated, n_robots))
+            for robot in range(n_robots):
+                actor.sync(robot)
+        played = max(len(segment.actions) for segment in segments)
+        if on_step is not None:
+            for done in range(step + 1, step + played + 1):
+                on_step(done)
+        step += played
+    return stats
 
 
 def imitation_round(arenas: Arenas, learners: list[RobotLearner], memories: list, config: TrainConfig):
@@ -567,17 +625,21 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         if step % 200 == 0:
             bar.set_postfix_str(f"step {step}/{config.steps}")
 
-    arenas = Arenas(config.n_envs)
     actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
     memories = []
     if config.imitation is not None:
         memories = [imitation.ExpertMemory(**saved) for saved in state.get("imitation_memory", [])] or [
             imitation.ExpertMemory(config.imitation.memory) for _ in distinct(learners)]
 
-    def make_env(episode: int):
-        room = {} if curriculum is None else {"arena": curriculum.arena(episode)}
-        return config.make_env(seed=config.episode_seed(episode), **room)
+    def room(episode: int) -> dict:
+        return {} if curriculum is None else {"arena": curriculum.arena(episode)}
 
+    def make_env(episode: int):
+        return config.make_env(seed=config.episode_seed(episode), **room(episode))
+
+    # K = 1 and the expert's imitation rounds step here; with K > 1 the PPO rounds play in workers.
+    arenas = Arenas()
+    workers = ArenaWorkers(config, config.n_envs, actor) if config.n_envs > 1 else None
     episode_end = None
     try:
         while state["episodes_done"] < config.episodes:
@@ -585,19 +647,24 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                 # One round: an episode in each of the n_envs arenas, all at the epsilon of the first.
                 first = state["episodes_done"] + 1
                 episodes = list(range(first, min(first + config.n_envs, config.episodes + 1)))
-                with timings("simulation"):
-                    arenas.build(make_env, episodes)
+                imitating = config.imitation is not None and config.imitation.is_imitation_episode(first, config.seed)
+                if workers is None or imitating:
+                    with timings("simulation"):
+                        arenas.build(make_env, episodes)
+                else:
+                    workers.start(episodes, [room(episode) for episode in episodes])
                 for learner in learners:
                     learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(first)
                 cloned = None
-                if config.imitation is not None and config.imitation.is_imitation_episode(first, config.seed):
+                if imitating:
                     with timings("imitation"):
                         round_stats, cloned = imitation_round(arenas, learners, memories, config)
                     for robot in range(config.robots):
                         actor.sync(robot)
                     state["imitation_memory"] = [memory.state() for memory in memories]
                 else:
-                    round_stats = run_episodes(arenas, learners, actor, config.update_interval, timings,
+                    round_stats = run_episodes(arenas if workers is None else workers, learners, actor,
+                                               config.update_interval, timings,
                                                on_step=show_step if config.steps >= 2000 else None)
                 wall_time = time.perf_counter() - started
                 state.update(episodes_done=episodes[-1],
@@ -640,6 +707,8 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
             episode_end.save(run, learners)
         raise
     finally:
+        if workers is not None:
+            workers.close()
         arenas.close()
         bar.close()
         metrics.close()

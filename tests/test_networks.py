@@ -101,7 +101,7 @@ def test_each_policy_type_trains_and_saves_and_loads_with_identical_actions(poli
     learners = ippo.create_learners(config)
     network = learners[0].model.policy
     before = [p.detach().clone() for p in network.parameters()]
-    arenas = ippo.Arenas(1)
+    arenas = ippo.Arenas()
     actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
     for episode in (1, 2):
         arenas.build(lambda e: config.make_env(seed=e), [episode])
