@@ -175,8 +175,8 @@ def _serve(connection, config, team: bytes) -> None:
             segment = arena.play(n_steps)
             segment.cpu["total"] = time.process_time() - cpu  # the weights' loading included
             reply = ("segment", segment)
-        except Exception:
-            reply = ("error", traceback.format_exc())
+        except Exception as error:
+            reply = ("error", f"{traceback.format_exception_only(error)[-1].strip()}\n\n{traceback.format_exc()}")
         try:
             connection.send(reply)
         except (BrokenPipeError, OSError):
@@ -267,22 +267,27 @@ class ArenaWorkers:
             return segments
         weights = team_weights(self.actor)
         for arena in arenas:
-            self._connections[arena].send((self._starts.pop(arena, None), weights, n_steps))
+            try:
+                self._connections[arena].send((self._starts.pop(arena, None), weights, n_steps))
+            except OSError:  # a broken pipe: the worker is gone
+                raise self._lost(arena) from None
             self._in_flight.add(arena)
         segments = []
         for arena in arenas:
             try:
                 kind, value = self._connections[arena].recv()
             except (EOFError, OSError):
-                worker = self._workers[arena]
-                worker.join(timeout=1.0)
-                raise RuntimeError(f"arena worker {arena} (pid {worker.pid}) stopped unexpectedly "
-                                   f"(exit code {worker.exitcode})") from None
+                raise self._lost(arena) from None
             self._in_flight.discard(arena)
             if kind == "error":
-                raise RuntimeError(f"arena worker {arena} failed:\n{value}")
+                raise RuntimeError(f"arena worker {arena} failed: {value}")
             segments.append(value)
         return segments
+
+    def _lost(self, arena: int) -> RuntimeError:
+        worker = self._workers[arena]
+        worker.join(timeout=1.0)
+        return RuntimeError(f"arena worker {arena} (pid {worker.pid}) stopped unexpectedly (exit code {worker.exitcode})")
 
     def close(self) -> None:
         """Stops every worker (an idle one when told, one still playing at once) and waits for them to end."""

@@ -1,9 +1,12 @@
 """Shared fixtures: small arenas keep the physics tests quick."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import swarm_clean as sc
+from swarm_clean import ippo, rollout
 
 
 @pytest.fixture
@@ -15,3 +18,32 @@ def open_arena():
 def heading_deg(env, i=0):
     """Robot i's yaw in degrees, in [-180, 180)."""
     return float(np.degrees(env.physics.robot_pose(i)[2]))
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+class Recorded:
+    """The ArenaWorkers ippo.train made, and whether the next ones use processes."""
+
+    def __init__(self):
+        self.made, self.processes = [], True
+
+
+@pytest.fixture
+def recorded(monkeypatch):
+    """Records every ArenaWorkers that ippo.train makes; ``processes`` set False plays the segments here."""
+    record = Recorded()
+
+    class RecordingWorkers(rollout.ArenaWorkers):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **{"processes": record.processes, **kwargs})
+            record.made.append(self)
+
+    monkeypatch.setattr(ippo, "ArenaWorkers", RecordingWorkers)
+    return record

@@ -13,6 +13,7 @@ from swarm_clean.policies.base import EnvSpec
 from swarm_clean.policies.ppo import PPOPolicy, load_run
 from swarm_clean.config import PPOConfig, TrainConfig
 from swarm_clean.runs import RunDir
+from tests.conftest import alive
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
 ACT_SPACE = spaces.Discrete(3)
@@ -252,7 +253,8 @@ def _weights(run_dir):
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
 @pytest.mark.parametrize("n_envs, interrupted_round", [(1, 3), (2, 2)])  # either way during episode 3
 def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_run(tmp_path, monkeypatch, how,
-                                                                                    n_envs, interrupted_round):
+                                                                                    n_envs, interrupted_round,
+                                                                                    recorded):
     import os
     import signal
 
@@ -276,6 +278,8 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
     with pytest.raises(KeyboardInterrupt):
         ippo.train(config, tmp_path / "cut", progress=False)
     assert RunDir(tmp_path / "cut").latest_checkpoint().name == "episode_000002"
+    assert len(recorded.made) == (n_envs > 1) * 2  # K = 2 played in workers, none left after the interrupt
+    assert not any(alive(pid) for w in recorded.made for pid in w.pids)
     monkeypatch.setattr(ippo, "run_episodes", real_run_episodes)
     ippo.train(config, tmp_path / "cut", resume=True, progress=False)
     assert _metrics_without_wall_time(tmp_path / "cut") == _metrics_without_wall_time(tmp_path / "whole")
@@ -403,11 +407,14 @@ def _robot_weights(run_dir, robot):
     return ippo.RobotLearner.load(RunDir(run_dir).robot_checkpoint(robot)).model.policy.state_dict()
 
 
-def test_two_arenas_train_checkpoint_and_resume_bit_for_bit(tmp_path):
+def test_two_arenas_train_checkpoint_and_resume_bit_for_bit(tmp_path, recorded):
     config = tiny_config(n_envs=2, checkpoint_every=2)
     ippo.train(config, tmp_path / "straight", progress=False)
     ippo.train(dataclasses.replace(config, episodes=2), tmp_path / "resumed", progress=False)
     ippo.train(config, tmp_path / "resumed", resume=True, progress=False)
+    # Each run played in two worker processes, all gone once it returned.
+    assert [(w.processes, len(w.pids)) for w in recorded.made] == [(True, 2)] * 3
+    assert not any(alive(pid) for w in recorded.made for pid in w.pids)
     straight = RunDir(tmp_path / "straight").read_metrics()
     resumed = RunDir(tmp_path / "resumed").read_metrics()
     assert [r["episode"] for r in straight if r["robot"] == 0] == [1, 2, 3, 4]
