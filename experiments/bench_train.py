@@ -19,8 +19,11 @@ env. Printed per case:
 * acting ms per robot-step: the acting CPU time over env steps x robots, the cost of one robot's
   forward pass (``--policy``: mlp, multi_encoder, cnn, relational; with ``--sharing shared`` the
   robots' forward passes are batched into one);
-* env steps per wall second, training and bare: with ``--envs 2`` the arenas' physics runs in
-  two threads, which only wall time shows (CPU time adds the two cores up);
+* env steps per wall second, training (its episode loop, from the run's summary: set-up and the
+  K > 1 workers' start-up left out) and bare: with ``--envs K`` > 1 the K arenas play in K
+  worker processes (``swarm_clean.rollout``), which only wall time shows (CPU time adds the
+  cores up; the workers' CPU time is counted in the loop's and in ``CPU s``), and the bare env
+  steps its episodes in K processes, each taking every K-th episode;
 * the RSS sampled each second, and the machine's load average at the end.
 
 CPU time (``time.process_time``) is what one case costs whatever else the machine runs; wall
@@ -41,27 +44,39 @@ import time
 from swarm_clean.bench import rss_mb
 
 
-def bare_env(config, n_envs: int) -> dict:
-    """Steps ``config``'s episodes (its seeds) with uniformly random actions in ``n_envs`` arenas at once; CPU and wall s."""
+def bare_episodes(config, episodes: list[int]) -> dict:
+    """Steps ``episodes`` of ``config`` (their seeds) one after another with uniformly random actions; CPU s, start and end."""
     import numpy as np
 
-    from swarm_clean.ippo import Arenas
-
-    rng = np.random.default_rng(0)
-    arenas = Arenas(n_envs)
-    cpu, wall = time.process_time(), time.perf_counter()
+    rng = np.random.default_rng(episodes[0])
+    start, cpu = time.time(), time.process_time()
     steps = 0
-    for first in range(1, config.episodes + 1, n_envs):
-        episodes = list(range(first, min(first + n_envs, config.episodes + 1)))
-        arenas.build(config.make_env, [config.episode_seed(e) for e in episodes])
-        arenas.reset()
-        running = list(range(len(episodes)))
-        while running:
-            timesteps = arenas.step(running, rng.integers(3, size=(len(running), config.robots)))
-            steps += len(running)
-            running = [k for k, timestep in zip(running, timesteps) if not timestep.last()]
-    arenas.close()
-    return {"env_steps": steps, "cpu_s": time.process_time() - cpu, "wall_s": time.perf_counter() - wall}
+    for episode in episodes:
+        env = config.make_env(seed=config.episode_seed(episode))
+        timestep = env.reset()
+        while not timestep.last():
+            timestep = env.step(rng.integers(3, size=config.robots))
+            steps += 1
+    return {"env_steps": steps, "cpu_s": time.process_time() - cpu, "start": start, "end": time.time()}
+
+
+def bare_env(config, n_envs: int) -> dict:
+    """Steps ``config``'s episodes with random actions, in ``n_envs`` processes when > 1 (every K-th episode each); CPU and wall s.
+
+    The wall time runs from the first process's start of stepping to the last one's end, so the
+    workers' start-up (imports) is left out.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    episodes = list(range(1, config.episodes + 1))
+    if n_envs == 1:
+        parts = [bare_episodes(config, episodes)]
+    else:
+        with ProcessPoolExecutor(n_envs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            parts = list(pool.map(bare_episodes, [config] * n_envs, [episodes[k::n_envs] for k in range(n_envs)]))
+    return {"env_steps": sum(p["env_steps"] for p in parts), "cpu_s": sum(p["cpu_s"] for p in parts),
+            "wall_s": max(p["end"] for p in parts) - min(p["start"] for p in parts)}
 
 
 def one_case(robots: int, steps: int, episodes: int, update: str, side: int | None, n_envs: int,
@@ -91,6 +106,7 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
         summary = ippo.train(config, out, progress=False)
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     stop.set()
+    cpu += summary["time_s"].get("workers", 0.0)  # the arena workers' CPU time (K > 1)
     bare = bare_env(dataclasses.replace(config, n_envs=1), n_envs)
     env_steps = summary["env_steps"]
     times = summary["time_s"]
@@ -103,7 +119,7 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
             "n_epochs": config.ppo.n_epochs, "cpu_s": round(cpu, 2), "wall_s": round(wall, 2),
             "env_steps_per_cpu_s": round(training_rate, 1), "bare_env_steps_per_cpu_s": round(bare_rate, 1),
             "training_over_bare": round(training_rate / bare_rate, 3),
-            "env_steps_per_wall_s": round(env_steps / wall, 1),
+            "env_steps_per_wall_s": round(env_steps / summary["wall_time_s"], 1),
             "bare_env_steps_per_wall_s": round(bare["env_steps"] / bare["wall_s"], 1),
             "loop_cpu_s": round(loop_cpu, 2),
             "share": {k: round(times[k] / loop_cpu, 3) for k in ("simulation", "acting", "updates")},

@@ -298,11 +298,13 @@ class TrainConfig:
     ``perception``: "cross" or "tile" (see ``swarm_clean.tilemaps``); ``compass``: add the
     ``nearest_target`` observation (``swarm_clean.compass``).
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
-    ``n_envs``: arenas each robot's learner acts in at once (lock-step, batched inference,
-    physics in parallel threads). Every arena runs its own episode, so a round of K arenas is K
-    of the run's ``episodes`` (numbered, seeded and logged one by one, at the epsilon of the
-    round's first) and an 'episode' update uses all K; 'every:N' counts env steps of the round
-    (K * N transitions per learner). Checkpoints fall at round ends.
+    ``n_envs``: arenas each robot's learner acts in at once. Every arena runs its own episode, so
+    a round of K arenas is K of the run's ``episodes`` (numbered, seeded and logged one by one,
+    at the epsilon of the round's first) and an 'episode' update uses all K; 'every:N' counts env
+    steps of the round (K * N transitions per learner). Checkpoints fall at round ends. With
+    K > 1 each arena plays the steps between two updates in its own worker process
+    (``swarm_clean.rollout``; a script that trains so needs the ``if __name__ == "__main__":``
+    guard), acting from a generator seeded by (seed, episode); K = 1 steps in this process.
     ``battery`` / ``lidar``: the robot vacuum's (BatteryConfig / LidarConfig, or their mappings),
     None for off; ``marks``: marks on the floor (a MarkConfig, or its mapping), None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
     ``curriculum``: a CurriculumConfig (or its mapping): episodes then run on generated rooms of

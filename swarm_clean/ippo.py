@@ -251,7 +251,7 @@ class Timings:
 
 
 class Arenas:
-    """Arenas stepped in lock-step in this process: K = 1 training, imitation rounds and the bare-env benchmarks."""
+    """Arenas stepped in lock-step in this process: K = 1 training and the imitation rounds (the expert drives)."""
 
     def __init__(self):
         self.envs: list = []
@@ -345,7 +345,7 @@ def run_segments(arenas: ArenaWorkers, learners: list[RobotLearner], actor: lean
     transitions go to the learners in the streams the lock-step loop uses (robot * n_arenas +
     arena), so an update sees the same batch layout. ``on_step(step)`` is called for every env
     step of a segment once all arenas' segments are back and the update is done. The workers'
-    CPU time is added to ``timings`` (simulation, acting, total).
+    CPU time is added to ``timings`` (simulation, acting, total, and on its own as ``workers``).
     """
     n_robots, n_arenas = len(learners), arenas.round_size
     last_observations = [None] * n_arenas
@@ -365,8 +365,11 @@ def run_segments(arenas: ArenaWorkers, learners: list[RobotLearner], actor: lean
                 if segment.done:
                     terminated[arena], stats[arena] = segment.terminated, segment.stats
         for segment in segments:
-            for key in ("simulation", "acting", "total") if arenas.processes else ("simulation", "acting"):
+            for key in ("simulation", "acting"):
                 timings.seconds[key] += segment.cpu[key]
+            if arenas.processes:
+                timings.seconds["total"] += segment.cpu["total"]
+                timings.seconds["workers"] = timings.seconds.get("workers", 0.0) + segment.cpu["total"]
         running = [arena for arena, segment in zip(running, segments) if not segment.done]
         with timings("updates"):
             last_values = actor.values(np.stack(last_observations, axis=1)).reshape(-1)
@@ -618,8 +621,6 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
     metrics = run.open_metrics()
     bar = tqdm(total=config.episodes, initial=state["episodes_done"], unit="ep", disable=not progress,
                dynamic_ncols=True)
-    started = time.perf_counter() - state["wall_time"]
-    interrupted = False
 
     def show_step(step: int) -> None:
         if step % 200 == 0:
@@ -639,9 +640,13 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
 
     # K = 1 and the expert's imitation rounds step here; with K > 1 the PPO rounds play in workers.
     arenas = Arenas()
-    workers = ArenaWorkers(config, config.n_envs, actor) if config.n_envs > 1 else None
+    workers = None
+    interrupted = False
     episode_end = None
     try:
+        if config.n_envs > 1:
+            workers = ArenaWorkers(config, config.n_envs, actor)
+        started = time.perf_counter() - state["wall_time"]  # the workers' start-up (a few seconds, once) left out
         while state["episodes_done"] < config.episodes:
             with timings("total"):
                 # One round: an episode in each of the n_envs arenas, all at the epsilon of the first.

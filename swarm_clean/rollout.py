@@ -131,7 +131,7 @@ class ArenaRollout:
 def team_weights(actor) -> list[tuple[dict, float]]:
     """Each distinct network of ``actor``'s robots as (state dict of numpy arrays, epsilon), in robot order."""
     policies = list({id(policy): policy for policy in actor.policies}.values())
-    return [({name: tensor.numpy().copy() for name, tensor in policy.state_dict().items()}, policy.epsilon)
+    return [({name: tensor.numpy() for name, tensor in policy.state_dict().items()}, policy.epsilon)
             for policy in policies]
 
 
@@ -159,6 +159,7 @@ def _serve(connection, config, team: bytes) -> None:
 
     actor = lean_ppo.TeamActor(pickle.loads(team))
     arena = ArenaRollout(config, actor)
+    connection.send("ready")
     while True:
         try:
             message = connection.recv()
@@ -239,6 +240,11 @@ class ArenaWorkers:
                 child.close()  # the worker holds the only other end: its death reads as EOF here, and ours there
                 self._connections.append(parent)
                 self._workers.append(worker)
+            for arena, connection in enumerate(self._connections):  # start-up errors surface here, not mid-run
+                try:
+                    connection.recv()
+                except (EOFError, OSError):
+                    raise self._lost(arena) from None
         except BaseException:
             self.close()
             raise

@@ -26,7 +26,7 @@ GRASSFIRE_STEPS = 150
 TRAIN_ARENA = ArenaSpec(rows=6, cols=6, dirt="all", obstacles="reference")  # obstacles (2, 2), (3, 3)
 DEMO_STEPS = 40  # env steps per training/evaluation episode (one motion primitive of every robot each)
 DEMO_EPISODES = 250  # training episodes
-DEMO_ENVS = 2  # arenas per learner: two episodes at once, their physics in two threads
+DEMO_ENVS = 2  # arenas per learner: two episodes at once, each in its own worker process
 DEMO_UPDATE = "episode"  # one PPO update per round, on both arenas' episodes (80 transitions per robot)
 DEMO_LEARNING_RATE = 1e-3  # the reference's 3e-4 learns too late in this budget (after ~100 episodes, gap ~5-7)
 DEMO_EVAL_EPISODES = 10

@@ -115,8 +115,8 @@ def register(subparsers) -> None:
     parser.add_argument("--update", help=f"update schedule: {UPDATE_HELP}")
     add_marks_arguments(parser, default="the config's")
     parser.add_argument("--envs", type=integer(1, 64), metavar="K",
-                        help="arenas per learner (n_envs): K episodes at once in lock-step, physics in parallel "
-                             "threads, each update on all K")
+                        help="arenas per learner (n_envs): K episodes at once, each in its own worker process "
+                             "between updates, each update on all K")
     parser.add_argument("--out", help="run folder (default runs/<name>-<time>)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its newest intact checkpoint")
