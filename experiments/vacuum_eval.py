@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from swarm_clean import rooms
 from swarm_clean.config import TrainConfig
@@ -106,6 +107,7 @@ def main(argv=None) -> int:
                         help="an earlier episodes.csv whose rows join this one's (repeatable)")
     parser.add_argument("--out", required=True, help="folder for episodes.csv and summary.json")
     args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # as training does: one process, one core; extra threads only spin on a shared machine
     config = TrainConfig.from_yaml(args.config)
     settings = config.env_settings()
     settings = settings.replace(n_robots=args.robots or settings.n_robots,

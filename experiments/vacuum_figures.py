@@ -53,8 +53,8 @@ def curriculum_figure(runs: list[Path], out: Path) -> Path:
     return path
 
 
-def held_out_figure(summary: dict, out: Path) -> Path:
-    """Bars per level: success, clean share, battery left (mean ± std) for each policy."""
+def held_out_figure(summary: dict, out: Path, name: str = "held_out.png") -> Path:
+    """Bars per level: success, clean share, battery left (mean ± std) for each policy, saved as ``out/name``."""
     figures = (("success", "success (returned, ≥ 80 % clean)"), ("clean", "share of the dirt cleaned"),
                ("battery_left", "battery left"))
     policies = list(summary)
@@ -73,7 +73,7 @@ def held_out_figure(summary: dict, out: Path) -> Path:
         axes.set_title(title, fontsize=10)
         axes.grid(alpha=0.3, axis="y")
     fig.axes[0].legend(fontsize=7, loc="lower left")
-    path = out / "held_out.png"
+    path = out / name
     fig.savefig(path, dpi=100, bbox_inches="tight")
     return path
 
@@ -81,11 +81,12 @@ def held_out_figure(summary: dict, out: Path) -> Path:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", nargs="+", type=Path, required=True)
-    parser.add_argument("--eval", type=Path, required=True, help="vacuum_eval.py's --out folder")
+    parser.add_argument("--eval", type=Path, help="vacuum_eval.py's --out folder (without it, no held_out.png)")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
     print(curriculum_figure(args.runs, args.out))
-    print(held_out_figure(json.loads((args.eval / "summary.json").read_text()), args.out))
+    if args.eval is not None:
+        print(held_out_figure(json.loads((args.eval / "summary.json").read_text()), args.out))
     return 0
 
 
