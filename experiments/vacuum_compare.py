@@ -1,4 +1,4 @@
-"""Two or more trained vacuum variants on the same held-out rooms: a table of their figures and which differences exceed the spread.
+"""Trained vacuum variants on the same held-out rooms: their figures, and which differences exceed the spread.
 
 Each ``--eval LABEL=DIR`` is a vacuum_eval.py ``--out`` folder; its "ppo" rows (greedy, pooled
 over seeds) are renamed LABEL, and the planner rows of the first folder that has them are kept
@@ -32,7 +32,7 @@ from vacuum_figures import held_out_figure  # noqa: E402
 
 
 def labelled_rows(evals: list[tuple[str, Path]]) -> list[dict]:
-    """The episodes of every folder, its "ppo" rows renamed to its label; planner rows from the first folder with them."""
+    """Every folder's "ppo" rows renamed to its label, and the planner rows of the first folder that has them."""
     rows, planners_seen = [], False
     for label, folder in evals:
         found = [read_row(row) for row in csv.DictReader(open(folder / "episodes.csv", newline=""))]
@@ -55,19 +55,20 @@ def seed_means(rows: list[dict], policy: str, level: int, figure: str) -> dict[s
 
 
 def differences(rows: list[dict], first: str, second: str) -> list[dict]:
-    """Per level and figure: both variants' mean, std and seed means, the difference, and whether it exceeds the spread."""
+    """Per level and figure: both variants' mean, std and seed means, their difference, set against the spread."""
     out = []
     for level in sorted({r["level"] for r in rows if r["policy"] in (first, second)}):
         values = {p: [r for r in rows if r["policy"] == p and r["level"] == level] for p in (first, second)}
         if not all(values.values()):
             continue
-        for figure in FIGURES:
+        for figure in (f for f in FIGURES if all(f in r for v in values.values() for r in v)):
             stats = {p: (float(np.mean([r[figure] for r in v])), float(np.std([r[figure] for r in v])))
                      for p, v in values.items()}
             seeds = {p: seed_means(rows, p, level, figure) for p in (first, second)}
             (m1, s1), (m2, s2) = stats[first], stats[second]
             low, high = sorted((seeds[first].values(), seeds[second].values()), key=lambda v: np.mean(list(v)))
-            counts = [[int(sum(r[figure] for r in v)), int(len(v) - sum(r[figure] for r in v))] for v in values.values()]
+            counts = [[int(sum(r[figure] for r in v)), int(len(v) - sum(r[figure] for r in v))]
+                      for v in values.values()]
             out.append({"level": int(level), "figure": figure, first: [round(m1, 4), round(s1, 4)],
                         second: [round(m2, 4), round(s2, 4)], f"{first} seeds": seeds[first],
                         f"{second} seeds": seeds[second], "difference": round(m2 - m1, 4),
@@ -79,15 +80,15 @@ def differences(rows: list[dict], first: str, second: str) -> list[dict]:
 
 def format_value(figure: str, value: float) -> str:
     """A figure's value as the tables print it."""
-    if figure in ("success", "returned", "depleted", "clean", "coverage"):
+    if figure in ("success", "returned", "robots_returned", "depleted", "clean", "coverage"):
         return f"{value:.0%}"
     return f"{value:.2f}" if figure == "battery_left" else f"{value:.1f}"
 
 
 def differences_table(found: list[dict], first: str, second: str) -> str:
     """A markdown table of ``differences``."""
-    lines = [f"| level | figure | {first} (per seed) | {second} (per seed) | difference | exceeds spread | seeds separate "
-             "| Fisher p (episodes pooled) |", "|---|---|---|---|---|---|---|---|"]
+    lines = [f"| level | figure | {first} (per seed) | {second} (per seed) | difference | exceeds spread "
+             "| seeds separate | Fisher p (episodes pooled) |", "|---|---|---|---|---|---|---|---|"]
     for d in found:
         cells = []
         for p in (first, second):

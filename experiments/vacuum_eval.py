@@ -5,7 +5,8 @@ Every policy runs one episode on each of ``--rooms`` generated rooms per level
 0..7 and checks unlocks on 1000.., so 5000.. are rooms no run has seen), with the env settings of
 ``--config`` (battery, LiDAR, patch, rewards), ``--max-steps`` steps at most, env seed k.
 Per episode: success (every robot returned with >= 80 % of the dirt clean, the curriculum's
-rule), returned (every robot), depleted (any robot), clean (share of the dirt), battery left
+rule), returned (every robot), robots returned (their share: for teams), depleted (any robot),
+clean (share of the dirt), battery left
 (mean over robots), collisions (team), coverage (share of the floor visited), steps and the
 episode's CPU seconds. ``--ppo DIR`` may repeat (seeds of one config): their rows pool as
 "ppo" (greedy: each step the policy's most likely action, as the curriculum's checks) and, with
@@ -35,9 +36,10 @@ from swarm_clean.evaluate import load_fitted_team, run_episode
 
 ROOM_SEED = 5000
 PLANNERS = ("grassfire+return", "boustrophedon+return")
-COLUMNS = ("policy", "run", "level", "room_seed", "robots", "success", "returned", "depleted", "clean",
-           "battery_left", "collisions", "coverage", "steps", "cpu_s")
-FIGURES = ("success", "returned", "depleted", "clean", "battery_left", "collisions", "coverage", "steps")
+COLUMNS = ("policy", "run", "level", "room_seed", "robots", "success", "returned", "robots_returned", "depleted",
+           "clean", "battery_left", "collisions", "coverage", "steps", "cpu_s")
+FIGURES = ("success", "returned", "robots_returned", "depleted", "clean", "battery_left", "collisions", "coverage",
+           "steps")
 
 
 def episode_row(spec: str, settings, level: int, room_seed: int, env_seed: int, min_clean: float,
@@ -52,6 +54,7 @@ def episode_row(spec: str, settings, level: int, room_seed: int, env_seed: int, 
     battery = stats["battery"]
     return {"level": level, "room_seed": room_seed, "robots": settings.n_robots,
             "success": int(succeeded(stats, min_clean)), "returned": int(all(battery["returned"])),
+            "robots_returned": round(float(np.mean(battery["returned"])), 4),
             "depleted": int(any(battery["depleted"])), "clean": round(float(result.cleaned_fraction[-1]), 4),
             "battery_left": round(float(np.mean(battery["level"])), 4),
             "collisions": int(sum(stats["collisions_per_robot"])), "coverage": round(float(result.coverage[-1]), 4),
@@ -59,8 +62,9 @@ def episode_row(spec: str, settings, level: int, room_seed: int, env_seed: int, 
 
 
 def read_row(row: dict) -> dict:
-    """An episodes.csv row with its numbers parsed."""
-    return {k: v if k in ("policy", "run") else float(v) if "." in v else int(v) for k, v in row.items()}
+    """An episodes.csv row with its numbers parsed; a figure left empty (a file from before it existed) is left out."""
+    return {k: v if k in ("policy", "run") else float(v) if "." in v else int(v) for k, v in row.items()
+            if v != "" or k in ("policy", "run")}
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -71,7 +75,8 @@ def summarise(rows: list[dict]) -> dict:
         for level in sorted({r["level"] for r in rows if r["policy"] == policy}):
             chosen = [r for r in rows if r["policy"] == policy and r["level"] == level]
             entry = {f: [round(float(np.mean([r[f] for r in chosen])), 4),
-                         round(float(np.std([r[f] for r in chosen])), 4)] for f in FIGURES}
+                         round(float(np.std([r[f] for r in chosen])), 4)]
+                     for f in FIGURES if all(f in r for r in chosen)}
             entry["episodes"] = len(chosen)
             entry["cpu_s"] = round(float(sum(r["cpu_s"] for r in chosen)), 1)
             out[policy][str(level)] = entry
@@ -80,11 +85,12 @@ def summarise(rows: list[dict]) -> dict:
 
 def table(summary: dict) -> str:
     """A markdown table of the summary (mean ± std)."""
-    lines = ["| policy | level | success | returned | depleted | clean | battery left | collisions | coverage "
-             "| steps | episodes |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| policy | level | success | returned | robots returned | depleted | clean | battery left | collisions "
+             "| coverage | steps | episodes |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for policy, levels in summary.items():
         for level, e in levels.items():
-            cells = [f"{e[f][0]:.0%} ± {e[f][1]:.0%}" if f in ("success", "returned", "depleted", "clean", "coverage")
+            cells = ["–" if f not in e else f"{e[f][0]:.0%} ± {e[f][1]:.0%}"
+                     if f in ("success", "returned", "robots_returned", "depleted", "clean", "coverage")
                      else f"{e[f][0]:.2f} ± {e[f][1]:.2f}" if f == "battery_left" else f"{e[f][0]:.1f} ± {e[f][1]:.1f}"
                      for f in FIGURES]
             lines.append(f"| {policy} | {level} | " + " | ".join(cells) + f" | {e['episodes']} |")
