@@ -1,6 +1,8 @@
 # The robot vacuum for a team of 3 (issue 11): one charging base each (a shared base would be
 # blocked by the first robot home, which stays docked), otherwise as vacuum_curriculum.yaml.
-# NOT TRAINED YET (see experiments/vacuum_curriculum.yaml).
+# NOT TRAINED YET at this size (see experiments/vacuum_curriculum.yaml). A reduced-scale version,
+# vacuum_team_small.yaml (levels 0-2, 120 episodes of 200 steps, 2 seeds), was trained: its results
+# are in experiments/README.md, "Robot vacuum", "The 3-robot team, trained at reduced scale".
 name: vacuum_team
 description: 3 robot vacuums, one base each, levels 0-4 unlocked at 70 % held-out success, multi-encoder PPO
 robots: 3
