@@ -1,7 +1,7 @@
 # The imitation-only control for vacuum_team_small.yaml, as vacuum_imitation_only_small.yaml is for
 # the 1-robot run: the same 3-robot env, curriculum, networks, optimisers and cloning settings, but
 # every episode is a grassfire+return imitation episode and no PPO update ever runs. Run it for as
-# many episodes as its PPO twin had expert episodes (seed 11: 69, seed 12: 64):
+# many episodes as its PPO twin had expert episodes (seed 11: 69, seed 12: 64; only seed 11 was run):
 #   swarm-clean train --config experiments/vacuum_team_imitation_only_small.yaml --episodes 69 --out DIR
 #   swarm-clean train --config experiments/vacuum_team_imitation_only_small.yaml --seed 12 --episodes 64 --out DIR
 name: vacuum_team_imitation_only_small
