@@ -28,8 +28,9 @@ one with only checkpoints continues training; a finished run's checkpoints, tens
 plots are deleted (only the small files stay). Runs go seed by seed (seed 0 of every condition
 first). Every finished run under OUT enters results.json, results.md (the table, and which
 differences exceed the spread) and training_curves.png (team tiles cleaned per training episode,
-mean over seeds), so a later call with more ``--seeds`` or other conditions adds to the table; a
-folder made on another plan (episodes, steps, test scale, evaluation episodes) is refused: use another --out.
+mean over seeds, a panel per network; the expert agreement of the imitation episodes), so a later
+call with more ``--seeds`` or other conditions adds to the table; a folder made on another plan
+(episodes, steps, test scale, evaluation episodes) is refused: use another --out.
 """
 
 from __future__ import annotations
@@ -307,44 +308,63 @@ def moving_mean(values, window: int):
 
 
 def plot_curves(results: list[dict], path: Path, plan: dict) -> None:
-    """Left: team tiles cleaned in the learners' own episodes (the expert's left out), mean over seeds, band
-    ± std; right: the actors' expert agreement in the imitation episodes. One line per condition."""
+    """One panel per network: team tiles cleaned in the learners' own episodes (the expert's left out), mean
+    over seeds, band ± std, a line per (imitation, sharing); last panel: the actors' expert agreement in the
+    imitation episodes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    figure, (tiles, agree) = plt.subplots(1, 2, figsize=(13, 5), gridspec_kw={"width_ratios": [1.6, 1]})
-    window = 1
-    for name in dict.fromkeys(r["condition"] for r in results if r["curve"] is not None):
-        runs = [r for r in results if r["condition"] == name]
+    learners = [r for r in results if r["curve"] is not None]
+    names = list(dict.fromkeys(r["condition"] for r in learners))
+    policies = [p for p in POLICIES if any(name.startswith(f"{p}-") for name in names)] or list(POLICIES[:1])
+    variants = [c.name.split("-", 1)[1] for c in conditions(POLICIES[:1])]  # rl-independent, ..., in table order
+    colours = dict(zip(variants, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
+    policy_colours = dict(zip(POLICIES, plt.rcParams["axes.prop_cycle"].by_key()["color"][len(variants):]))
+    panels = len(policies) + 1
+    columns = 2 if panels > 2 else panels
+    rows = -(-panels // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(6.5 * columns, 4.5 * rows), squeeze=False)
+    axes = list(axes.flat)
+    for spare in axes[panels:]:
+        spare.set_visible(False)
+    tile_axes, agree = dict(zip(policies, axes)), axes[len(policies)]
+    for axis in tile_axes.values():
+        axis.sharey(tile_axes[policies[0]])
+    window = max(1, plan["train_episodes"] // 8)
+    for name in names:
+        policy, variant = name.split("-", 1)
+        runs = [r for r in learners if r["condition"] == name]
         curves = np.array([[np.nan if expert else tiles_ for tiles_, expert in
                             zip(r["curve"], r.get("imitation", [False] * len(r["curve"])))] for r in runs])
-        window = max(1, curves.shape[1] // 8)
         smooth = np.array([moving_mean(c, window) for c in curves])
         shown = np.isfinite(smooth).any(axis=0)  # windows of expert episodes only are left out
         x = (np.arange(smooth.shape[1]) + (window + 1) / 2)[shown]
         mean, std = np.nanmean(smooth[:, shown], axis=0), np.nanstd(smooth[:, shown], axis=0)
-        line, = tiles.plot(x, mean, label=f"{name} ({len(runs)} seeds)")
-        tiles.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+        tiles = tile_axes[policy]
+        tiles.plot(x, mean, color=colours[variant], label=f"{variant} ({len(runs)} seeds)")
+        tiles.fill_between(x, mean - std, mean + std, color=colours[variant], alpha=0.15)
         agreement = np.array([[np.nan if a is None else a for a in r.get("agreement", [])] for r in runs])
         if agreement.size and np.isfinite(agreement).any():
             episodes = np.flatnonzero(np.isfinite(agreement).any(axis=0)) + 1
-            agree.plot(episodes, np.nanmean(agreement[:, episodes - 1], axis=0), "o", color=line.get_color(),
-                       ms=3, label=name)
-    tiles.set_xlabel("training episode")
-    tiles.set_ylabel("team tiles cleaned (of 32), learner's episodes only")
-    tiles.set_title(f"10 x 10, 2 robots, {plan['train_steps']} steps per episode; "
-                    f"moving mean over {window} episodes, band ± std over seeds", fontsize="small")
+            agree.plot(episodes, np.nanmean(agreement[:, episodes - 1], axis=0),
+                       "x" if variant.endswith("shared") else "o", color=policy_colours[policy], ms=4, label=name)
+    for policy, tiles in tile_axes.items():
+        tiles.set_xlabel("training episode")
+        tiles.set_ylabel("team tiles cleaned (of 32), learner's episodes only")
+        tiles.set_title(f"{policy}: moving mean over {window} episodes, band ± std over seeds", fontsize="small")
     agree.set_xlabel("training episode (imitation episodes)")
     agree.set_ylabel("actor's agreement with grassfire (mean over robots and seeds)")
     agree.set_ylim(0, 1)
     agree.set_title("measured on each expert episode before training on it\n(mean over the seeds that had one)",
                     fontsize="small")
-    for axis in (tiles, agree):
+    for axis in axes[:panels]:
         axis.grid(alpha=0.3)
-        axis.legend(fontsize="x-small")
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend(fontsize="x-small")
+    figure.suptitle(f"Training on 10 x 10 with 2 robots, {plan['train_steps']} steps per episode")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

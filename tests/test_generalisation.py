@@ -77,3 +77,18 @@ def test_separations_name_only_the_pairs_whose_spreads_do_not_overlap(generalisa
             for name, seeds, mean, std in (("a", 3, 0.9, 0.05), ("one_seed", 1, 0.8, 0.0), ("b", 3, 0.7, 0.1),
                                            ("random", 1, 0.65, 0.0), ("c", 3, 0.62, 0.02))]
     assert generalisation.separations(rows) == {"t": [("a", "b"), ("a", "random"), ("a", "c"), ("random", "c")]}
+
+
+def test_training_curves_get_a_panel_per_network_and_one_for_the_expert_agreement(generalisation, tmp_path):
+    import matplotlib.image
+
+    plan = {"train_episodes": 8, "train_steps": 10, "test_scale": 0.1, "episodes": 1}
+    runs = [{"condition": f"{policy}-{variant}", "seed": seed, "curve": list(range(seed, seed + 8)),
+             "imitation": [episode == 0 and variant.startswith("imitation") for episode in range(8)],
+             "agreement": [0.5 if episode == 0 and variant.startswith("imitation") else None for episode in range(8)]}
+            for policy in ("mlp", "relational") for variant in ("rl-independent", "imitation-shared")
+            for seed in (0, 1)]
+    generalisation.plot_curves(runs[:4], tmp_path / "one.png", plan)  # mlp only: its panel and the agreement
+    generalisation.plot_curves(runs, tmp_path / "two.png", plan)  # mlp, relational and the agreement: 2 x 2
+    one, two = (matplotlib.image.imread(tmp_path / name) for name in ("one.png", "two.png"))
+    assert one.shape[1] == two.shape[1] and two.shape[0] == 2 * one.shape[0]
