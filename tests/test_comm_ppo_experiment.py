@@ -27,6 +27,10 @@ def test_conditions_differ_only_in_radio_marks_and_critic(experiment):
     assert critic.ppo.critic_layers == (256, 256) and critic.ppo.net_arch == configs["marks visited"].ppo.net_arch
     six = experiment.condition_config(6, "marks visited", 0.1, 500)
     assert six.robots == 6 and six.marks.kind == "visited" and six.arena.rows == 20
+    six_critic = experiment.condition_config(6, "marks visited, critic 2x256", 0.1, 500)
+    assert six_critic.ppo.critic_layers == (256, 256) and six_critic.ppo.net_arch == six.ppo.net_arch
+    assert six_critic.marks == six.marks and six_critic.comm is None and six_critic.robots == 6
+    assert six.ppo.critic_layers == six.ppo.net_arch  # the ablation's only change is the critic
 
 
 def test_a_difference_counts_only_beyond_twice_its_standard_error(experiment):
