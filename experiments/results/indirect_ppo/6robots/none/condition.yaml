@@ -1,0 +1,2 @@
+condition: none
+robots: 6

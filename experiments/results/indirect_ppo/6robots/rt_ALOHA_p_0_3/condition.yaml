@@ -1,0 +1,2 @@
+condition: rt-ALOHA p=0.3
+robots: 6
