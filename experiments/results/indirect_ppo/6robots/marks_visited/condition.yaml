@@ -1,0 +1,2 @@
+condition: marks visited
+robots: 6
