@@ -24,6 +24,8 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import explained_variance
+from torch.optim.adam import adam
+from torch.optim.optimizer import _get_scalar_dtype
 
 
 def gae(rewards: np.ndarray, values: np.ndarray, episode_starts: np.ndarray, last_value: float,
@@ -69,22 +71,219 @@ class Batch(NamedTuple):
                    f32(old_log_probs), f32(advantages), f32(returns))
 
 
-def evaluate_actions(policy, observations: torch.Tensor, actions: torch.Tensor):
-    """Values (N,), log-probabilities (N,) of ``actions`` and entropies (N,) under ``policy``'s (mixed) distribution.
+class _Coefficients(NamedTuple):
+    """The loss's constants for one update: PPO's clip range and SB3's entropy and value coefficients."""
 
-    The maths of SB3's ``evaluate_actions`` with a Categorical over the mixture, without building
-    a torch.distributions object.
-    """
-    features = policy.extract_features(observations)
+    clip_range: float
+    ent_coef: float
+    vf_coef: float
+    normalize_advantage: bool
+
+
+def _normalized(advantages: torch.Tensor, coefficients: _Coefficients) -> torch.Tensor:
+    if coefficients.normalize_advantage and len(advantages) > 1:
+        return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    return advantages
+
+
+class _Figures(NamedTuple):
+    """What SB3 logs of one minibatch, kept as tensors until the update ends: the clipped surrogate's
+    terms, the values and returns, the entropy's terms (N, n_actions), the ratios and log-ratios."""
+
+    surrogate: torch.Tensor
+    values: torch.Tensor
+    returns: torch.Tensor
+    entropy_terms: torch.Tensor
+    ratio: torch.Tensor
+    log_ratio: torch.Tensor
+
+    def approx_kl(self) -> torch.Tensor:
+        """SB3's approximate KL divergence of the minibatch (its early stop on ``target_kl``)."""
+        return torch.mean((self.ratio - 1) - self.log_ratio)
+
+
+def _autograd_step(policy, params: list[torch.Tensor], batch: Batch, coefficients: _Coefficients):
+    """SB3's minibatch loss by autograd: the gradients (in ``params``' order) and the minibatch's ``_Figures``."""
+    features = policy.extract_features(batch.observations)
     latent_pi, latent_vf = policy.mlp_extractor(features)
+    values = policy.value_net(latent_vf).flatten()
     logits = policy.action_net(latent_pi)
     if policy.epsilon > 0.0:
         logits = torch.log((1.0 - policy.epsilon) * torch.softmax(logits, dim=-1) + policy.epsilon / logits.shape[-1])
     log_probs_all = logits - logits.logsumexp(dim=-1, keepdim=True)
-    log_prob = log_probs_all.gather(-1, actions[:, None])[:, 0]
-    log_probs_clamped = torch.clamp(log_probs_all, min=torch.finfo(log_probs_all.dtype).min)
-    entropy = -(log_probs_clamped * log_probs_all.exp()).sum(-1)
-    return policy.value_net(latent_vf).flatten(), log_prob, entropy
+    log_prob = log_probs_all.gather(-1, batch.actions[:, None])[:, 0]
+    entropy_terms = torch.clamp(log_probs_all, min=torch.finfo(log_probs_all.dtype).min) * log_probs_all.exp()
+    entropy = -entropy_terms.sum(-1)
+    advantages = _normalized(batch.advantages, coefficients)
+    clip_range = coefficients.clip_range
+    log_ratio = log_prob - batch.old_log_probs
+    ratio = torch.exp(log_ratio)
+    policy_loss_1 = advantages * ratio
+    policy_loss_2 = advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
+    surrogate = torch.min(policy_loss_1, policy_loss_2)
+    policy_loss = -surrogate.mean()
+    value_loss = torch.nn.functional.mse_loss(batch.returns, values)
+    entropy_loss = -torch.mean(entropy)
+    loss = policy_loss + coefficients.ent_coef * entropy_loss + coefficients.vf_coef * value_loss
+    grads = torch.autograd.grad(loss, params)
+    return list(grads), _Figures(*(t.detach() for t in (surrogate, values, batch.returns, entropy_terms,
+                                                         ratio, log_ratio)))
+
+
+class _MlpGradients:
+    """SB3's minibatch loss and its gradients by hand for the plain MLP policy: no autograd graph.
+
+    The policy's actor and critic are Linear layers with one activation (ReLU or tanh) between
+    them, then its action and value heads; the forward pass is the modules' own (``F.linear``),
+    the backward pass the chain rule of each op as autograd writes it (``minimum``'s ties split
+    in half, ``clamp``'s bounds inclusive). A small network's backward is mostly autograd's
+    bookkeeping, which this skips. ``of`` gives None for any other policy.
+    """
+
+    def __init__(self, actor: list, critic: list, activation: str, params: list[torch.Tensor]):
+        self.actor, self.critic, self.activation = actor, critic, activation
+        position = {id(p): i for i, p in enumerate(params)}
+        self.slots = [position[id(p)] for layer in actor + critic for p in (layer.weight, layer.bias)]
+        self.n_params = len(params)
+        self._constants: dict[tuple, tuple] = {}
+
+    @classmethod
+    def of(cls, policy, params: list[torch.Tensor]) -> "_MlpGradients | None":
+        extractors = (policy.features_extractor, policy.pi_features_extractor, policy.vf_features_extractor)
+        if not all(isinstance(e, FlattenExtractor) for e in extractors):
+            return None
+        activations = {torch.nn.ReLU: "relu", torch.nn.Tanh: "tanh"}
+        networks = (policy.mlp_extractor.policy_net, policy.mlp_extractor.value_net)
+        if policy.activation_fn not in activations or not all(
+                isinstance(m, (torch.nn.Linear, policy.activation_fn)) for net in networks for m in net):
+            return None
+        actor = _layers(networks[0]) + [policy.action_net]
+        critic = _layers(networks[1]) + [policy.value_net]
+        layers = actor + critic
+        if sorted(id(p) for layer in layers for p in (layer.weight, layer.bias)) != sorted(id(p) for p in params):
+            return None
+        return cls(actor, critic, activations[policy.activation_fn], params)
+
+    def _seeds(self, n: int, n_actions: int, dtype: torch.dtype, coefficients: _Coefficients) -> tuple:
+        """The backward pass's constants for a minibatch of ``n``, as autograd derives them from the loss's 1.
+
+        The policy loss's gradient per transition (-1 / n) and its half (``minimum``'s ties), the
+        gradient of each entropy term, and the value loss's factor on (values - returns).
+        """
+        key = (n, n_actions, dtype)
+        if key not in self._constants:
+            one = torch.ones((), dtype=dtype)
+            grad_min = (-one).expand(n) / n
+            grad_entropy = (-(one * coefficients.ent_coef)).expand(n) / n
+            self._constants[key] = (grad_min, grad_min / 2,
+                                    (-grad_entropy)[:, None].expand(n, n_actions).contiguous(),
+                                    2.0 * (one * coefficients.vf_coef) / n)
+        return self._constants[key]
+
+    def _forward(self, layers: list, x: torch.Tensor) -> list[torch.Tensor]:
+        """Each layer's input and the network's output: [x, hidden..., out]."""
+        outputs = [x]
+        for layer in layers[:-1]:
+            h = torch.nn.functional.linear(outputs[-1], layer.weight, layer.bias)
+            outputs.append(torch.relu(h) if self.activation == "relu" else torch.tanh(h))
+        outputs.append(torch.nn.functional.linear(outputs[-1], layers[-1].weight, layers[-1].bias))
+        return outputs
+
+    def _backward(self, layers: list, outputs: list[torch.Tensor], grad: torch.Tensor, grads: list) -> None:
+        """Appends each layer's (weight, bias) gradients, first layer first, given the output's gradient."""
+        layer_grads = []
+        for k in range(len(layers) - 1, -1, -1):
+            layer_grads.append((grad.t().mm(outputs[k]), grad.sum(0)))
+            if k == 0:
+                break
+            grad = grad.mm(layers[k].weight)
+            if self.activation == "relu":
+                grad = torch.ops.aten.threshold_backward(grad, outputs[k], 0)
+            else:
+                grad = torch.ops.aten.tanh_backward(grad, outputs[k])
+        for weight_grad, bias_grad in reversed(layer_grads):
+            grads += [weight_grad, bias_grad]
+
+    @torch.no_grad()
+    def __call__(self, policy, params, batch: Batch, coefficients: _Coefficients):
+        """As ``_autograd_step``: the gradients in ``params``' order and the minibatch's ``_Figures``."""
+        n = len(batch.actions)
+        actor_outputs = self._forward(self.actor, batch.observations)
+        critic_outputs = self._forward(self.critic, batch.observations)
+        logits, values = actor_outputs[-1], critic_outputs[-1].flatten()
+        epsilon = policy.epsilon
+        n_actions = logits.shape[-1]
+
+        # The forward pass of _autograd_step's loss, keeping what the backward pass needs.
+        if epsilon > 0.0:
+            softmax = torch.softmax(logits, dim=-1)
+            mixture = (1.0 - epsilon) * softmax + epsilon / n_actions
+            mixed_logits = torch.log(mixture)
+        else:
+            mixed_logits = logits
+        log_sum_exp = mixed_logits.logsumexp(dim=-1, keepdim=True)
+        log_probs_all = mixed_logits - log_sum_exp
+        log_prob = log_probs_all.gather(-1, batch.actions[:, None])[:, 0]
+        minimum = torch.finfo(log_probs_all.dtype).min
+        # With a mixture every probability is at least epsilon / n_actions, so no log-probability is
+        # -inf and the clamp (and its gradient's mask) change nothing.
+        finite = epsilon > 0.0 and np.float32(epsilon / n_actions) > 0
+        log_probs_clamped = log_probs_all if finite else torch.clamp(log_probs_all, min=minimum)
+        probs = log_probs_all.exp()
+
+        advantages = _normalized(batch.advantages, coefficients)
+        clip_range = coefficients.clip_range
+        log_ratio = log_prob - batch.old_log_probs
+        ratio = torch.exp(log_ratio)
+        policy_loss_1 = advantages * ratio
+        clipped_ratio = torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
+        policy_loss_2 = advantages * clipped_ratio
+
+        # Backward, op by op in reverse, from the loss's gradient 1.
+        grad_min, half_grad_min, grad_terms, grad_value_scale = self._seeds(n, n_actions, logits.dtype, coefficients)
+        tie = policy_loss_1 == policy_loss_2
+        half = torch.where(tie, half_grad_min, grad_min)
+        grad_loss_1 = half.masked_fill(policy_loss_1 > policy_loss_2, 0)
+        grad_loss_2 = half.masked_fill(policy_loss_1 < policy_loss_2, 0)
+        inside = (ratio >= 1 - clip_range) & (ratio <= 1 + clip_range)
+        grad_ratio = grad_loss_1 * advantages + torch.where(inside, grad_loss_2 * advantages, 0)
+        grad_log_prob = grad_ratio * ratio
+        # log_probs_all feeds exp, clamp and gather; autograd sums their gradients in that order
+        # (gather's is zero off the actions taken).
+        grad_clamped = grad_terms * probs
+        if not finite:
+            grad_clamped = torch.where(log_probs_all >= minimum, grad_clamped, 0)
+        grad_log_probs_all = (grad_terms * log_probs_clamped * probs + grad_clamped).scatter_add_(
+            -1, batch.actions[:, None], grad_log_prob[:, None])
+        # logsumexp's backward: exp(mixed_logits - log_sum_exp) is probs.
+        grad_mixed = grad_log_probs_all - grad_log_probs_all.sum(-1, keepdim=True) * probs
+        if epsilon > 0.0:
+            grad_softmax = grad_mixed / mixture * (1.0 - epsilon)
+            grad_logits = torch.ops.aten._softmax_backward_data(grad_softmax, softmax, -1, softmax.dtype)
+        else:
+            grad_logits = grad_mixed
+        grad_values = grad_value_scale * (values - batch.returns)
+
+        by_layer: list[torch.Tensor] = []
+        self._backward(self.actor, actor_outputs, grad_logits, by_layer)
+        self._backward(self.critic, critic_outputs, grad_values[:, None], by_layer)
+        grads = [None] * self.n_params
+        for slot, grad in zip(self.slots, by_layer):
+            grads[slot] = grad
+        return grads, _Figures(torch.min(policy_loss_1, policy_loss_2), values, batch.returns,
+                               log_probs_clamped * probs, ratio, log_ratio)
+
+
+def _adam_state(optimizer: torch.optim.Adam, params: list[torch.Tensor]) -> tuple[list, list, list]:
+    """Adam's first and second moments and step counts for ``params``, created as ``Adam.step`` would (fused)."""
+    for p in params:
+        state = optimizer.state[p]
+        if len(state) == 0:
+            state["step"] = torch.zeros((), dtype=_get_scalar_dtype(is_fused=True), device=p.device)
+            state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+            state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
+    return ([optimizer.state[p]["exp_avg"] for p in params], [optimizer.state[p]["exp_avg_sq"] for p in params],
+            [optimizer.state[p]["step"] for p in params])
 
 
 def update(model: PPO, batch: Batch) -> None:
@@ -98,54 +297,76 @@ def update(model: PPO, batch: Batch) -> None:
     # SB3 switches to train mode here; an MLP without dropout or batch norm computes the same in
     # either mode, and the switch costs a tenth of a one-transition update, so the policy stays in eval mode.
     model._update_learning_rate(policy.optimizer)
-    for group in policy.optimizer.param_groups:
-        # Adam's fused step: the same maths in one kernel for all parameters (a third of the cost).
-        group["foreach"], group["fused"] = False, True
-    clip_range = model.clip_range(model._current_progress_remaining)
+    optimizer = policy.optimizer
+    if len(optimizer.param_groups) != 1 or optimizer.param_groups[0]["amsgrad"] or \
+            optimizer.param_groups[0]["weight_decay"] or optimizer.param_groups[0]["maximize"]:
+        raise ValueError("lean_ppo.update needs SB3's default optimiser: one Adam parameter group, "
+                         "no amsgrad, weight_decay or maximize")
+    group = optimizer.param_groups[0]
+    # Adam's fused step: the same maths in one kernel for all parameters, called as Adam.step calls
+    # it (without the optimiser's per-call hooks and profiling).
+    group["foreach"], group["fused"] = False, True
+    params = list(group["params"])
+    exp_avgs, exp_avg_sqs, state_steps = _adam_state(optimizer, params)
+    beta1, beta2 = group["betas"]
+    step = _MlpGradients.of(policy, params) or _autograd_step
+    coefficients = _Coefficients(model.clip_range(model._current_progress_remaining), float(model.ent_coef),
+                                 float(model.vf_coef), model.normalize_advantage)
+    max_grad_norm = float(model.max_grad_norm)
     n = len(batch.actions)
-    entropy_losses, pg_losses, value_losses, clip_fractions = [], [], [], []
+    figures = []
     continue_training = True
     for epoch in range(model.n_epochs):
         approx_kl_divs = []
-        indices = np.random.permutation(n)
+        # The epoch's minibatches are consecutive slices of the batch in permutation order.
+        indices = torch.as_tensor(np.random.permutation(n))
+        shuffled = Batch(*(tensor[indices] for tensor in batch))
         for start in range(0, n, model.batch_size):
-            mb = torch.as_tensor(indices[start:start + model.batch_size])
-            values, log_prob, entropy = evaluate_actions(policy, batch.observations[mb], batch.actions[mb])
-            advantages = batch.advantages[mb]
-            if model.normalize_advantage and len(advantages) > 1:
-                advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-
-            log_ratio = log_prob - batch.old_log_probs[mb]
-            ratio = torch.exp(log_ratio)
-            policy_loss_1 = advantages * ratio
-            policy_loss_2 = advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
-            policy_loss = -torch.min(policy_loss_1, policy_loss_2).mean()
-            value_loss = torch.nn.functional.mse_loss(batch.returns[mb], values)
-            entropy_loss = -torch.mean(entropy)
-            loss = policy_loss + model.ent_coef * entropy_loss + model.vf_coef * value_loss
-
+            minibatch = Batch(*(tensor[start:start + model.batch_size] for tensor in shuffled))
+            grads, minibatch_figures = step(policy, params, minibatch, coefficients)
+            figures.append(minibatch_figures)
+            if model.target_kl is not None:
+                approx_kl_divs.append(minibatch_figures.approx_kl().item())
+                if approx_kl_divs[-1] > 1.5 * model.target_kl:
+                    continue_training = False
+                    break
             with torch.no_grad():
-                approx_kl_div = torch.mean((ratio - 1) - log_ratio).item()
-                clip_fractions.append(torch.mean((torch.abs(ratio - 1) > clip_range).float()).item())
-            pg_losses.append(policy_loss.item())
-            value_losses.append(value_loss.item())
-            entropy_losses.append(entropy_loss.item())
-            approx_kl_divs.append(approx_kl_div)
-            if model.target_kl is not None and approx_kl_div > 1.5 * model.target_kl:
-                continue_training = False
-                break
-
-            policy.optimizer.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), model.max_grad_norm)
-            policy.optimizer.step()
+                # clip_grad_norm_'s maths (foreach), on the gradients as they are.
+                total_norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)
+                torch._foreach_mul_(grads, torch.clamp(max_grad_norm / (total_norm + 1e-6), max=1.0))
+                adam(params, grads, exp_avgs, exp_avg_sqs, [], state_steps, foreach=False, fused=True,
+                     amsgrad=False, beta1=beta1, beta2=beta2, lr=group["lr"], weight_decay=0.0,
+                     eps=group["eps"], maximize=False)
         model._n_updates += 1
         if not continue_training:
             break
+    if model.target_kl is None:
+        approx_kl_divs = [f.approx_kl().item() for f in figures[len(figures) - len(range(0, n, model.batch_size)):]]
+    _record(model, coefficients, figures, approx_kl_divs, batch)
 
+
+def _record(model: PPO, coefficients: _Coefficients, figures: list[_Figures], approx_kl_divs: list[float],
+            batch: Batch) -> None:
+    """Records SB3's ``train/*`` figures of an update in ``model.logger``: per minibatch as SB3 computes them, then averaged.
+
+    Minibatches of one size are reduced together, one row each (a few ops per update instead of
+    a dozen per minibatch).
+    """
+    policy_losses, value_losses, entropy_losses, clip_fractions = (np.zeros(len(figures)) for _ in range(4))
+    sizes: dict[int, list[int]] = {}
+    for i, f in enumerate(figures):
+        sizes.setdefault(len(f.ratio), []).append(i)
+    for rows in sizes.values():
+        f = _Figures(*(torch.stack(tensors) for tensors in zip(*(figures[i] for i in rows))))
+        policy_losses[rows] = (-f.surrogate.mean(-1)).tolist()
+        value_losses[rows] = torch.nn.functional.mse_loss(f.returns, f.values, reduction="none").mean(-1).tolist()
+        entropy_losses[rows] = (-torch.mean(-f.entropy_terms.sum(-1), -1)).tolist()
+        clip_fractions[rows] = torch.mean((torch.abs(f.ratio - 1) > coefficients.clip_range).float(), -1).tolist()
+    last = torch.tensor([policy_losses[-1], entropy_losses[-1], value_losses[-1]], dtype=torch.float32)
+    loss = last[0] + coefficients.ent_coef * last[1] + coefficients.vf_coef * last[2]
     logger = model.logger
     logger.record("train/entropy_loss", np.mean(entropy_losses))
-    logger.record("train/policy_gradient_loss", np.mean(pg_losses))
+    logger.record("train/policy_gradient_loss", np.mean(policy_losses))
     logger.record("train/value_loss", np.mean(value_losses))
     logger.record("train/approx_kl", np.mean(approx_kl_divs))
     logger.record("train/clip_fraction", np.mean(clip_fractions))
@@ -153,7 +374,7 @@ def update(model: PPO, batch: Batch) -> None:
     logger.record("train/explained_variance",
                   explained_variance(batch.old_values.numpy(), batch.returns.numpy()))
     logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
-    logger.record("train/clip_range", clip_range)
+    logger.record("train/clip_range", coefficients.clip_range)
 
 
 def _layers(sequential: torch.nn.Module) -> list[torch.nn.Linear]:
