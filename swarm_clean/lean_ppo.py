@@ -71,19 +71,32 @@ class Batch(NamedTuple):
                    f32(old_log_probs), f32(advantages), f32(returns))
 
 
+_FLOAT32_MIN, _FLOAT32_TINY = torch.finfo(torch.float32).min, torch.finfo(torch.float32).tiny
+
+
 class _Coefficients(NamedTuple):
     """The loss's constants for one update: PPO's clip range and SB3's entropy and value coefficients."""
 
     clip_range: float
     ent_coef: float
     vf_coef: float
-    normalize_advantage: bool
 
 
-def _normalized(advantages: torch.Tensor, coefficients: _Coefficients) -> torch.Tensor:
-    if coefficients.normalize_advantage and len(advantages) > 1:
-        return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-    return advantages
+def _normalized(advantages: torch.Tensor, batch_size: int) -> torch.Tensor:
+    """Advantages normalised within each minibatch of ``batch_size`` consecutive ones, as SB3 does
+    per minibatch (a minibatch of one is left as it is).
+
+    The full minibatches go as the rows of one tensor: the same per-row mean and std as one
+    minibatch at a time, in a tenth of the calls.
+    """
+    full = len(advantages) // batch_size * batch_size if batch_size > 1 else 0
+    parts = []
+    if full:
+        rows = advantages[:full].view(-1, batch_size)
+        parts.append(((rows - rows.mean(-1, keepdim=True)) / (rows.std(-1, keepdim=True) + 1e-8)).view(-1))
+    rest = advantages[full:]
+    parts.append((rest - rest.mean()) / (rest.std() + 1e-8) if len(rest) > 1 else rest)
+    return torch.cat(parts) if len(parts) > 1 else parts[0]
 
 
 class _Figures(NamedTuple):
@@ -103,7 +116,8 @@ class _Figures(NamedTuple):
 
 
 def _autograd_step(policy, params: list[torch.Tensor], batch: Batch, coefficients: _Coefficients):
-    """SB3's minibatch loss by autograd: the gradients (in ``params``' order) and the minibatch's ``_Figures``."""
+    """SB3's minibatch loss by autograd (advantages already normalised): the gradients (in ``params``' order)
+    and the minibatch's ``_Figures``."""
     features = policy.extract_features(batch.observations)
     latent_pi, latent_vf = policy.mlp_extractor(features)
     values = policy.value_net(latent_vf).flatten()
@@ -114,7 +128,7 @@ def _autograd_step(policy, params: list[torch.Tensor], batch: Batch, coefficient
     log_prob = log_probs_all.gather(-1, batch.actions[:, None])[:, 0]
     entropy_terms = torch.clamp(log_probs_all, min=torch.finfo(log_probs_all.dtype).min) * log_probs_all.exp()
     entropy = -entropy_terms.sum(-1)
-    advantages = _normalized(batch.advantages, coefficients)
+    advantages = batch.advantages
     clip_range = coefficients.clip_range
     log_ratio = log_prob - batch.old_log_probs
     ratio = torch.exp(log_ratio)
@@ -207,7 +221,7 @@ class _MlpGradients:
     @torch.no_grad()
     def __call__(self, policy, params, batch: Batch, coefficients: _Coefficients):
         """As ``_autograd_step``: the gradients in ``params``' order and the minibatch's ``_Figures``."""
-        n = len(batch.actions)
+        n = batch.actions.shape[0]
         actor_outputs = self._forward(self.actor, batch.observations)
         critic_outputs = self._forward(self.critic, batch.observations)
         logits, values = actor_outputs[-1], critic_outputs[-1].flatten()
@@ -224,14 +238,14 @@ class _MlpGradients:
         log_sum_exp = mixed_logits.logsumexp(dim=-1, keepdim=True)
         log_probs_all = mixed_logits - log_sum_exp
         log_prob = log_probs_all.gather(-1, batch.actions[:, None])[:, 0]
-        minimum = torch.finfo(log_probs_all.dtype).min
+        minimum = _FLOAT32_MIN
         # With a mixture every probability is at least epsilon / n_actions, so no log-probability is
         # -inf and the clamp (and its gradient's mask) change nothing.
-        finite = epsilon > 0.0 and np.float32(epsilon / n_actions) > 0
+        finite = epsilon > 0.0 and epsilon / n_actions > _FLOAT32_TINY
         log_probs_clamped = log_probs_all if finite else torch.clamp(log_probs_all, min=minimum)
         probs = log_probs_all.exp()
 
-        advantages = _normalized(batch.advantages, coefficients)
+        advantages = batch.advantages
         clip_range = coefficients.clip_range
         log_ratio = log_prob - batch.old_log_probs
         ratio = torch.exp(log_ratio)
@@ -311,7 +325,7 @@ def update(model: PPO, batch: Batch) -> None:
     beta1, beta2 = group["betas"]
     step = _MlpGradients.of(policy, params) or _autograd_step
     coefficients = _Coefficients(model.clip_range(model._current_progress_remaining), float(model.ent_coef),
-                                 float(model.vf_coef), model.normalize_advantage)
+                                 float(model.vf_coef))
     max_grad_norm = float(model.max_grad_norm)
     n = len(batch.actions)
     figures = []
@@ -321,6 +335,8 @@ def update(model: PPO, batch: Batch) -> None:
         # The epoch's minibatches are consecutive slices of the batch in permutation order.
         indices = torch.as_tensor(np.random.permutation(n))
         shuffled = Batch(*(tensor[indices] for tensor in batch))
+        if model.normalize_advantage:
+            shuffled = shuffled._replace(advantages=_normalized(shuffled.advantages, model.batch_size))
         for start in range(0, n, model.batch_size):
             minibatch = Batch(*(tensor[start:start + model.batch_size] for tensor in shuffled))
             grads, minibatch_figures = step(policy, params, minibatch, coefficients)

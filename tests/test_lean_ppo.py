@@ -55,12 +55,16 @@ def sb3_buffer(robot, terminated):
     return buffer
 
 
-@pytest.mark.parametrize("ppo, epsilon, terminated", [
-    (dict(n_epochs=3, batch_size=8), 0.0, False),
-    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True),
-    (dict(n_epochs=1, batch_size=64), 0.1, False),  # one transition: run 4's per-step update
+@pytest.mark.parametrize("ppo, epsilon, terminated, by_autograd", [
+    (dict(n_epochs=3, batch_size=8), 0.0, False, False),
+    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True, False),
+    (dict(n_epochs=1, batch_size=64), 0.1, False, False),  # one transition: run 4's per-step update
+    # the autograd path, which policies with their own features extractor take
+    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True, True),
 ])
-def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, terminated):
+def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, terminated, by_autograd, monkeypatch):
+    if by_autograd:
+        monkeypatch.setattr(lean_ppo._MlpGradients, "of", classmethod(lambda cls, policy, params: None))
     n = 1 if ppo["batch_size"] == 64 else 20
     lean = learner(seed=3, **ppo)
     lean.epsilon = epsilon
@@ -90,6 +94,28 @@ def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, termina
     lean_adam, sb3_adam = lean.model.policy.optimizer.state_dict(), reference.model.policy.optimizer.state_dict()
     for i, state in sb3_adam["state"].items():
         assert torch.allclose(lean_adam["state"][i]["exp_avg_sq"], state["exp_avg_sq"], atol=1e-9, rtol=1e-4)
+
+
+@pytest.mark.parametrize("epsilon, ent_coef, n", [(0.0, 0.0, 64), (0.0, 0.05, 64), (0.3, 0.01, 64), (0.3, 0.01, 7)])
+def test_the_hand_written_gradients_are_autograds(epsilon, ent_coef, n):
+    robot = learner(seed=5, ent_coef=ent_coef, net_arch=(16, 16), critic_arch=(24, 24))
+    robot.epsilon = epsilon
+    policy = robot.model.policy
+    params = list(policy.optimizer.param_groups[0]["params"])
+    rng = np.random.default_rng(6)
+    batch = lean_ppo.Batch.from_arrays(rng.uniform(-1, 1, (n, 5)), rng.integers(3, size=n), rng.normal(size=n),
+                                       np.log(rng.uniform(0.2, 0.5, n)), rng.normal(size=n), rng.normal(size=n))
+    coefficients = lean_ppo._Coefficients(clip_range=0.2, ent_coef=ent_coef, vf_coef=0.5)
+    by_hand = lean_ppo._MlpGradients.of(policy, params)
+    assert by_hand is not None
+    expected, expected_figures = lean_ppo._autograd_step(policy, params, batch, coefficients)
+    grads, figures = by_hand(policy, params, batch, coefficients)
+    assert len(grads) == len(params)
+    for param, grad, reference in zip(params, grads, expected):
+        assert grad.shape == param.shape
+        assert torch.allclose(grad, reference, rtol=1e-6, atol=1e-9)
+    for mine, reference in zip(figures, expected_figures):
+        assert torch.allclose(mine, reference, rtol=1e-6, atol=1e-9)
 
 
 def assert_actor_matches_sb3(actor, robots, observations):
