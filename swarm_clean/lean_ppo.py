@@ -118,9 +118,9 @@ class _Figures(NamedTuple):
 def _autograd_step(policy, params: list[torch.Tensor], batch: Batch, coefficients: _Coefficients):
     """SB3's minibatch loss by autograd (advantages already normalised): the gradients (in ``params``' order)
     and the minibatch's ``_Figures``."""
+    # The ops in SB3's order (the value head last): autograd sums gradients in the order it made them.
     features = policy.extract_features(batch.observations)
     latent_pi, latent_vf = policy.mlp_extractor(features)
-    values = policy.value_net(latent_vf).flatten()
     logits = policy.action_net(latent_pi)
     if policy.epsilon > 0.0:
         logits = torch.log((1.0 - policy.epsilon) * torch.softmax(logits, dim=-1) + policy.epsilon / logits.shape[-1])
@@ -128,6 +128,7 @@ def _autograd_step(policy, params: list[torch.Tensor], batch: Batch, coefficient
     log_prob = log_probs_all.gather(-1, batch.actions[:, None])[:, 0]
     entropy_terms = torch.clamp(log_probs_all, min=torch.finfo(log_probs_all.dtype).min) * log_probs_all.exp()
     entropy = -entropy_terms.sum(-1)
+    values = policy.value_net(latent_vf).flatten()
     advantages = batch.advantages
     clip_range = coefficients.clip_range
     log_ratio = log_prob - batch.old_log_probs
@@ -139,8 +140,11 @@ def _autograd_step(policy, params: list[torch.Tensor], batch: Batch, coefficient
     value_loss = torch.nn.functional.mse_loss(batch.returns, values)
     entropy_loss = -torch.mean(entropy)
     loss = policy_loss + coefficients.ent_coef * entropy_loss + coefficients.vf_coef * value_loss
-    grads = torch.autograd.grad(loss, params)
-    return list(grads), _Figures(*(t.detach() for t in (surrogate, values, batch.returns, entropy_terms,
+    # backward() would store each gradient in its parameter's memory layout (autograd.grad may give
+    # a convolution's in another), and the fused Adam step reads both as laid out.
+    grads = [grad if grad.stride() == param.stride() else torch.empty_like(param).copy_(grad)
+             for grad, param in zip(torch.autograd.grad(loss, params), params)]
+    return grads, _Figures(*(t.detach() for t in (surrogate, values, batch.returns, entropy_terms,
                                                          ratio, log_ratio)))
 
 

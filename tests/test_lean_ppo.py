@@ -10,7 +10,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 
 from swarm_clean import ippo, lean_ppo
-from swarm_clean.config import PPOConfig
+from swarm_clean.arena import ArenaSpec
+from swarm_clean.config import PPOConfig, TrainConfig
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, shape=(5,), dtype=np.float32)
 ACT_SPACE = spaces.Discrete(3)
@@ -34,7 +35,7 @@ def twin(robot):
 def gather(robot, n, rng):
     """n transitions in one arena, acted by the lean actor, with random rewards; returns the observations."""
     actor = lean_ppo.TeamActor([robot.model.policy])
-    observations = rng.uniform(-1, 1, (n + 1, 1, 1, 5)).astype(np.float32)
+    observations = rng.uniform(-1, 1, (n + 1, 1, 1, robot.model.observation_space.shape[0])).astype(np.float32)
     for t in range(n):
         actions, values, log_probs = actor.act(observations[t])
         robot.store(0, observations[t, 0, 0], int(actions[0, 0]), float(values[0, 0]), float(log_probs[0, 0]),
@@ -94,6 +95,31 @@ def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, termina
     lean_adam, sb3_adam = lean.model.policy.optimizer.state_dict(), reference.model.policy.optimizer.state_dict()
     for i, state in sb3_adam["state"].items():
         assert torch.allclose(lean_adam["state"][i]["exp_avg_sq"], state["exp_avg_sq"], atol=1e-9, rtol=1e-4)
+
+
+def test_a_convolutional_policy_updates_as_sb3_train():
+    """Policies with their own features extractor take autograd's path; a convolution's weight gradient
+    comes in another memory layout than its weight, which the fused Adam step must not see."""
+    config = TrainConfig(name="cnn", robots=1, arena=ArenaSpec(rows=6, cols=6),
+                         ppo=PPOConfig(policy="cnn", n_epochs=2, batch_size=8))
+    torch.manual_seed(3)
+    lean = ippo.create_learners(config)[0]
+    lean.epsilon = 0.2
+    assert lean_ppo._MlpGradients.of(lean.model.policy, list(lean.model.policy.parameters())) is None
+    observations = gather(lean, 20, np.random.default_rng(4))
+    reference = twin(lean)
+    last_value = float(lean_ppo.TeamActor([lean.model.policy]).values(observations[20])[0, 0])
+    buffer = sb3_buffer(lean, False)
+    buffer.compute_returns_and_advantage(torch.tensor([last_value]), np.array([False]))
+    reference.model.rollout_buffer = buffer
+    np.random.seed(11)
+    reference.model.train()
+    np.random.seed(11)
+    lean.update([last_value], [False])
+    after, expected = lean.model.policy.state_dict(), reference.model.policy.state_dict()
+    assert any(param.dim() == 4 for param in lean.model.policy.parameters())
+    for key in after:
+        assert torch.allclose(after[key], expected[key], atol=1e-6, rtol=1e-5), key
 
 
 @pytest.mark.parametrize("epsilon, ent_coef, n", [(0.0, 0.0, 64), (0.0, 0.05, 64), (0.3, 0.01, 64), (0.3, 0.01, 7)])
