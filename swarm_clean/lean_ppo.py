@@ -12,7 +12,9 @@ optimiser, so save/load stay SB3's. What is lean here:
   SB3 2.x's ``PPO.train()``: GAE(lambda) returns, per-minibatch advantage normalisation, the
   clipped surrogate, the value loss (MSE to the returns, no value clipping), the entropy bonus,
   gradient-norm clipping, ``n_epochs`` passes in ``np.random.permutation`` order, early stop on
-  ``target_kl``. It skips SB3's RolloutBuffer and its torch.distributions objects.
+  ``target_kl``. It skips SB3's RolloutBuffer and its torch.distributions objects; for the plain
+  MLP policy it also writes each minibatch's backward pass by hand (``_MlpGradients``, autograd's
+  gradients bit for bit, without building a graph) and calls Adam's fused step directly.
 """
 
 from __future__ import annotations
@@ -316,8 +318,8 @@ def update(model: PPO, batch: Batch) -> None:
     # either mode, and the switch costs a tenth of a one-transition update, so the policy stays in eval mode.
     model._update_learning_rate(policy.optimizer)
     optimizer = policy.optimizer
-    if len(optimizer.param_groups) != 1 or optimizer.param_groups[0]["amsgrad"] or \
-            optimizer.param_groups[0]["weight_decay"] or optimizer.param_groups[0]["maximize"]:
+    if not isinstance(optimizer, torch.optim.Adam) or len(optimizer.param_groups) != 1 or any(
+            optimizer.param_groups[0][key] for key in ("amsgrad", "weight_decay", "maximize")):
         raise ValueError("lean_ppo.update needs SB3's default optimiser: one Adam parameter group, "
                          "no amsgrad, weight_decay or maximize")
     group = optimizer.param_groups[0]
