@@ -290,6 +290,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables and the figure")
     args = parser.parse_args()
+    for name in ("seeds", "steps", "eval_episodes"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if not 0 < args.episode_scale <= 1:
+        parser.error(f"--episode-scale must be in (0, 1], got {args.episode_scale}")
     if not args.report_only:
         import yaml
 
