@@ -8,8 +8,8 @@ training config; every run trains at a reduced scale, then its team is evaluated
 - ``marks visited``: experiments/marks_ppo_2robots_visited.yaml (decay 0.01, the 5 x 5 marks patch);
 - ``marks visited, critic 2x256``: experiments/marks_ppo_2robots_visited_critic256.yaml.
 
-``--six`` adds the 6-robot 20 x 20 twins (run7 and comm_ppo_6robots_rt_aloha, plus run7 with
-visited marks, with the 2 x 128 and the 2 x 256 critic). Scale: ``--episode-scale`` of each config's episodes (epsilon decays as in
+``--six`` adds the 6-robot 20 x 20 twins (run7, comm_ppo_6robots_rt_aloha,
+marks_ppo_6robots_visited and marks_ppo_6robots_visited_critic256). Scale: ``--episode-scale`` of each config's episodes (epsilon decays as in
 ``TrainConfig.scaled``: the scaled run explores as the full run does over the same share of its
 episodes) at ``--steps`` env steps per episode. Seeds: each config's seed, +1, ...
 
@@ -50,8 +50,8 @@ CONDITIONS_2 = {
 CONDITIONS_6 = {
     "none": "run7_6robots_20x20.yaml",
     "rt-ALOHA p=0.3": "comm_ppo_6robots_rt_aloha.yaml",
-    "marks visited": "run7_6robots_20x20.yaml",  # with the marks of marks_ppo_2robots_visited.yaml
-    "marks visited, critic 2x256": "run7_6robots_20x20.yaml",  # and the ppo of ..._critic256.yaml
+    "marks visited": "marks_ppo_6robots_visited.yaml",
+    "marks visited, critic 2x256": "marks_ppo_6robots_visited_critic256.yaml",
 }
 BASELINES = ("grassfire", "random")
 
@@ -67,12 +67,6 @@ def condition_config(robots: int, label: str, episode_scale: float, steps: int):
 
     table = CONDITIONS_2 if robots == 2 else CONDITIONS_6
     config = TrainConfig.from_yaml(HERE / table[label])
-    if robots == 6 and label.startswith("marks"):
-        marks = TrainConfig.from_yaml(HERE / CONDITIONS_2["marks visited"]).marks
-        config = dataclasses.replace(config, name="run7_6robots_20x20_marks_visited", marks=marks)
-    if robots == 6 and label.endswith("critic 2x256"):
-        ppo = TrainConfig.from_yaml(HERE / CONDITIONS_2[label]).ppo
-        config = dataclasses.replace(config, name="run7_6robots_20x20_marks_visited_critic256", ppo=ppo)
     scaled = config.scaled(episode_scale)
     return dataclasses.replace(scaled, steps=steps, description=f"{config.description}; reduced: "
                                f"{scaled.episodes} episodes x {steps} steps")

@@ -7,6 +7,7 @@
     python experiments/run_all.py --seeds 3 --ray          # 3 seeds each, as tasks on a local Ray instance
     python experiments/run_all.py --seeds 5 --ray ray://head:10001   # ... on a Ray cluster
     python experiments/run_all.py --full --jobs 2 --resume  # the full-scale suite, in resumable chunks
+    python experiments/run_all.py --comm --resume           # the learners' communication comparison (issue 12)
     python experiments/run_all.py --prune experiments/results/full   # keep only each run's latest checkpoint
     python experiments/run_all.py --report experiments/results/full  # the table of every run so far, done or not
 
@@ -178,6 +179,22 @@ def full_jobs(out: Path, n_jobs: int = 1) -> list[tuple]:
     return jobs[-1:] + jobs[:-1] if n_jobs > 1 else jobs
 
 
+# The learners' communication comparison (issue 12) at budgets where the curves flatten, 3 seeds
+# each: 6 robots at run 7's full budget (run 7 itself, in FULL_OUT, is the no-communication
+# condition) and 2 robots at 250 of run 6's 600 episodes (run 6's curve flattens near episode
+# 175). The 6-robot marks runs go first: they test the one lead of the reduced-scale runs.
+COMM_SUITE = ("marks_ppo_6robots_visited.yaml", "comm_full/2robots_none.yaml", "comm_full/2robots_rt_aloha.yaml",
+              "comm_full/2robots_marks_visited.yaml", "comm_full/2robots_marks_visited_critic256.yaml",
+              "comm_ppo_6robots_rt_aloha.yaml", "marks_ppo_6robots_visited_critic256.yaml")
+COMM_SEEDS = 3
+COMM_OUT = HERE / "results" / "comm_full"
+
+
+def comm_jobs(out: Path) -> list[tuple]:
+    """The jobs of the communication comparison, in COMM_SUITE's order."""
+    return jobs_for([HERE / name for name in COMM_SUITE], out, 1.0, COMM_SEEDS)
+
+
 def prune(out: Path) -> list[Path]:
     """Removes every checkpoint but the newest of each run folder below ``out``; returns what it removed.
 
@@ -293,6 +310,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="submit the runs as Ray tasks (a local instance, or the cluster at ADDRESS)")
     parser.add_argument("--full", action="store_true",
                         help=f"the full-scale suite (runs 1, 6, 7 with 3 seeds) into {FULL_OUT.relative_to(HERE.parent)}")
+    parser.add_argument("--comm", action="store_true",
+                        help="the learners' communication comparison (no radio / rt-ALOHA / marks / critic "
+                             f"2x256, 3 seeds) into {COMM_OUT.relative_to(HERE.parent)}")
     parser.add_argument("--prune", metavar="DIR", help="keep only the newest checkpoint of every run below DIR, then exit")
     parser.add_argument("--report", metavar="DIR",
                         help="write DIR/report.md and report.json for every run below DIR (done or not), then exit")
@@ -312,11 +332,15 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.jobs < 1 or args.seeds < 1 or not args.scale > 0:
         parser.error("--jobs and --seeds must be >= 1 and --scale > 0")
-    if args.full:
+    if args.full and args.comm:
+        parser.error("--full and --comm are two sweeps; run one at a time (or each in its own process)")
+    if args.full or args.comm:
+        flag = "--full" if args.full else "--comm"
         if args.names or args.scale != 1.0 or args.seeds != 1:
-            parser.error("--full runs the fixed full-scale suite; leave out names, --scale and --seeds")
-        out = FULL_OUT if args.out == parser.get_default("out") else Path(args.out)
-        jobs = full_jobs(out, args.jobs)
+            parser.error(f"{flag} runs a fixed full-scale sweep; leave out names, --scale and --seeds")
+        default = FULL_OUT if args.full else COMM_OUT
+        out = default if args.out == parser.get_default("out") else Path(args.out)
+        jobs = full_jobs(out, args.jobs) if args.full else comm_jobs(out)
     else:
         try:
             configs = select(args.names)

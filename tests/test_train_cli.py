@@ -144,6 +144,30 @@ def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path):
         (["run6_2robots_1000x600-scale0.1", "seed_6"], 6), (["run6_2robots_1000x600-scale0.1", "seed_7"], 7)]
 
 
+def test_comm_sweep_conditions_are_twins_of_runs_6_and_7_that_differ_only_in_what_they_compare(tmp_path):
+    import dataclasses
+
+    from swarm_clean.config import TrainConfig
+
+    run_all = _run_all()
+    jobs = run_all.comm_jobs(tmp_path)
+    assert len(jobs) == 3 * len(run_all.COMM_SUITE)
+    twins = {2: TrainConfig.from_yaml(run_all.select(["run6"])[0]), 6: TrainConfig.from_yaml(run_all.select(["run7"])[0])}
+    seen = {2: set(), 6: set()}
+    for path, folder, scale, seed in jobs:
+        config = TrainConfig.from_yaml(path)
+        twin = twins[config.robots]
+        assert scale == 1.0 and Path(folder).name == f"seed_{seed}"
+        assert seed in range(twin.seed, twin.seed + 3), "the same seeds as the no-communication runs"
+        budget = dict(episodes=250) if config.robots == 2 else {}  # 2 robots: where run 6's curve has flattened
+        differs = {f.name for f in dataclasses.fields(config)
+                   if getattr(config, f.name) != getattr(dataclasses.replace(twin, **budget), f.name)}
+        assert differs <= {"name", "description", "comm", "marks", "ppo", "seed"}, (path, differs)
+        seen[config.robots].add((config.comm is not None, config.marks is not None, config.ppo != twin.ppo))
+    assert seen[2] == {(False, False, False), (True, False, False), (False, True, False), (False, True, True)}
+    assert seen[6] == {(True, False, False), (False, True, False), (False, True, True)}  # none: run 7 itself
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("use_ray", [False, True])
 def test_run_all_runs_a_small_sweep(tmp_path, use_ray):
