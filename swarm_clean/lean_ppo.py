@@ -15,6 +15,11 @@ optimiser, so save/load stay SB3's. What is lean here:
   ``target_kl``. It skips SB3's RolloutBuffer and its torch.distributions objects; for the plain
   MLP policy it also writes each minibatch's backward pass by hand (``_MlpGradients``, autograd's
   gradients bit for bit, without building a graph) and calls Adam's fused step directly.
+
+Those last two lean on torch internals (``aten.*_backward``, ``torch._foreach_norm``, the
+functional fused ``adam`` and ``optimizer._get_scalar_dtype``). ``PRIVATE_OPS`` says whether this
+torch has them, checked once on tiny tensors at import; without them ``update`` takes the public
+path SB3 itself takes (autograd, ``clip_grad_norm_``, ``optimizer.step()``), slower but the same maths.
 """
 
 from __future__ import annotations
@@ -27,7 +32,28 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import explained_variance
 from torch.optim.adam import adam
-from torch.optim.optimizer import _get_scalar_dtype
+
+
+def _private_ops_work() -> bool:
+    """Whether this torch has the internals the fast update calls, tried once on tiny tensors."""
+    try:
+        from torch.optim.optimizer import _get_scalar_dtype
+
+        x = torch.full((2,), 0.5)
+        torch.ops.aten.threshold_backward(x, x, 0)
+        torch.ops.aten.tanh_backward(x, x)
+        torch.ops.aten._softmax_backward_data(x, x, -1, x.dtype)
+        torch._foreach_mul_([x.clone()], torch.linalg.vector_norm(torch.stack(torch._foreach_norm([x], 2.0)), 2.0))
+        step = torch.zeros((), dtype=_get_scalar_dtype(is_fused=True))
+        adam([torch.zeros(2)], [x.clone()], [torch.zeros(2)], [torch.zeros(2)], [], [step], foreach=False,
+             fused=True, amsgrad=False, beta1=0.9, beta2=0.999, lr=1e-3, weight_decay=0.0, eps=1e-8,
+             maximize=False)
+    except Exception:  # any torch that lacks or changed one of them: use the public path
+        return False
+    return True
+
+
+PRIVATE_OPS = _private_ops_work()
 
 
 def gae(rewards: np.ndarray, values: np.ndarray, episode_starts: np.ndarray, last_value: float,
@@ -299,6 +325,8 @@ def _adam_state(optimizer: torch.optim.Adam, params: list[torch.Tensor]) -> tupl
     for p in params:
         state = optimizer.state[p]
         if len(state) == 0:
+            from torch.optim.optimizer import _get_scalar_dtype
+
             state["step"] = torch.zeros((), dtype=_get_scalar_dtype(is_fused=True), device=p.device)
             state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
             state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
@@ -323,13 +351,16 @@ def update(model: PPO, batch: Batch) -> None:
         raise ValueError("lean_ppo.update needs SB3's default optimiser: one Adam parameter group, "
                          "no amsgrad, weight_decay or maximize")
     group = optimizer.param_groups[0]
-    # Adam's fused step: the same maths in one kernel for all parameters, called as Adam.step calls
-    # it (without the optimiser's per-call hooks and profiling).
-    group["foreach"], group["fused"] = False, True
     params = list(group["params"])
-    exp_avgs, exp_avg_sqs, state_steps = _adam_state(optimizer, params)
-    beta1, beta2 = group["betas"]
-    step = _MlpGradients.of(policy, params) or _autograd_step
+    if PRIVATE_OPS:
+        # Adam's fused step: the same maths in one kernel for all parameters, called as Adam.step
+        # calls it (without the optimiser's per-call hooks and profiling).
+        group["foreach"], group["fused"] = False, True
+        exp_avgs, exp_avg_sqs, state_steps = _adam_state(optimizer, params)
+        beta1, beta2 = group["betas"]
+    else:
+        group["foreach"], group["fused"] = None, None  # Adam's defaults, whatever a checkpoint carried
+    step = (PRIVATE_OPS and _MlpGradients.of(policy, params)) or _autograd_step
     coefficients = _Coefficients(model.clip_range(model._current_progress_remaining), float(model.ent_coef),
                                  float(model.vf_coef))
     max_grad_norm = float(model.max_grad_norm)
@@ -352,6 +383,12 @@ def update(model: PPO, batch: Batch) -> None:
                 if approx_kl_divs[-1] > 1.5 * model.target_kl:
                     continue_training = False
                     break
+            if not PRIVATE_OPS:  # SB3's own public calls
+                for param, grad in zip(params, grads):
+                    param.grad = grad
+                torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
+                optimizer.step()
+                continue
             with torch.no_grad():
                 # clip_grad_norm_'s maths (foreach), on the gradients as they are.
                 total_norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)

@@ -56,16 +56,26 @@ def sb3_buffer(robot, terminated):
     return buffer
 
 
-@pytest.mark.parametrize("ppo, epsilon, terminated, by_autograd", [
-    (dict(n_epochs=3, batch_size=8), 0.0, False, False),
-    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True, False),
-    (dict(n_epochs=1, batch_size=64), 0.1, False, False),  # one transition: run 4's per-step update
+def test_the_torch_this_project_pins_has_the_internals_of_the_fast_update():
+    assert lean_ppo.PRIVATE_OPS, "lean_ppo.update fell back to the public (slower) path on this torch"
+
+
+@pytest.mark.parametrize("ppo, epsilon, terminated, path", [
+    (dict(n_epochs=3, batch_size=8), 0.0, False, "by hand"),
+    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True, "by hand"),
+    (dict(n_epochs=1, batch_size=64), 0.1, False, "by hand"),  # one transition: run 4's per-step update
     # the autograd path, which policies with their own features extractor take
-    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True, True),
+    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True, "autograd"),
+    # a torch without the internals the fast path calls: SB3's public calls
+    (dict(n_epochs=4, batch_size=7, ent_coef=0.05, target_kl=0.002), 0.4, True, "public"),
+    (dict(n_epochs=1, batch_size=64), 0.1, False, "public"),
 ])
-def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, terminated, by_autograd, monkeypatch):
-    if by_autograd:
+def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, terminated, path, monkeypatch):
+    if path == "autograd":
         monkeypatch.setattr(lean_ppo._MlpGradients, "of", classmethod(lambda cls, policy, params: None))
+    if path == "public":
+        monkeypatch.setattr(lean_ppo, "PRIVATE_OPS", False)
+        monkeypatch.setattr(lean_ppo, "adam", None)  # the fast path's call would fail
     n = 1 if ppo["batch_size"] == 64 else 20
     lean = learner(seed=3, **ppo)
     lean.epsilon = epsilon
