@@ -13,6 +13,11 @@ env. Printed per case:
 
 * env steps per CPU second of the training's episode loop (set-up and the final plots left out)
   and of the bare env, and their ratio: the share of the env's own speed that training keeps;
+* with K = 1, the same for a *replay*: the bare env stepping the very actions training chose,
+  episode by episode (same seeds, so the same trajectories). Random actions are cheaper to
+  simulate than a learner's: a FORWARD step simulates ~1.4 s of physics, a turn 0.5 s, and
+  learners drive forward more often than a third of the time. ``replay ratio`` is training's
+  rate over the replay's: what the learner itself costs, on the same physics;
 * the shares of the loop's CPU time in simulation (env build, reset, physics), acting
   (the batched policy forward pass and storing the transition) and learner updates;
 * update ms per env step (for per-step updates: the cost of one update of one robot);
@@ -60,6 +65,46 @@ def bare_episodes(config, episodes: list[int]) -> dict:
     return {"env_steps": steps, "cpu_s": time.process_time() - cpu, "start": start, "end": time.time()}
 
 
+def record_actions() -> dict:
+    """Makes ``ippo.Arenas`` (K = 1 training) record every episode's actions; returns {episode: [actions, ...]}."""
+    import numpy as np
+
+    from swarm_clean import ippo
+
+    played: dict[int, list] = {}
+    build, step = ippo.Arenas.build, ippo.Arenas.step
+
+    def recording_build(self, make_env, episodes):
+        self.episode_numbers = list(episodes)
+        played.update({episode: [] for episode in episodes})
+        build(self, make_env, episodes)
+
+    def recording_step(self, arenas, actions):
+        for arena, action in zip(arenas, actions):
+            played[self.episode_numbers[arena]].append(np.array(action))
+        return step(self, arenas, actions)
+
+    ippo.Arenas.build, ippo.Arenas.step = recording_build, recording_step
+    return played
+
+
+def replay(config, played: dict) -> dict:
+    """Steps each recorded episode's actions on its seed's env, no learner; CPU s and env steps.
+
+    Raises RuntimeError if a replayed episode ends elsewhere than training's did (it would not be
+    the same trajectory)."""
+    steps, cpu = 0, time.process_time()
+    for episode, actions in played.items():
+        env = config.make_env(seed=config.episode_seed(episode))
+        timestep = env.reset()
+        for k, action in enumerate(actions):
+            timestep = env.step(action)
+            steps += 1
+            if timestep.last() != (k == len(actions) - 1):
+                raise RuntimeError(f"episode {episode}: the replay ended at step {k + 1}, training at {len(actions)}")
+    return {"env_steps": steps, "cpu_s": time.process_time() - cpu}
+
+
 def bare_env(config, n_envs: int) -> dict:
     """Steps ``config``'s episodes with random actions, in ``n_envs`` processes when > 1 (every K-th episode each); CPU and wall s.
 
@@ -101,6 +146,7 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
+    played = record_actions() if n_envs == 1 else None
     with tempfile.TemporaryDirectory() as out:
         cpu, wall = time.process_time(), time.perf_counter()
         summary = ippo.train(config, out, progress=False)
@@ -108,6 +154,7 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     stop.set()
     cpu += summary["time_s"].get("workers", 0.0)  # the arena workers' CPU time (K > 1)
     bare = bare_env(dataclasses.replace(config, n_envs=1), n_envs)
+    replayed = replay(config, played) if played else None
     env_steps = summary["env_steps"]
     times = summary["time_s"]
     # The episode loop's CPU time: set-up (SB3 models, TensorBoard files) and the final plots are left out.
@@ -119,6 +166,9 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
             "n_epochs": config.ppo.n_epochs, "cpu_s": round(cpu, 2), "wall_s": round(wall, 2),
             "env_steps_per_cpu_s": round(training_rate, 1), "bare_env_steps_per_cpu_s": round(bare_rate, 1),
             "training_over_bare": round(training_rate / bare_rate, 3),
+            "replay_env_steps_per_cpu_s": round(replayed["env_steps"] / replayed["cpu_s"], 1) if replayed else None,
+            "training_over_replay": (round(training_rate * replayed["cpu_s"] / replayed["env_steps"], 3)
+                                     if replayed else None),
             "env_steps_per_wall_s": round(env_steps / summary["wall_time_s"], 1),
             "bare_env_steps_per_wall_s": round(bare["env_steps"] / bare["wall_s"], 1),
             "loop_cpu_s": round(loop_cpu, 2),
@@ -150,7 +200,7 @@ def main() -> int:
         return 0
     print(f"{'policy':>10} {'sharing':>11} {'act ms/robot-st':>15} "
           f"{'robots':>6} {'arena':>6} {'K':>2} {'steps':>6} {'update':>9} {'CPU s':>6} {'st/CPU s':>8} "
-          f"{'bare':>6} {'ratio':>5} {'sim':>5} {'act':>5} {'upd':>5} {'upd ms/st':>9} {'st/wall s':>9} "
+          f"{'bare':>6} {'ratio':>5} {'replay':>6} {'ratio':>5} {'sim':>5} {'act':>5} {'upd':>5} {'upd ms/st':>9} {'st/wall s':>9} "
           f"{'bare':>6} {'load':>5} {'RSS MB peak':>11}")
     results = []
     cases = [(p, s, r, k) for p in args.policy for s in args.sharing for r in args.robots for k in args.envs]
@@ -167,7 +217,8 @@ def main() -> int:
         print(f"{policy:>10} {sharing:>11} {r['acting_ms_per_robot_step']:>15.3f} {robots:>6} {r['arena']:>6} "
               f"{n_envs:>2} {r['steps']:>6} {r['update']:>9} {r['cpu_s']:>6.1f} "
               f"{r['env_steps_per_cpu_s']:>8.1f} {r['bare_env_steps_per_cpu_s']:>6.1f} "
-              f"{r['training_over_bare']:>5.2f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
+              f"{r['training_over_bare']:>5.2f} {r['replay_env_steps_per_cpu_s'] or float('nan'):>6.1f} "
+              f"{r['training_over_replay'] or float('nan'):>5.2f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
               f"{share['updates']:>5.0%} {r['update_ms_per_step']:>9.2f} {r['env_steps_per_wall_s']:>9.1f} "
               f"{r['bare_env_steps_per_wall_s']:>6.1f} {r['load_average'][0]:>5.2f} {r['rss_mb']['peak']:>11}",
               flush=True)

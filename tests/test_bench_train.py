@@ -1,0 +1,39 @@
+"""experiments/bench_train.py's replay: the bare env stepping the very actions training chose."""
+
+import importlib.util
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarm_clean import ippo
+from swarm_clean.arena import ArenaSpec
+from swarm_clean.config import TrainConfig
+
+
+def _bench_train():
+    path = Path(__file__).resolve().parents[1] / "experiments" / "bench_train.py"
+    spec = importlib.util.spec_from_file_location("bench_train", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_replay_steps_the_training_episodes_again_on_the_same_trajectories(monkeypatch):
+    bench = _bench_train()
+    monkeypatch.setattr(ippo.Arenas, "build", ippo.Arenas.build)  # undone after the test
+    monkeypatch.setattr(ippo.Arenas, "step", ippo.Arenas.step)
+    played = bench.record_actions()
+    # The floor is clean before the step cap in some episodes, so episodes end where training ended them.
+    config = TrainConfig(name="replay", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=40, episodes=3, checkpoint_every=3)
+    with tempfile.TemporaryDirectory() as out:
+        summary = ippo.train(config, out, progress=False)
+    assert sorted(played) == [1, 2, 3]
+    assert sum(len(actions) for actions in played.values()) == summary["env_steps"]
+    assert all(action.shape == (2,) for actions in played.values() for action in actions)
+    assert bench.replay(config, played)["env_steps"] == summary["env_steps"]
+    played[2] = played[2][:-1] + [np.array([1, 1])] * 41  # other actions: the episode ends elsewhere
+    with pytest.raises(RuntimeError, match="episode 2"):
+        bench.replay(config, played)
