@@ -25,6 +25,13 @@ evaluation.json exists is not run again, so the script resumes.
 
     python experiments/comm_ppo_experiment.py [--seeds 3] [--episode-scale 0.1] [--steps 500] [--six]
     python experiments/comm_ppo_experiment.py --report-only
+    python experiments/comm_ppo_experiment.py --full   # the same tables from run_all.py --comm's runs
+
+``--full`` trains nothing: it reads the runs of ``run_all.py --comm`` (experiments/results/comm_full,
+budgets where the curves flatten, each evaluated by ``run_all.py --report DIR --evaluate`` on 10
+unseen seeds at the run's episode length) and run 7's three seeds in the full suite (the 6-robot
+``none``), and writes the tables and comparisons (comparison.md, comparison.json) and the figure
+(learning_curves.png) into experiments/results/comm_full.
 """
 
 from __future__ import annotations
@@ -54,6 +61,19 @@ CONDITIONS_6 = {
     "marks visited, critic 2x256": "marks_ppo_6robots_visited_critic256.yaml",
 }
 BASELINES = ("grassfire", "random")
+FULL_RESULTS = HERE / "results" / "comm_full"
+FULL_SUITE = HERE / "results" / "full"
+FULL_EVAL_EPISODES = 10  # run_all.py's evaluation: seeds 5000..5009
+FULL_CONDITIONS = {  # run_all --comm's configs (and run 7) by name: (robots, condition)
+    "comm_full_2robots_none": (2, "none"),
+    "comm_full_2robots_rt_aloha": (2, "rt-ALOHA p=0.3"),
+    "comm_full_2robots_marks_visited": (2, "marks visited"),
+    "comm_full_2robots_marks_visited_critic256": (2, "marks visited, critic 2x256"),
+    "run7_6robots_20x20": (6, "none"),
+    "comm_ppo_6robots_rt_aloha": (6, "rt-ALOHA p=0.3"),
+    "marks_ppo_6robots_visited": (6, "marks visited"),
+    "marks_ppo_6robots_visited_critic256": (6, "marks visited, critic 2x256"),
+}
 
 
 def slug(text: str) -> str:
@@ -138,6 +158,41 @@ def collect(out: Path) -> list[dict]:
     return entries
 
 
+def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[dict]:
+    """``collect``'s entries from run_all's folders: the runs below ``out`` and run 7's in ``suite``
+    (default FULL_SUITE), those evaluated (``evaluation.json``) only.
+
+    run_all keeps each policy's mean and std over its evaluation episodes, so a trained team's
+    values are its mean (one per training seed) and a baseline's its mean, std and episode count.
+    The CPU time is the training loop's (``time_s.total``).
+    """
+    from swarm_clean.runs import RunDir
+
+    suite = FULL_SUITE if suite is None else suite
+    entries = []
+    for evaluation_path in sorted(out.glob("*/seed_*/evaluation.json")) + sorted(
+            (suite / "run7_6robots_20x20").glob("seed_*/evaluation.json")):
+        run = RunDir(evaluation_path.parent)
+        config = run.load_config()
+        if config.name not in FULL_CONDITIONS:
+            continue
+        robots, condition = FULL_CONDITIONS[config.name]
+        rows = run.read_metrics()
+        episodes = sorted({r["episode"] for r in rows})
+        stored = json.loads(evaluation_path.read_text())
+        evaluation = {"ppo": {m: [stored["ppo"][m]["mean"]] for m in ("tiles_cleaned", "steps_to_90")},
+                      "eval_cpu_s": 0.0}
+        evaluation.update({who: {m: {"mean": stored[who][m]["mean"], "std": stored[who][m]["std"],
+                                     "n": FULL_EVAL_EPISODES} for m in ("tiles_cleaned", "steps_to_90")}
+                           for who in BASELINES})
+        summary = json.loads((run.path / "summary.json").read_text())
+        summary["cpu_s"] = summary["time_s"]["total"]
+        entries.append({"robots": robots, "condition": condition, "seed": config.seed,
+                        "curve": [sum(r["tiles_cleaned"] for r in rows if r["episode"] == e) for e in episodes],
+                        "summary": summary, "evaluation": evaluation})
+    return entries
+
+
 def aggregate(entries: list[dict]) -> list[dict]:
     """Per (robots, condition): mean ± std over training seeds of each seed's mean over its evaluation
     episodes; for the baselines (which do not train), mean ± std over the evaluation episodes."""
@@ -153,10 +208,16 @@ def aggregate(entries: list[dict]) -> list[dict]:
         for metric in ("tiles_cleaned", "steps_to_90"):
             row[f"ppo_{metric}"] = _stats([float(np.mean(e["evaluation"]["ppo"][metric])) for e in runs])
             for who in BASELINES:  # the same episodes for every training seed: their spread is over episodes
-                row[f"{who}_{metric}"] = _stats(runs[0]["evaluation"][who][metric])
+                values = runs[0]["evaluation"][who][metric]  # per episode, or (--full) already mean, std, n
+                row[f"{who}_{metric}"] = values if isinstance(values, dict) else _stats(values)
         rows.append(row)
     order = list(CONDITIONS_2) + list(CONDITIONS_6)
     return sorted(rows, key=lambda r: (r["robots"], order.index(r["condition"])))
+
+
+def _mean(values) -> float:
+    """The mean of per-episode values, or of a (--full) {"mean", "std", "n"} entry."""
+    return float(values["mean"]) if isinstance(values, dict) else float(np.mean(values))
 
 
 def _stats(values: list[float]) -> dict:
@@ -203,7 +264,8 @@ METRIC_NAMES = {"ppo_tiles_cleaned": "PPO tiles cleaned (eval)", "ppo_steps_to_9
                 "train_tiles_last10": "team tiles, last 10 % of training"}
 
 
-def markdown(rows: list[dict], pairs: list[dict], eval_episodes: int) -> str:
+def markdown(rows: list[dict], pairs: list[dict], eval_episodes: int,
+             cpu: str = "process time of training and evaluation") -> str:
     """The results table and the comparisons, in markdown."""
     def cell(entry: dict, digits: int = 1) -> str:
         return f"{entry['mean']:.{digits}f} ± {entry['std']:.{digits}f}"
@@ -212,8 +274,8 @@ def markdown(rows: list[dict], pairs: list[dict], eval_episodes: int) -> str:
              f"evaluation seeds ({EVAL_SEED}..{EVAL_SEED + eval_episodes - 1}), sampled actions. Steps to 90 %: an "
              "episode that never gets there counts as its length. Grassfire and random run on the same seeds "
              "with the same radio / marks (mean ± std over those episodes: they do not train). Steps: mean "
-             "episode length in training (an episode ends early when the floor is clean). CPU: process time of "
-             "training and evaluation, all seeds.", "",
+             "episode length in training (an episode ends early when the floor is clean). "
+             f"CPU: {cpu}, all seeds.", "",
              "| robots | condition | seeds | episodes × steps | team tiles, last 10 % of training | PPO tiles "
              "(eval) | PPO steps to 90 % | grassfire tiles | grassfire steps to 90 % | random tiles | CPU min |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -249,7 +311,7 @@ def plot_curves(entries: list[dict], path: Path, window: int = 5) -> None:
             mean, std = smooth.mean(axis=0), smooth.std(axis=0, ddof=1) if len(curves) > 1 else 0 * smooth[0]
             ax.plot(x, mean, label=f"{condition} ({len(curves)} seeds)")
             ax.fill_between(x, mean - std, mean + std, alpha=0.2)
-        random = [np.mean(e["evaluation"]["random"]["tiles_cleaned"]) for e in entries if e["robots"] == robots]
+        random = [_mean(e["evaluation"]["random"]["tiles_cleaned"]) for e in entries if e["robots"] == robots]
         ax.axhline(float(np.mean(random)), color="grey", linestyle="--", label="random walk (evaluation seeds)")
         ax.set_xlabel("training episode")
         ax.set_ylabel(f"team tiles cleaned (moving mean of {window})")
@@ -261,14 +323,21 @@ def plot_curves(entries: list[dict], path: Path, window: int = 5) -> None:
     plt.close(figure)
 
 
-def report(out: Path, eval_episodes: int) -> str:
-    """Rebuilds results.json, results.md and learning_curves.png from the run folders; returns the markdown."""
-    entries = collect(out)
+def report(out: Path, eval_episodes: int, full: bool = False) -> str:
+    """Rebuilds results.json, results.md and learning_curves.png from the run folders (``full``: run_all's,
+    see ``collect_full``); returns the markdown."""
+    entries = collect_full(out) if full else collect(out)
+    if not entries:
+        raise SystemExit(f"no evaluated run below {out}: train and evaluate first (see this script's docstring)")
+    out.mkdir(parents=True, exist_ok=True)
     rows = aggregate(entries)
     pairs = comparisons(rows)
-    text = markdown(rows, pairs, eval_episodes)
-    (out / "results.md").write_text(text)
-    (out / "results.json").write_text(json.dumps({"rows": rows, "comparisons": pairs}, indent=2) + "\n")
+    text = markdown(rows, pairs, eval_episodes,
+                    *(["process time of the training loop (evaluation not counted)"] if full else []))
+    # run_all.py writes its own results.md / results.json into the sweep's folder
+    stem = "comparison" if full else "results"
+    (out / f"{stem}.md").write_text(text)
+    (out / f"{stem}.json").write_text(json.dumps({"rows": rows, "comparisons": pairs}, indent=2) + "\n")
     plot_curves(entries, out / "learning_curves.png")
     return text
 
@@ -283,7 +352,12 @@ def main() -> None:
     parser.add_argument("--only", default=None, help="run only conditions whose label contains this text")
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--report-only", action="store_true", help="only rebuild the tables and the figure")
+    parser.add_argument("--full", action="store_true",
+                        help="tables and figure from run_all.py --comm's runs (and run 7's), nothing trained")
     args = parser.parse_args()
+    if args.full:
+        print(report(FULL_RESULTS if args.out == RESULTS else args.out, FULL_EVAL_EPISODES, full=True))
+        return
     for name in ("seeds", "steps", "eval_episodes"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")

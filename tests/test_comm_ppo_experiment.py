@@ -45,3 +45,51 @@ def test_a_difference_counts_only_beyond_twice_its_standard_error(experiment):
     radio, marks = pairs["rt-ALOHA p=0.3", "ppo_tiles_cleaned"], pairs["marks visited", "ppo_tiles_cleaned"]
     assert radio["delta"] == pytest.approx(6.0) and radio["beyond_spread"]
     assert marks["delta"] == pytest.approx(0.5) and not marks["beyond_spread"]
+
+
+def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, tmp_path, monkeypatch):
+    """--full reads what run_all.py trains and evaluates: each seed's evaluation mean, per condition."""
+    import dataclasses
+    import json
+
+    import numpy as np
+
+    from swarm_clean import ippo
+    from swarm_clean.arena import ArenaSpec
+    from swarm_clean.config import TrainConfig
+    from swarm_clean.marks import MarkConfig
+
+    run_all_path = Path(__file__).parent.parent / "experiments" / "run_all.py"
+    spec = importlib.util.spec_from_file_location("run_all", run_all_path)
+    run_all = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_all)
+    out = tmp_path / "comm_full"
+    none = TrainConfig(name="tiny_none", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                       steps=12, episodes=2, checkpoint_every=2)
+    marks = dataclasses.replace(none, name="tiny_marks", marks=MarkConfig(kind="visited", decay=0.1))
+    for config in (none, marks):
+        for seed in (1, 2):
+            ippo.train(dataclasses.replace(config, seed=seed), out / config.name / f"seed_{seed}", progress=False)
+    run_all.report(out, evaluate=True)
+    monkeypatch.setattr(experiment, "FULL_CONDITIONS", {"tiny_none": (2, "none"), "tiny_marks": (2, "marks visited")})
+    monkeypatch.setattr(experiment, "FULL_SUITE", tmp_path / "no_suite")
+
+    experiment.report(out, experiment.FULL_EVAL_EPISODES, full=True)
+
+    stored = json.loads((out / "comparison.json").read_text())
+    rows = {r["condition"]: r for r in stored["rows"]}
+
+    def evaluated(name):
+        return [json.loads((out / name / f"seed_{s}" / "evaluation.json").read_text()) for s in (1, 2)]
+
+    for condition, name in (("none", "tiny_none"), ("marks visited", "tiny_marks")):
+        per_seed = [e["ppo"]["tiles_cleaned"]["mean"] for e in evaluated(name)]
+        assert rows[condition]["seeds"] == [1, 2]
+        assert rows[condition]["ppo_tiles_cleaned"]["values"] == per_seed
+        random = evaluated(name)[0]["random"]["tiles_cleaned"]
+        assert rows[condition]["random_tiles_cleaned"] == {"mean": random["mean"], "std": random["std"], "n": 10}
+    marks_vs_none = next(p for p in stored["comparisons"]
+                         if p["condition"] == "marks visited" and p["metric"] == "ppo_tiles_cleaned")
+    assert marks_vs_none["delta"] == pytest.approx(np.mean(rows["marks visited"]["ppo_tiles_cleaned"]["values"])
+                                                   - np.mean(rows["none"]["ppo_tiles_cleaned"]["values"]))
+    assert (out / "comparison.md").read_text().count("| 2 | ") >= 2 and (out / "learning_curves.png").is_file()
