@@ -1,5 +1,6 @@
 """Shared fixtures: small arenas keep the physics tests quick."""
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -7,6 +8,22 @@ import pytest
 
 import swarm_clean as sc
 from swarm_clean import ippo, rollout
+
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def _load_experiment(name: str):
+    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def experiment_script():
+    """``experiment_script(name)``: experiments/<name>.py loaded as a module (the scripts are not a package)."""
+    return _load_experiment
 
 
 @pytest.fixture

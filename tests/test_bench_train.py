@@ -1,8 +1,6 @@
 """experiments/bench_train.py's replay: the bare env stepping the very actions training chose."""
 
-import importlib.util
 import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,16 +10,8 @@ from swarm_clean.arena import ArenaSpec
 from swarm_clean.config import TrainConfig
 
 
-def _bench_train():
-    path = Path(__file__).resolve().parents[1] / "experiments" / "bench_train.py"
-    spec = importlib.util.spec_from_file_location("bench_train", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_replay_steps_the_training_episodes_again_on_the_same_trajectories(monkeypatch):
-    bench = _bench_train()
+def test_the_replay_steps_the_training_episodes_again_on_the_same_trajectories(monkeypatch, experiment_script):
+    bench = experiment_script("bench_train")
     monkeypatch.setattr(ippo.Arenas, "build", ippo.Arenas.build)  # undone after the test
     monkeypatch.setattr(ippo.Arenas, "step", ippo.Arenas.step)
     played = bench.record_actions()

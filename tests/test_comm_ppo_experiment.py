@@ -1,18 +1,11 @@
 """experiments/comm_ppo_experiment.py: its reduced-scale conditions and its beyond-the-spread test."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
 
 @pytest.fixture(scope="module")
-def experiment():
-    path = Path(__file__).parent.parent / "experiments" / "comm_ppo_experiment.py"
-    spec = importlib.util.spec_from_file_location("comm_ppo_experiment", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def experiment(experiment_script):
+    return experiment_script("comm_ppo_experiment")
 
 
 def test_conditions_differ_only_in_radio_marks_and_critic(experiment):
@@ -47,7 +40,7 @@ def test_a_difference_counts_only_beyond_twice_its_standard_error(experiment):
     assert marks["delta"] == pytest.approx(0.5) and not marks["beyond_spread"]
 
 
-def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, tmp_path, monkeypatch):
+def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, experiment_script, tmp_path, monkeypatch):
     """--full reads what run_all.py trains and evaluates: each seed's evaluation mean, per condition."""
     import dataclasses
     import json
@@ -59,10 +52,7 @@ def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, tmp_pa
     from swarm_clean.config import TrainConfig
     from swarm_clean.marks import MarkConfig
 
-    run_all_path = Path(__file__).parent.parent / "experiments" / "run_all.py"
-    spec = importlib.util.spec_from_file_location("run_all", run_all_path)
-    run_all = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(run_all)
+    run_all = experiment_script("run_all")
     out = tmp_path / "comm_full"
     none = TrainConfig(name="tiny_none", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                        steps=12, episodes=2, checkpoint_every=2)

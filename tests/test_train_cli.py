@@ -1,6 +1,5 @@
 """swarm-clean train: flags over configs, dry runs, errors on bad input, resume and Ctrl-C."""
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -105,18 +104,14 @@ def test_ctrl_c_exits_cleanly_and_says_how_to_resume(tmp_path, capsys, monkeypat
     assert "--resume" in capsys.readouterr().err
 
 
-def _run_all():
-    path = Path(__file__).resolve().parents[1] / "experiments" / "run_all.py"
-    spec = importlib.util.spec_from_file_location("run_all", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+@pytest.fixture
+def run_all(experiment_script):
+    return experiment_script("run_all")
 
 
-def test_experiment_configs_are_the_nine_reference_runs():
+def test_experiment_configs_are_the_nine_reference_runs(run_all):
     from swarm_clean.config import TrainConfig
 
-    run_all = _run_all()
     configs = {p.stem: TrainConfig.from_yaml(p) for p in run_all.select([])}
     assert len(configs) == 9
     shape = {name.split("_")[0]: (c.robots, c.arena.rows, c.steps, c.episodes, c.update) for name, c in configs.items()}
@@ -130,8 +125,7 @@ def test_experiment_configs_are_the_nine_reference_runs():
     assert len({c.seed for c in configs.values()}) == 9
 
 
-def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path):
-    run_all = _run_all()
+def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path, run_all):
     picked = run_all.select(["run6", "run1"])
     assert [p.stem.split("_")[0] for p in picked] == ["run6", "run1"]
     with pytest.raises(ValueError, match="run99"):
@@ -144,12 +138,11 @@ def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path):
         (["run6_2robots_1000x600-scale0.1", "seed_6"], 6), (["run6_2robots_1000x600-scale0.1", "seed_7"], 7)]
 
 
-def test_comm_sweep_conditions_are_twins_of_runs_6_and_7_that_differ_only_in_what_they_compare(tmp_path):
+def test_comm_sweep_conditions_are_twins_of_runs_6_and_7_that_differ_only_in_what_they_compare(tmp_path, run_all):
     import dataclasses
 
     from swarm_clean.config import TrainConfig
 
-    run_all = _run_all()
     jobs = run_all.comm_jobs(tmp_path)
     assert len(jobs) == 3 * len(run_all.COMM_SUITE)
     twins = {2: TrainConfig.from_yaml(run_all.select(["run6"])[0]), 6: TrainConfig.from_yaml(run_all.select(["run7"])[0])}
