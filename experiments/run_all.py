@@ -250,18 +250,37 @@ def report(out: Path, evaluate: bool) -> list[dict]:
 
 
 def _evaluation(run_dir: Path, config) -> dict:
-    """The team's and the baselines' team metrics on 10 unseen seeds, cached in the run's evaluation.json."""
+    """The team's and the baselines' team metrics on 10 unseen seeds, cached in the run's evaluation.json.
+
+    The baselines do not train, so a sibling seed's folder evaluated on the same settings (arena,
+    robots, steps, radio, marks) already holds their figures: they are copied from it, not rerun.
+    """
     cached = run_dir / "evaluation.json"
     if cached.is_file():
         return json.loads(cached.read_text())
-    from swarm_clean.evaluate import compare, results_json
+    from swarm_clean.evaluate import compare, results_json, shared_settings
 
-    specs = [f"ppo:{run_dir}", *EVAL_POLICIES]
-    evaluations = compare(specs, episodes=10, seed=EVAL_SEED, n_robots=config.robots, arena=config.arena,
-                          max_steps=config.steps)
+    settings = shared_settings([f"ppo:{run_dir}"])
+    baselines = _sibling_baselines(run_dir, settings)
+    specs = [f"ppo:{run_dir}", *([] if baselines else EVAL_POLICIES)]
+    evaluations = compare(specs, settings=settings, episodes=10, seed=EVAL_SEED)
     result = {spec.split(":")[0]: entry["team"] for spec, entry in results_json(evaluations).items()}
+    result.update(baselines or {})
     cached.write_text(json.dumps(result, indent=2) + "\n")
     return result
+
+
+def _sibling_baselines(run_dir: Path, settings) -> dict | None:
+    """EVAL_POLICIES' entries from another seed's evaluation.json of the same sweep folder with these settings."""
+    from swarm_clean.evaluate import shared_settings
+
+    for sibling in sorted(run_dir.parent.glob("seed_*/evaluation.json")):
+        if sibling.parent == run_dir or shared_settings([f"ppo:{sibling.parent}"]) != settings:
+            continue
+        stored = json.loads(sibling.read_text())
+        if all(policy in stored for policy in EVAL_POLICIES):
+            return {policy: stored[policy] for policy in EVAL_POLICIES}
+    return None
 
 
 def report_table(entries: list[dict]) -> str:

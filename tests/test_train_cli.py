@@ -161,6 +161,36 @@ def test_comm_sweep_conditions_are_twins_of_runs_6_and_7_that_differ_only_in_wha
     assert seen[6] == {(True, False, False), (False, True, False), (False, True, True)}  # none: run 7 itself
 
 
+def test_report_evaluates_each_seed_and_takes_the_baselines_from_a_sibling_seed(tmp_path, run_all, monkeypatch):
+    import dataclasses
+    import json
+
+    from swarm_clean import evaluate
+    from swarm_clean.arena import ArenaSpec
+    from swarm_clean.config import TrainConfig
+
+    config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=12, episodes=2, checkpoint_every=2)
+    for seed in (1, 2):
+        ippo.train(dataclasses.replace(config, seed=seed), tmp_path / "tiny" / f"seed_{seed}", progress=False)
+    ran = []
+    real_evaluate = evaluate.evaluate
+    monkeypatch.setattr(evaluate, "evaluate", lambda spec, **kw: ran.append(spec) or real_evaluate(spec, **kw))
+
+    entries = run_all.report(tmp_path, evaluate=True)
+
+    assert len(entries) == 2 and all(set(e["evaluation"]) == {"ppo", *run_all.EVAL_POLICIES} for e in entries)
+    assert sorted(ran) == sorted([f"ppo:{tmp_path / 'tiny' / 'seed_1'}", f"ppo:{tmp_path / 'tiny' / 'seed_2'}",
+                                  *run_all.EVAL_POLICIES])  # the baselines ran once, for seed 1
+    first, second = (json.loads((tmp_path / "tiny" / f"seed_{s}" / "evaluation.json").read_text()) for s in (1, 2))
+    assert all(first[p] == second[p] for p in run_all.EVAL_POLICIES)
+    (tmp_path / "tiny" / "seed_1" / "evaluation.json").unlink()  # no sibling left: seed 1 runs them itself again
+    (tmp_path / "tiny" / "seed_2" / "evaluation.json").rename(tmp_path / "seed_2_evaluation.json")
+    run_all.report(tmp_path / "tiny" / "seed_1", evaluate=True)
+    again = json.loads((tmp_path / "tiny" / "seed_1" / "evaluation.json").read_text())
+    assert all(again[p] == second[p] for p in run_all.EVAL_POLICIES)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("use_ray", [False, True])
 def test_run_all_runs_a_small_sweep(tmp_path, use_ray):
