@@ -66,7 +66,9 @@ def bare_episodes(config, episodes: list[int]) -> dict:
 
 
 def record_actions() -> dict:
-    """Makes ``ippo.Arenas`` (K = 1 training) record every episode's actions; returns {episode: [actions, ...]}."""
+    """Makes ``ippo.Arenas`` (K = 1 training) record every episode's actions, for the rest of this
+    process (a ``--one`` child); returns {episode: [actions, ...]}. The copy per step lands in
+    training's simulation time (about a microsecond of a ~2 ms step)."""
     import numpy as np
 
     from swarm_clean import ippo

@@ -182,8 +182,9 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[di
         stored = json.loads(evaluation_path.read_text())
         evaluation = {"ppo": {m: [stored["ppo"][m]["mean"]] for m in ("tiles_cleaned", "steps_to_90")},
                       "eval_cpu_s": 0.0}
-        evaluation.update({who: {m: {"mean": stored[who][m]["mean"], "std": stored[who][m]["std"],
-                                     "n": FULL_EVAL_EPISODES} for m in ("tiles_cleaned", "steps_to_90")}
+        n = FULL_EVAL_EPISODES  # run_all stores np.std over the episodes (ddof 0); _stats gives ddof 1
+        evaluation.update({who: {m: {"mean": stored[who][m]["mean"], "std": stored[who][m]["std"] * np.sqrt(n / (n - 1)),
+                                     "n": n} for m in ("tiles_cleaned", "steps_to_90")}
                            for who in BASELINES})
         summary = json.loads((run.path / "summary.json").read_text())
         summary["cpu_s"] = summary["time_s"]["total"]
@@ -356,7 +357,13 @@ def main() -> None:
                         help="tables and figure from run_all.py --comm's runs (and run 7's), nothing trained")
     args = parser.parse_args()
     if args.full:
-        print(report(FULL_RESULTS if args.out == RESULTS else args.out, FULL_EVAL_EPISODES, full=True))
+        if args.only or args.report_only:
+            parser.error("--full trains nothing and reads every condition; leave out --only and --report-only")
+        out = FULL_RESULTS if args.out == RESULTS else args.out
+        if not any(out.glob("*/seed_*/evaluation.json")):
+            parser.error(f"no evaluated run below {out}: run experiments/run_all.py --comm, then "
+                         f"run_all.py --report {out} --evaluate")
+        print(report(out, FULL_EVAL_EPISODES, full=True))
         return
     for name in ("seeds", "steps", "eval_episodes"):
         if getattr(args, name) < 1:

@@ -182,7 +182,7 @@ def full_jobs(out: Path, n_jobs: int = 1) -> list[tuple]:
 # The learners' communication comparison (issue 12) at budgets where the curves flatten, 3 seeds
 # each: 6 robots at run 7's full budget (run 7 itself, in FULL_OUT, is the no-communication
 # condition) and 2 robots at 250 of run 6's 600 episodes (run 6's curve flattens near episode
-# 175). The 6-robot marks runs go first: they test the one lead of the reduced-scale runs.
+# 175). The 6-robot marks runs (2 x 128 critic) go first: they test the one lead of the reduced-scale runs.
 COMM_SUITE = ("marks_ppo_6robots_visited.yaml", "comm_full/2robots_none.yaml", "comm_full/2robots_rt_aloha.yaml",
               "comm_full/2robots_marks_visited.yaml", "comm_full/2robots_marks_visited_critic256.yaml",
               "comm_ppo_6robots_rt_aloha.yaml", "marks_ppo_6robots_visited_critic256.yaml")
@@ -244,12 +244,12 @@ def report(out: Path, evaluate: bool) -> list[dict]:
         summary.update(config=config.name, seed=config.seed, planned=config.episodes,
                        run_dir=str(run.path.relative_to(out)))
         if evaluate and len(episodes) >= config.episodes:
-            summary["evaluation"] = _evaluation(run.path, config)
+            summary["evaluation"] = _evaluation(run.path)
         entries.append(summary)
     return entries
 
 
-def _evaluation(run_dir: Path, config) -> dict:
+def _evaluation(run_dir: Path) -> dict:
     """The team's and the baselines' team metrics on 10 unseen seeds, cached in the run's evaluation.json.
 
     The baselines do not train, so a sibling seed's folder evaluated on the same settings (arena,

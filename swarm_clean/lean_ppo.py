@@ -31,11 +31,17 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import explained_variance
-from torch.optim.adam import adam
+
+try:
+    from torch.optim.adam import adam  # the functional Adam the fast path calls
+except ImportError:  # a torch without it: update takes the public path
+    adam = None
 
 
 def _private_ops_work() -> bool:
     """Whether this torch has the internals the fast update calls, tried once on tiny tensors."""
+    if adam is None:
+        return False
     try:
         from torch.optim.optimizer import _get_scalar_dtype
 

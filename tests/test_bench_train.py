@@ -16,11 +16,12 @@ def test_the_replay_steps_the_training_episodes_again_on_the_same_trajectories(m
     monkeypatch.setattr(ippo.Arenas, "step", ippo.Arenas.step)
     played = bench.record_actions()
     # The floor is clean before the step cap in some episodes, so episodes end where training ended them.
-    config = TrainConfig(name="replay", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+    config = TrainConfig(name="replay", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt=[(1, 1)], obstacles="none"),
                          steps=40, episodes=3, checkpoint_every=3)
     with tempfile.TemporaryDirectory() as out:
         summary = ippo.train(config, out, progress=False)
     assert sorted(played) == [1, 2, 3]
+    assert any(len(actions) < config.steps for actions in played.values()), "no episode ended before the cap"
     assert sum(len(actions) for actions in played.values()) == summary["env_steps"]
     assert all(action.shape == (2,) for actions in played.values() for action in actions)
     assert bench.replay(config, played)["env_steps"] == summary["env_steps"]

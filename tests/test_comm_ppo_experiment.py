@@ -77,7 +77,8 @@ def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, experi
         assert rows[condition]["seeds"] == [1, 2]
         assert rows[condition]["ppo_tiles_cleaned"]["values"] == per_seed
         random = evaluated(name)[0]["random"]["tiles_cleaned"]
-        assert rows[condition]["random_tiles_cleaned"] == {"mean": random["mean"], "std": random["std"], "n": 10}
+        assert rows[condition]["random_tiles_cleaned"] == {  # the spread over the episodes, ddof 1 as _stats's
+            "mean": random["mean"], "std": pytest.approx(random["std"] * np.sqrt(10 / 9)), "n": 10}
     marks_vs_none = next(p for p in stored["comparisons"]
                          if p["condition"] == "marks visited" and p["metric"] == "ppo_tiles_cleaned")
     assert marks_vs_none["delta"] == pytest.approx(np.mean(rows["marks visited"]["ppo_tiles_cleaned"]["values"])
