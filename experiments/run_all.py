@@ -286,15 +286,17 @@ def _sibling_baselines(run_dir: Path, settings) -> dict | None:
 def report_table(entries: list[dict]) -> str:
     """Markdown: per run, progress, team reward and tiles first vs last 10 %, and the evaluation when done."""
     lines = ["| run | seed | episodes | team reward first → last 10 % | team tiles first → last 10 % | "
-             "env steps/s | evaluation, tiles (10 unseen seeds): PPO / random / grassfire / boustrophedon |",
-             "|---|---|---|---|---|---|---|"]
+             "env steps/s | evaluation, tiles (10 unseen seeds): PPO / random / grassfire / boustrophedon | "
+             "steps to 100 % clean (the episode's length if never): PPO / random / grassfire / boustrophedon |",
+             "|---|---|---|---|---|---|---|---|"]
     for e in sorted(entries, key=lambda e: (e["config"], e["seed"])):
         evaluation = e.get("evaluation")
         if evaluation:
             cells = " / ".join(f"{evaluation[k]['tiles_cleaned']['mean']:.1f} ± {evaluation[k]['tiles_cleaned']['std']:.1f}"
                                for k in ("ppo", *EVAL_POLICIES))
+            cells += " | " + " / ".join(f"{evaluation[k]['steps_to_100']['mean']:.0f}" for k in ("ppo", *EVAL_POLICIES))
         else:
-            cells = "(run not finished)"
+            cells = "(run not finished) | "
         lines.append(f"| {e['config']} | {e['seed']} | {e['episodes']}/{e['planned']} | "
                      f"{e['first']['team_reward']:.1f} → {e['team']['mean_reward']:.1f} | "
                      f"{e['first']['team_tiles']:.1f} → {e['team']['mean_tiles_cleaned']:.1f} | "
