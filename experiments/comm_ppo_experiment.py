@@ -226,41 +226,41 @@ def _stats(values: list[float]) -> dict:
             "n": len(values), "values": values}
 
 
+def difference(a: dict, b: dict) -> dict:
+    """``a`` - ``b`` (two ``_stats`` entries), twice its standard error sqrt(s1²/n1 + s2²/n2), and
+    whether the difference is beyond it; None for that when a side has one value (no spread to judge by)."""
+    error = float(np.sqrt(a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]))
+    delta = a["mean"] - b["mean"]
+    judged = a["n"] > 1 and b["n"] > 1
+    return {"delta": delta, "two_se": 2 * error, "beyond_spread": bool(abs(delta) > 2 * error) if judged else None}
+
+
 def comparisons(rows: list[dict]) -> list[dict]:
-    """Every condition against ``none`` at the same team size, per metric: the difference, and whether
-    it is beyond the seed-to-seed spread (larger than twice its standard error sqrt(s1²/n1 + s2²/n2))."""
+    """Every condition against ``none`` at the same team size, per metric, and the 2 x 256 critic
+    against the 2 x 128 one: ``difference``'s figures (beyond the seed-to-seed spread or not)."""
     pairs = []
+    metrics = ("ppo_tiles_cleaned", "ppo_steps_to_90", "train_tiles_last10")
     for row in rows:
         base = next((r for r in rows if r["robots"] == row["robots"] and r["condition"] == "none"), None)
         if base is None or row is base:
             continue
-        for metric in ("ppo_tiles_cleaned", "ppo_steps_to_90", "train_tiles_last10"):
-            a, b = row[metric], base[metric]
-            error = float(np.sqrt(a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]))
-            delta = a["mean"] - b["mean"]
-            pairs.append({"robots": row["robots"], "condition": row["condition"], "metric": metric,
-                          "delta": delta, "two_se": 2 * error, "beyond_spread": bool(abs(delta) > 2 * error)})
+        pairs += [{"robots": row["robots"], "condition": row["condition"], "metric": metric,
+                   **difference(row[metric], base[metric])} for metric in metrics]
     for row in rows:  # did the team learn more than a random walk? (random: spread over its episodes)
         if "random_tiles_cleaned" in row:
-            a, b = row["ppo_tiles_cleaned"], row["random_tiles_cleaned"]
-            error = float(np.sqrt(a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]))
             pairs.append({"robots": row["robots"], "condition": f"{row['condition']}: PPO vs random",
-                          "metric": "ppo_tiles_cleaned", "delta": a["mean"] - b["mean"], "two_se": 2 * error,
-                          "beyond_spread": bool(abs(a["mean"] - b["mean"]) > 2 * error)})
+                          "metric": "ppo_tiles_cleaned",
+                          **difference(row["ppo_tiles_cleaned"], row["random_tiles_cleaned"])})
     critic = {r["robots"]: r for r in rows if r["condition"] == "marks visited, critic 2x256"}
     for robots, row in critic.items():
         base = next((r for r in rows if r["robots"] == robots and r["condition"] == "marks visited"), None)
-        if base is None:
-            continue
-        for metric in ("ppo_tiles_cleaned", "ppo_steps_to_90", "train_tiles_last10"):
-            a, b = row[metric], base[metric]
-            error = float(np.sqrt(a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]))
-            pairs.append({"robots": robots, "condition": "critic 2x256 vs 2x128 (marks visited)", "metric": metric,
-                          "delta": a["mean"] - b["mean"], "two_se": 2 * error,
-                          "beyond_spread": bool(abs(a["mean"] - b["mean"]) > 2 * error)})
+        if base is not None:
+            pairs += [{"robots": robots, "condition": "critic 2x256 vs 2x128 (marks visited)", "metric": metric,
+                       **difference(row[metric], base[metric])} for metric in metrics]
     return pairs
 
 
+VERDICT = {True: "yes", False: "no", None: "n/a (one seed)"}
 METRIC_NAMES = {"ppo_tiles_cleaned": "PPO tiles cleaned (eval)", "ppo_steps_to_90": "PPO steps to 90 % (eval)",
                 "train_tiles_last10": "team tiles, last 10 % of training"}
 
@@ -289,7 +289,7 @@ def markdown(rows: list[dict], pairs: list[dict], eval_episodes: int,
     lines += ["", "| robots | condition vs none (or as named) | metric | Δ | 2 × s.e. | beyond the spread |", "|---|---|---|---|---|---|"]
     for p in pairs:
         lines.append(f"| {p['robots']} | {p['condition']} | {METRIC_NAMES[p['metric']]} | {p['delta']:+.1f} | "
-                     f"{p['two_se']:.1f} | {'yes' if p['beyond_spread'] else 'no'} |")
+                     f"{p['two_se']:.1f} | {VERDICT[p['beyond_spread']]} |")
     return "\n".join(lines) + "\n"
 
 

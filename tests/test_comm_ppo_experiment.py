@@ -33,11 +33,16 @@ def test_a_difference_counts_only_beyond_twice_its_standard_error(experiment):
                 "train_tiles_last10": stats}
 
     rows = [row("none", [20.0, 21.0, 22.0]), row("rt-ALOHA p=0.3", [26.0, 27.0, 28.0]),
-            row("marks visited", [20.5, 21.5, 22.5])]
+            row("marks visited", [20.5, 21.5, 22.5]), row("marks visited, critic 2x256", [40.0])]
     pairs = {(p["condition"], p["metric"]): p for p in experiment.comparisons(rows)}
     radio, marks = pairs["rt-ALOHA p=0.3", "ppo_tiles_cleaned"], pairs["marks visited", "ppo_tiles_cleaned"]
-    assert radio["delta"] == pytest.approx(6.0) and radio["beyond_spread"]
-    assert marks["delta"] == pytest.approx(0.5) and not marks["beyond_spread"]
+    assert radio["delta"] == pytest.approx(6.0) and radio["beyond_spread"] is True
+    assert marks["delta"] == pytest.approx(0.5) and marks["beyond_spread"] is False
+    # one seed has no spread of its own: however large the difference, it is not judged
+    critic = pairs["marks visited, critic 2x256", "ppo_tiles_cleaned"]
+    assert critic["delta"] == pytest.approx(19.0) and critic["beyond_spread"] is None
+    assert pairs["critic 2x256 vs 2x128 (marks visited)", "ppo_tiles_cleaned"]["beyond_spread"] is None
+    assert "n/a (one seed)" in experiment.markdown([], list(pairs.values()), 5)
 
 
 def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, experiment_script, tmp_path, monkeypatch):
