@@ -138,8 +138,12 @@ def baselines(group: Path, settings, eval_episodes: int) -> dict:
     return result
 
 
+BASELINE_METRICS = ("tiles_cleaned", "steps_to_90")
+
+
 def collect(out: Path) -> list[dict]:
-    """One entry per evaluated run below ``out``: its condition, seed, curve, summary and evaluation."""
+    """One entry per evaluated run below ``out``: its condition, seed, curve, summary, evaluation and
+    the baselines' ``_stats`` over their evaluation episodes."""
     import yaml
 
     from swarm_clean.runs import RunDir
@@ -152,9 +156,12 @@ def collect(out: Path) -> list[dict]:
         episodes = sorted({r["episode"] for r in rows})
         curve = [sum(r["tiles_cleaned"] for r in rows if r["episode"] == e) for e in episodes]
         meta = yaml.safe_load((folder.parent / "condition.yaml").read_text())
+        evaluation = json.loads(evaluation_path.read_text())
         entries.append({"robots": meta["robots"], "condition": meta["condition"], "seed": run.load_config().seed,
                         "curve": curve, "summary": json.loads((folder / "summary.json").read_text()),
-                        "evaluation": json.loads(evaluation_path.read_text())})
+                        "evaluation": evaluation,
+                        "baselines": {who: {m: _stats(evaluation[who][m]) for m in BASELINE_METRICS}
+                                      for who in BASELINES}})
     return entries
 
 
@@ -163,7 +170,8 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[di
     (default FULL_SUITE), those evaluated (``evaluation.json``) only.
 
     run_all keeps each policy's mean and std over its evaluation episodes, so a trained team's
-    values are its mean (one per training seed) and a baseline's its mean, std and episode count.
+    values are its mean (one per training seed) and a baseline's ``_stats`` are rebuilt from its
+    mean, std (ddof 0 there, 1 here) and episode count.
     The CPU time is the training loop's (``time_s.total``).
     """
     from swarm_clean.runs import RunDir
@@ -180,17 +188,15 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[di
         rows = run.read_metrics()
         episodes = sorted({r["episode"] for r in rows})
         stored = json.loads(evaluation_path.read_text())
-        evaluation = {"ppo": {m: [stored["ppo"][m]["mean"]] for m in ("tiles_cleaned", "steps_to_90")},
-                      "eval_cpu_s": 0.0}
-        n = FULL_EVAL_EPISODES  # run_all stores np.std over the episodes (ddof 0); _stats gives ddof 1
-        evaluation.update({who: {m: {"mean": stored[who][m]["mean"], "std": stored[who][m]["std"] * np.sqrt(n / (n - 1)),
-                                     "n": n} for m in ("tiles_cleaned", "steps_to_90")}
-                           for who in BASELINES})
+        evaluation = {"ppo": {m: [stored["ppo"][m]["mean"]] for m in BASELINE_METRICS}, "eval_cpu_s": 0.0}
+        n = FULL_EVAL_EPISODES
+        baselines = {who: {m: {"mean": stored[who][m]["mean"], "std": stored[who][m]["std"] * np.sqrt(n / (n - 1)),
+                               "n": n} for m in BASELINE_METRICS} for who in BASELINES}
         summary = json.loads((run.path / "summary.json").read_text())
         summary["cpu_s"] = summary["time_s"]["total"]
         entries.append({"robots": robots, "condition": condition, "seed": config.seed,
                         "curve": [sum(r["tiles_cleaned"] for r in rows if r["episode"] == e) for e in episodes],
-                        "summary": summary, "evaluation": evaluation})
+                        "summary": summary, "evaluation": evaluation, "baselines": baselines})
     return entries
 
 
@@ -206,19 +212,13 @@ def aggregate(entries: list[dict]) -> list[dict]:
                "steps": runs[0]["summary"]["env_steps"] // max(1, runs[0]["summary"]["episodes"])}
         tail = [float(np.mean(e["curve"][-max(1, len(e["curve"]) // 10):])) for e in runs]
         row["train_tiles_last10"] = _stats(tail)
-        for metric in ("tiles_cleaned", "steps_to_90"):
+        for metric in BASELINE_METRICS:
             row[f"ppo_{metric}"] = _stats([float(np.mean(e["evaluation"]["ppo"][metric])) for e in runs])
             for who in BASELINES:  # the same episodes for every training seed: their spread is over episodes
-                values = runs[0]["evaluation"][who][metric]  # per episode, or (--full) already mean, std, n
-                row[f"{who}_{metric}"] = values if isinstance(values, dict) else _stats(values)
+                row[f"{who}_{metric}"] = runs[0]["baselines"][who][metric]
         rows.append(row)
     order = list(CONDITIONS_2) + list(CONDITIONS_6)
     return sorted(rows, key=lambda r: (r["robots"], order.index(r["condition"])))
-
-
-def _mean(values) -> float:
-    """The mean of per-episode values, or of a (--full) {"mean", "std", "n"} entry."""
-    return float(values["mean"]) if isinstance(values, dict) else float(np.mean(values))
 
 
 def _stats(values: list[float]) -> dict:
@@ -312,7 +312,7 @@ def plot_curves(entries: list[dict], path: Path, window: int = 5) -> None:
             mean, std = smooth.mean(axis=0), smooth.std(axis=0, ddof=1) if len(curves) > 1 else 0 * smooth[0]
             ax.plot(x, mean, label=f"{condition} ({len(curves)} seeds)")
             ax.fill_between(x, mean - std, mean + std, alpha=0.2)
-        random = [_mean(e["evaluation"]["random"]["tiles_cleaned"]) for e in entries if e["robots"] == robots]
+        random = [e["baselines"]["random"]["tiles_cleaned"]["mean"] for e in entries if e["robots"] == robots]
         ax.axhline(float(np.mean(random)), color="grey", linestyle="--", label="random walk (evaluation seeds)")
         ax.set_xlabel("training episode")
         ax.set_ylabel(f"team tiles cleaned (moving mean of {window})")
