@@ -196,6 +196,10 @@ def main() -> int:
     parser.add_argument("--json", help="also write the results to this file")
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child process
     args = parser.parse_args()
+    for flag, values in (("--robots", args.robots), ("--steps", [args.steps]), ("--episodes", [args.episodes]),
+                         ("--envs", args.envs), ("--epochs", [args.epochs or 1]), ("--side", [args.side or 1])):
+        if min(values) < 1:
+            parser.error(f"{flag} must be at least 1, got {min(values)}")
     if args.one:
         print(json.dumps(one_case(args.robots[0], args.steps, args.episodes, args.update, args.side, args.envs[0],
                                   args.epochs, args.policy[0], args.sharing[0])))

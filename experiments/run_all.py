@@ -340,6 +340,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--evaluate", action="store_true",
                         help="with --report: evaluate finished runs against the baselines on 10 unseen seeds")
     args = parser.parse_args(argv)
+    for flag, folder in (("--report", args.report), ("--prune", args.prune)):
+        if folder and not Path(folder).is_dir():
+            parser.error(f"{flag} {folder}: no such folder; give a sweep's output folder, e.g. {FULL_OUT}")
     if args.report:
         entries = report(Path(args.report), args.evaluate)
         table = report_table(entries)

@@ -217,3 +217,11 @@ def test_train_video_films_an_evaluation_episode_after_training(tmp_path):
     assert code == 0
     assert len(imageio.mimread(video)) > 5
     assert (video.parent / "floor.png").is_file() and (video.parent / "coverage.png").is_file()
+
+
+def test_run_all_names_a_missing_report_or_prune_folder_in_one_line(tmp_path, run_all, capsys):
+    for flag in ("--report", "--prune"):
+        with pytest.raises(SystemExit) as stopped:
+            run_all.main([flag, str(tmp_path / "nothing")])
+        assert stopped.value.code == 2
+        assert f"{flag} {tmp_path / 'nothing'}: no such folder" in capsys.readouterr().err
