@@ -19,7 +19,8 @@ evaluation.json (the team, grassfire and random on the same ``--eval-episodes`` 
 5000, 5001, ..., with the run's radio / marks; the baselines are computed once per condition,
 ``<condition>/baselines.json``); checkpoints, plots and tensorboard files are
 removed once the team is evaluated. Then ``results.json``, ``results.md`` (the table, and every
-condition against ``none`` with whether the difference is beyond the seed-to-seed spread) and
+condition against ``none``: whether the difference is beyond the seed-to-seed spread, and Welch's p,
+by ``swarm_clean.spread``) and
 ``learning_curves.png`` (team tiles cleaned per episode, mean ± std over seeds). A run whose
 evaluation.json exists is not run again, so the script resumes.
 
@@ -44,6 +45,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from swarm_clean import spread
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "indirect_ppo"
@@ -143,7 +146,7 @@ BASELINE_METRICS = ("tiles_cleaned", "steps_to_90")
 
 def collect(out: Path) -> list[dict]:
     """One entry per evaluated run below ``out``: its condition, seed, curve, summary, evaluation and
-    the baselines' ``_stats`` over their evaluation episodes."""
+    the baselines' ``spread.summary`` over their evaluation episodes."""
     import yaml
 
     from swarm_clean.runs import RunDir
@@ -160,7 +163,7 @@ def collect(out: Path) -> list[dict]:
         entries.append({"robots": meta["robots"], "condition": meta["condition"], "seed": run.load_config().seed,
                         "curve": curve, "summary": json.loads((folder / "summary.json").read_text()),
                         "evaluation": evaluation,
-                        "baselines": {who: {m: _stats(evaluation[who][m]) for m in BASELINE_METRICS}
+                        "baselines": {who: {m: spread.summary(evaluation[who][m]) for m in BASELINE_METRICS}
                                       for who in BASELINES}})
     return entries
 
@@ -170,7 +173,7 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[di
     (default FULL_SUITE), those evaluated (``evaluation.json``) only.
 
     run_all keeps each policy's mean and std over its evaluation episodes, so a trained team's
-    values are its mean (one per training seed) and a baseline's ``_stats`` are rebuilt from its
+    values are its mean (one per training seed) and a baseline's ``spread.summary`` is rebuilt from its
     mean, std (ddof 0 there, 1 here) and episode count.
     The CPU time is the training loop's (``time_s.total``).
     """
@@ -190,8 +193,8 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[di
         stored = json.loads(evaluation_path.read_text())
         evaluation = {"ppo": {m: [stored["ppo"][m]["mean"]] for m in BASELINE_METRICS}, "eval_cpu_s": 0.0}
         n = FULL_EVAL_EPISODES
-        baselines = {who: {m: {"mean": stored[who][m]["mean"], "std": stored[who][m]["std"] * np.sqrt(n / (n - 1)),
-                               "n": n} for m in BASELINE_METRICS} for who in BASELINES}
+        baselines = {who: {m: spread.from_population(stored[who][m]["mean"], stored[who][m]["std"], n)
+                           for m in BASELINE_METRICS} for who in BASELINES}
         summary = json.loads((run.path / "summary.json").read_text())
         summary["cpu_s"] = summary["time_s"]["total"]
         entries.append({"robots": robots, "condition": condition, "seed": config.seed,
@@ -211,9 +214,9 @@ def aggregate(entries: list[dict]) -> list[dict]:
                "episodes": runs[0]["summary"]["episodes"],
                "steps": runs[0]["summary"]["env_steps"] // max(1, runs[0]["summary"]["episodes"])}
         tail = [float(np.mean(e["curve"][-max(1, len(e["curve"]) // 10):])) for e in runs]
-        row["train_tiles_last10"] = _stats(tail)
+        row["train_tiles_last10"] = spread.summary(tail)
         for metric in BASELINE_METRICS:
-            row[f"ppo_{metric}"] = _stats([float(np.mean(e["evaluation"]["ppo"][metric])) for e in runs])
+            row[f"ppo_{metric}"] = spread.summary([float(np.mean(e["evaluation"]["ppo"][metric])) for e in runs])
             for who in BASELINES:  # the same episodes for every training seed: their spread is over episodes
                 row[f"{who}_{metric}"] = runs[0]["baselines"][who][metric]
         rows.append(row)
@@ -221,23 +224,9 @@ def aggregate(entries: list[dict]) -> list[dict]:
     return sorted(rows, key=lambda r: (r["robots"], order.index(r["condition"])))
 
 
-def _stats(values: list[float]) -> dict:
-    return {"mean": float(np.mean(values)), "std": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
-            "n": len(values), "values": values}
-
-
-def difference(a: dict, b: dict) -> dict:
-    """``a`` - ``b`` (two ``_stats`` entries), twice its standard error sqrt(s1²/n1 + s2²/n2), and
-    whether the difference is beyond it; None for that when a side has one value (no spread to judge by)."""
-    error = float(np.sqrt(a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]))
-    delta = a["mean"] - b["mean"]
-    judged = a["n"] > 1 and b["n"] > 1
-    return {"delta": delta, "two_se": 2 * error, "beyond_spread": bool(abs(delta) > 2 * error) if judged else None}
-
-
 def comparisons(rows: list[dict]) -> list[dict]:
     """Every condition against ``none`` at the same team size, per metric, and the 2 x 256 critic
-    against the 2 x 128 one: ``difference``'s figures (beyond the seed-to-seed spread or not)."""
+    against the 2 x 128 one: ``spread.difference``'s figures (beyond the seed-to-seed spread or not)."""
     pairs = []
     metrics = ("ppo_tiles_cleaned", "ppo_steps_to_90", "train_tiles_last10")
     for row in rows:
@@ -245,18 +234,18 @@ def comparisons(rows: list[dict]) -> list[dict]:
         if base is None or row is base:
             continue
         pairs += [{"robots": row["robots"], "condition": row["condition"], "metric": metric,
-                   **difference(row[metric], base[metric])} for metric in metrics]
+                   **spread.difference(row[metric], base[metric])} for metric in metrics]
     for row in rows:  # did the team learn more than a random walk? (random: spread over its episodes)
         if "random_tiles_cleaned" in row:
             pairs.append({"robots": row["robots"], "condition": f"{row['condition']}: PPO vs random",
                           "metric": "ppo_tiles_cleaned",
-                          **difference(row["ppo_tiles_cleaned"], row["random_tiles_cleaned"])})
+                          **spread.difference(row["ppo_tiles_cleaned"], row["random_tiles_cleaned"])})
     critic = {r["robots"]: r for r in rows if r["condition"] == "marks visited, critic 2x256"}
     for robots, row in critic.items():
         base = next((r for r in rows if r["robots"] == robots and r["condition"] == "marks visited"), None)
         if base is not None:
             pairs += [{"robots": robots, "condition": "critic 2x256 vs 2x128 (marks visited)", "metric": metric,
-                       **difference(row[metric], base[metric])} for metric in metrics]
+                       **spread.difference(row[metric], base[metric])} for metric in metrics]
     return pairs
 
 
@@ -286,10 +275,11 @@ def markdown(rows: list[dict], pairs: list[dict], eval_episodes: int,
                      f"{cell(r['ppo_steps_to_90'], 0)} | {cell(r['grassfire_tiles_cleaned'])} | "
                      f"{cell(r['grassfire_steps_to_90'], 0)} | {cell(r['random_tiles_cleaned'])} | "
                      f"{r['cpu_s'] / 60:.1f} |")
-    lines += ["", "| robots | condition vs none (or as named) | metric | Δ | 2 × s.e. | beyond the spread |", "|---|---|---|---|---|---|"]
+    lines += ["", "| robots | condition vs none (or as named) | metric | Δ | 2 × s.e. | beyond the spread | Welch p |",
+              "|---|---|---|---|---|---|---|"]
     for p in pairs:
         lines.append(f"| {p['robots']} | {p['condition']} | {METRIC_NAMES[p['metric']]} | {p['delta']:+.1f} | "
-                     f"{p['two_se']:.1f} | {VERDICT[p['beyond_spread']]} |")
+                     f"{p['two_se']:.1f} | {spread.VERDICT[p['beyond_spread']]} | {spread.format_p(p['welch_p'])} |")
     return "\n".join(lines) + "\n"
 
 

@@ -27,7 +27,7 @@ Resumable: a run folder with zero_shot.json is finished and skipped (its results
 one with only checkpoints continues training; a finished run's checkpoints, tensorboard files and
 plots are deleted (only the small files stay). Runs go seed by seed (seed 0 of every condition
 first). Every finished run under OUT enters results.json, results.md (the table, and which
-differences exceed the spread) and training_curves.png (team tiles cleaned per training episode,
+differences are beyond the spread, by swarm_clean.spread) and training_curves.png (team tiles cleaned per training episode,
 mean over seeds, a panel per network; the expert agreement of the imitation episodes), so a later
 call with more ``--seeds`` or other conditions adds to the table; a folder made on another plan
 (episodes, steps, test scale, evaluation episodes) is refused: use another --out.
@@ -223,8 +223,8 @@ def imitation_log(metrics: Path, episodes: int) -> dict:
 
 
 def summary_rows(results: list[dict]) -> list[dict]:
-    """Per condition and test: mean and std over seeds of each metric."""
-    import numpy as np
+    """Per condition and test: ``spread.summary`` over seeds of each metric (a planner's: over its episodes)."""
+    from swarm_clean import spread
 
     rows = []
     for name in dict.fromkeys(r["condition"] for r in results):
@@ -232,26 +232,29 @@ def summary_rows(results: list[dict]) -> list[dict]:
         for test in TESTS:
             row = {"condition": name, "test": test, "seeds": len(runs)}
             for metric, _ in METRICS:
-                values = np.array([r["tests"][test][metric] for r in runs])
+                values = [r["tests"][test][metric] for r in runs]
                 if runs[0]["seed"] is None:  # a planner: the spread over its episodes' start poses
-                    values = np.array(runs[0]["tests"][test]["per_episode"][metric])
-                row[metric] = {"mean": float(values.mean()), "std": float(values.std())}
+                    values = runs[0]["tests"][test]["per_episode"][metric]
+                row[metric] = spread.summary(values)
             rows.append(row)
     return rows
 
 
 def separations(rows: list[dict], metric: str = "cleaned_share") -> dict[str, list[tuple[str, str]]]:
-    """Per test, the (better, worse) condition pairs whose mean ± std intervals of ``metric`` do not overlap.
+    """Per test, the (better, worse) condition pairs whose difference in ``metric`` is beyond the
+    spread (``swarm_clean.spread``).
 
     A learner trained on fewer than 2 seeds has no spread and enters no pair; a baseline (seeds
-    None in the runs, 1 here) is a fixed yardstick on the same start poses and enters them all.
+    None in the runs, 1 here) is a yardstick on the same start poses and enters them all.
     """
+    from swarm_clean import spread
+
     pairs = {}
     for test in TESTS:
         in_test = sorted((r for r in rows if r["test"] == test and (r["seeds"] >= 2 or r["condition"] in BASELINES)),
                          key=lambda r: -r[metric]["mean"])
         pairs[test] = [(a["condition"], b["condition"]) for i, a in enumerate(in_test) for b in in_test[i + 1:]
-                       if a[metric]["mean"] - a[metric]["std"] > b[metric]["mean"] + b[metric]["std"]]
+                       if spread.difference(a[metric], b[metric], yardstick=True)["beyond_spread"]]
     return pairs
 
 
@@ -272,8 +275,8 @@ def markdown(rows: list[dict], plan: dict, cpu: dict) -> str:
             cells.append(" / ".join(f"{row[m]['mean']:.{d}f} ± {row[m]['std']:.{d}f}" for m, d in METRICS))
         seeds = next(r["seeds"] for r in rows if r["condition"] == name)
         lines.append(f"| {name} | {seeds} | " + " | ".join(cells) + " |")
-    lines += ["", "Differences in tiles cleaned that exceed the spread (the better one's mean - std above the "
-              "worse one's mean + std; learners with fewer than 2 seeds left out):", ""]
+    lines += ["", "Differences in tiles cleaned beyond the spread (Welch's test over the seeds, p < 0.05, "
+              "swarm_clean.spread; a baseline is a yardstick; learners with fewer than 2 seeds left out):", ""]
     for test, pairs in separations(rows).items():
         learners = [f"{a} > {b}" for a, b in pairs if a not in BASELINES and b not in BASELINES]
         above_random = [a for a, b in pairs if b == "random" and a not in BASELINES]

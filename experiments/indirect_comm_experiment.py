@@ -46,6 +46,7 @@ from swarm_clean.comm import CommConfig
 from swarm_clean.evaluate import run_episode, steps_to
 from swarm_clean.marks import KINDS, MarkConfig
 from swarm_clean.policies import load_team
+from swarm_clean import spread
 from swarm_clean.runs import cached_result, store_result
 
 MILESTONES = (0.5, 0.9, 1.0)
@@ -141,15 +142,14 @@ def run_condition(condition: Condition, arena: sc.ArenaSpec, seeds: list[int], m
 
 
 def summarise(results: list[dict]) -> list[dict]:
-    """Per cell: mean and std over seeds of the steps to each milestone, seeds that finished."""
+    """Per cell: ``spread.summary`` over seeds of the steps to each milestone, seeds that finished."""
     rows = []
     for result in results:
         row = {key: result[key] for key in ("label", "planner", "n_robots", "perception", "comm", "tier")}
         row["seeds"] = len(result["episodes"])
         row["finished"] = sum(e["reached_100"] for e in result["episodes"])
         for m in MILESTONES:
-            values = np.array([e["steps_to"][f"{m:.0%}"] for e in result["episodes"]], dtype=float)
-            row[f"{m:.0%}"] = {"mean": float(values.mean()), "std": float(values.std())}
+            row[f"{m:.0%}"] = spread.summary([e["steps_to"][f"{m:.0%}"] for e in result["episodes"]])
         row["cpu_s_per_episode"] = float(np.mean([e["cpu_s"] for e in result["episodes"]]))
         rows.append(row)
     return rows
@@ -191,7 +191,7 @@ def markdown(rows: list[dict], settings: dict) -> str:
 def comparisons(rows: list[dict]) -> list[dict]:
     """Each cell against its baseline (no communication, same planner, perception and team; for
     "N=2 none", the 1-robot cell): the difference of the mean steps to 100 % and whether it is beyond
-    the seed-to-seed spread, i.e. larger than twice its standard error sqrt(s1^2/n1 + s2^2/n2)."""
+    the seed-to-seed spread (``spread.difference``)."""
     by_key = {(r["planner"], r["perception"], r["n_robots"], r["comm"]): r for r in rows}
     out = []
     for row in rows:
@@ -203,21 +203,21 @@ def comparisons(rows: list[dict]) -> list[dict]:
             continue
         if base is None:
             continue
-        a, b = row["100%"], base["100%"]
-        error = float(np.sqrt(a["std"] ** 2 / row["seeds"] + b["std"] ** 2 / base["seeds"]))
-        difference = a["mean"] - b["mean"]
-        out.append({"cell": row["label"], "baseline": base["label"], "difference": difference,
-                    "relative": difference / b["mean"], "standard_error": error,
-                    "beyond_spread": bool(abs(difference) > 2 * error)})
+        found = spread.difference(row["100%"], base["100%"])
+        out.append({"cell": row["label"], "baseline": base["label"], "difference": found["delta"],
+                    "relative": found["delta"] / base["100%"]["mean"], "standard_error": found["two_se"] / 2,
+                    "beyond_spread": found["beyond_spread"], "welch_p": found["welch_p"]})
     return out
 
 
 def comparison_markdown(pairs: list[dict]) -> str:
     """The comparisons as a Markdown table."""
-    lines = ["| cell | against | Δ steps to 100 % | Δ % | 2 × s.e. | beyond the spread |", "|---|---|---|---|---|---|"]
+    lines = ["| cell | against | Δ steps to 100 % | Δ % | 2 × s.e. | beyond the spread | Welch p |",
+             "|---|---|---|---|---|---|---|"]
     for p in pairs:
         lines.append(f"| {p['cell']} | {p['baseline']} | {p['difference']:+.0f} | {p['relative']:+.0%} | "
-                     f"{2 * p['standard_error']:.0f} | {'yes' if p['beyond_spread'] else 'no'} |")
+                     f"{2 * p['standard_error']:.0f} | {spread.VERDICT[p['beyond_spread']]} | "
+                     f"{spread.format_p(p['welch_p'])} |")
     return "\n".join(lines) + "\n"
 
 

@@ -3,9 +3,10 @@
 Each ``--eval LABEL=DIR`` is a vacuum_eval.py ``--out`` folder; its "ppo" rows (greedy, pooled
 over seeds) are renamed LABEL, and the planner rows of the first folder that has them are kept
 as the reference. For every level and figure the table gives each variant's mean ± std over its
-episodes (seeds × rooms) and its per-seed means; a difference *exceeds the spread* when the two
-mean ± std intervals do not overlap, and the seeds *separate* when every seed of one variant is
-above every seed of the other. For the yes/no figures (success, returned, depleted) it adds
+episodes (seeds × rooms) and its per-seed means; whether the difference is *beyond the spread*
+is judged on the per-seed means by the project's one rule (``swarm_clean.spread``: more than
+twice its standard error, with Welch's p beside it), and the seeds *separate* when every seed of
+one variant is above every seed of the other. For the yes/no figures (success, returned, depleted) it adds
 Fisher's exact test on the pooled counts, which treats every episode as independent and so
 ignores that the rooms of one seed share one trained network: a rough guide with 2 seeds, no more.
 
@@ -27,6 +28,7 @@ from scipy.stats import fisher_exact
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from swarm_clean import spread  # noqa: E402
 from vacuum_eval import FIGURES, read_row, summarise, table  # noqa: E402
 from vacuum_figures import held_out_figure  # noqa: E402
 
@@ -55,7 +57,8 @@ def seed_means(rows: list[dict], policy: str, level: int, figure: str) -> dict[s
 
 
 def differences(rows: list[dict], first: str, second: str) -> list[dict]:
-    """Per level and figure: both variants' mean, std and seed means, their difference, set against the spread."""
+    """Per level and figure: both variants' mean, std and seed means, their difference, set against the
+    spread of the seed means (``spread.difference``; None with one seed a side)."""
     out = []
     for level in sorted({r["level"] for r in rows if r["policy"] in (first, second)}):
         values = {p: [r for r in rows if r["policy"] == p and r["level"] == level] for p in (first, second)}
@@ -69,10 +72,13 @@ def differences(rows: list[dict], first: str, second: str) -> list[dict]:
             low, high = sorted((seeds[first].values(), seeds[second].values()), key=lambda v: np.mean(list(v)))
             counts = [[int(sum(r[figure] for r in v)), int(len(v) - sum(r[figure] for r in v))]
                       for v in values.values()]
+            judged = spread.difference(spread.summary(list(seeds[second].values())),
+                                       spread.summary(list(seeds[first].values())))
             out.append({"level": int(level), "figure": figure, first: [round(m1, 4), round(s1, 4)],
                         second: [round(m2, 4), round(s2, 4)], f"{first} seeds": seeds[first],
                         f"{second} seeds": seeds[second], "difference": round(m2 - m1, 4),
-                        "exceeds_spread": bool(abs(m2 - m1) > s1 + s2),
+                        "two_se": round(judged["two_se"], 4), "exceeds_spread": judged["beyond_spread"],
+                        "welch_p": None if judged["welch_p"] is None else round(judged["welch_p"], 4),
                         "seeds_separate": bool(max(low) < min(high)),
                         "fisher_p": round(float(fisher_exact(counts)[1]), 4) if figure in BINARY else None})
     return out
@@ -87,8 +93,9 @@ def format_value(figure: str, value: float) -> str:
 
 def differences_table(found: list[dict], first: str, second: str) -> str:
     """A markdown table of ``differences``."""
-    lines = [f"| level | figure | {first} (per seed) | {second} (per seed) | difference | exceeds spread "
-             "| seeds separate | Fisher p (episodes pooled) |", "|---|---|---|---|---|---|---|---|"]
+    lines = [f"| level | figure | {first} (per seed) | {second} (per seed) | difference | 2 × s.e. (seeds) "
+             "| beyond the spread | Welch p | seeds separate | Fisher p (episodes pooled) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for d in found:
         cells = []
         for p in (first, second):
@@ -99,7 +106,8 @@ def differences_table(found: list[dict], first: str, second: str) -> str:
         fisher = "–" if d["fisher_p"] is None else f"{d['fisher_p']:.3f}"
         lines.append(f"| {d['level']} | {d['figure']} | {cells[0]} | {cells[1]} | "
                      f"{sign}{format_value(d['figure'], abs(d['difference']))} | "
-                     f"{'yes' if d['exceeds_spread'] else 'no'} | {'yes' if d['seeds_separate'] else 'no'} | {fisher} |")
+                     f"{format_value(d['figure'], d['two_se'])} | {spread.VERDICT[d['exceeds_spread']]} | "
+                     f"{spread.format_p(d['welch_p'])} | {'yes' if d['seeds_separate'] else 'no'} | {fisher} |")
     return "\n".join(lines)
 
 

@@ -2,6 +2,8 @@
 
 import pytest
 
+from swarm_clean import spread
+
 
 @pytest.fixture(scope="module")
 def experiment(experiment_script):
@@ -28,7 +30,7 @@ def test_conditions_differ_only_in_radio_marks_and_critic(experiment):
 
 def test_a_difference_counts_only_beyond_twice_its_standard_error(experiment):
     def row(condition, tiles):
-        stats = experiment._stats(tiles)
+        stats = spread.summary(tiles)
         return {"robots": 2, "condition": condition, "ppo_tiles_cleaned": stats, "ppo_steps_to_90": stats,
                 "train_tiles_last10": stats}
 
@@ -82,7 +84,7 @@ def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, experi
         assert rows[condition]["seeds"] == [1, 2]
         assert rows[condition]["ppo_tiles_cleaned"]["values"] == per_seed
         random = evaluated(name)[0]["random"]["tiles_cleaned"]
-        assert rows[condition]["random_tiles_cleaned"] == {  # the spread over the episodes, ddof 1 as _stats's
+        assert rows[condition]["random_tiles_cleaned"] == {  # the spread over the episodes, ddof 1 as spread.summary's
             "mean": random["mean"], "std": pytest.approx(random["std"] * np.sqrt(10 / 9)), "n": 10}
     marks_vs_none = next(p for p in stored["comparisons"]
                          if p["condition"] == "marks visited" and p["metric"] == "ppo_tiles_cleaned")

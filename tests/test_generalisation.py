@@ -57,7 +57,7 @@ def test_a_finished_run_is_skipped_and_another_plan_refused(generalisation, monk
     row = next(r for r in results["rows"] if r["condition"] == "mlp-imitation-independent")
     shares = [r["tests"]["walls_15x15"]["cleaned_share"] for r in results["runs"][3:]]
     assert row["seeds"] == 2 and row["cleaned_share"]["mean"] == pytest.approx(np.mean(shares))
-    assert row["cleaned_share"]["std"] == pytest.approx(np.std(shares))
+    assert row["cleaned_share"]["std"] == pytest.approx(np.std(shares, ddof=1))
     table = (tmp_path / "results.md").read_text()
     assert "| mlp-imitation-independent | 2 |" in table and "training 2 episodes x 6 steps" in table
     assert (tmp_path / "training_curves.png").stat().st_size > 5_000
@@ -71,11 +71,18 @@ def test_a_finished_run_is_skipped_and_another_plan_refused(generalisation, monk
     assert "give another --out" in capsys.readouterr().err
 
 
-def test_separations_name_only_the_pairs_whose_spreads_do_not_overlap(generalisation, monkeypatch):
+def test_separations_name_only_the_pairs_beyond_the_spread(generalisation, monkeypatch):
+    from swarm_clean import spread
+
     monkeypatch.setattr(generalisation, "TESTS", {"t": None})
-    rows = [{"condition": name, "test": "t", "seeds": seeds, "cleaned_share": {"mean": mean, "std": std}}
-            for name, seeds, mean, std in (("a", 3, 0.9, 0.05), ("one_seed", 1, 0.8, 0.0), ("b", 3, 0.7, 0.1),
-                                           ("random", 1, 0.65, 0.0), ("c", 3, 0.62, 0.02))]
+
+    def row(name, values):
+        return {"condition": name, "test": "t", "seeds": len(values), "cleaned_share": spread.summary(values)}
+
+    rows = [row("a", [0.88, 0.90, 0.92]), row("one_seed", [0.8]), row("b", [0.65, 0.70, 0.75]),
+            row("random", [0.65]), row("c", [0.61, 0.62, 0.63])]
+    # b - c is 0.08 (t = 2.7 on ~2 degrees of freedom, p = 0.1) and b - random 0.05: neither is beyond;
+    # random (a yardstick) - c is 0.03 against c's tight seeds (t = 5.2, p = 0.04): beyond
     assert generalisation.separations(rows) == {"t": [("a", "b"), ("a", "random"), ("a", "c"), ("random", "c")]}
 
 
