@@ -213,6 +213,7 @@ def prune(out: Path) -> list[Path]:
 
 
 EVAL_SEED = 5000  # evaluation seeds 5000..5009: never an episode seed of training (those are hashed)
+EVAL_EPISODES = 10
 EVAL_POLICIES = ("random", "grassfire", "boustrophedon")
 
 
@@ -220,9 +221,9 @@ def report(out: Path, evaluate: bool) -> list[dict]:
     """One entry per run folder below ``out``, finished or not, from its metrics.csv.
 
     Each holds the run's summary (last 10 % of its episodes), the first 10 %'s team reward and
-    tiles for comparison, the episodes planned, and -- for finished runs with ``evaluate`` -- the
-    trained team against random, grassfire and boustrophedon on 10 unseen seeds (written once to
-    the run's ``evaluation.json`` and reused after).
+    tiles for comparison, the episodes planned, and -- for finished runs with ``evaluate``, or
+    evaluated before -- the trained team against random, grassfire and boustrophedon on 10 unseen
+    seeds (written once to the run's ``evaluation.json`` and reused after).
     """
     from swarm_clean.config import TrainConfig
     from swarm_clean.runs import RunDir, summarize
@@ -243,7 +244,9 @@ def report(out: Path, evaluate: bool) -> list[dict]:
             "team_tiles": float(np.mean([sum(r["tiles_cleaned"] for r in rows if r["episode"] == e) for e in first]))}
         summary.update(config=config.name, seed=config.seed, planned=config.episodes,
                        run_dir=str(run.path.relative_to(out)))
-        if evaluate and len(episodes) >= config.episodes:
+        finished = len(episodes) >= config.episodes
+        summary["finished"] = finished
+        if finished and (evaluate or (run.path / "evaluation.json").is_file()):
             summary["evaluation"] = _evaluation(run.path)
         entries.append(summary)
     return entries
@@ -263,7 +266,7 @@ def _evaluation(run_dir: Path) -> dict:
     settings = shared_settings([f"ppo:{run_dir}"])
     baselines = _sibling_baselines(run_dir, settings)
     specs = [f"ppo:{run_dir}", *([] if baselines else EVAL_POLICIES)]
-    evaluations = compare(specs, settings=settings, episodes=10, seed=EVAL_SEED)
+    evaluations = compare(specs, settings=settings, episodes=EVAL_EPISODES, seed=EVAL_SEED)
     result = {spec.split(":")[0]: entry["team"] for spec, entry in results_json(evaluations).items()}
     result.update(baselines or {})
     cached.write_text(json.dumps(result, indent=2) + "\n")
@@ -296,11 +299,40 @@ def report_table(entries: list[dict]) -> str:
                                for k in ("ppo", *EVAL_POLICIES))
             cells += " | " + " / ".join(f"{evaluation[k]['steps_to_100']['mean']:.0f}" for k in ("ppo", *EVAL_POLICIES))
         else:
-            cells = "(run not finished) | "
+            cells = "(not evaluated: --evaluate) | " if e.get("finished") else "(run not finished) | "
         lines.append(f"| {e['config']} | {e['seed']} | {e['episodes']}/{e['planned']} | "
                      f"{e['first']['team_reward']:.1f} → {e['team']['mean_reward']:.1f} | "
                      f"{e['first']['team_tiles']:.1f} → {e['team']['mean_tiles_cleaned']:.1f} | "
                      f"{e['steps_per_second']} | {cells} |")
+    return "\n".join(lines)
+
+
+def seeds_table(entries: list[dict]) -> str:
+    """Markdown: per config with evaluated seeds, the trained team against random on the unseen seeds.
+
+    PPO: mean ± std over the seeds of each seed's mean; random: over its evaluation episodes (the
+    same for every seed); the difference judged by ``swarm_clean.spread`` (n/a with one seed).
+    """
+    from swarm_clean import spread
+
+    lines = ["| run | seeds | metric | PPO (over seeds) | random (over episodes) | Δ | 2 × s.e. | "
+             "beyond the spread | Welch p |", "|---|---|---|---|---|---|---|---|---|"]
+    evaluated = [e for e in entries if e.get("evaluation")]
+    for config in sorted({e["config"] for e in evaluated}):
+        runs = sorted((e for e in evaluated if e["config"] == config), key=lambda e: e["seed"])
+        for metric, digits in (("tiles_cleaned", 1), ("steps_to_90", 0)):
+            if not all(metric in e["evaluation"]["ppo"] for e in runs):
+                continue
+            ppo = spread.summary([e["evaluation"]["ppo"][metric]["mean"] for e in runs])
+            stored = runs[0]["evaluation"]["random"][metric]
+            random = spread.from_population(stored["mean"], stored["std"], EVAL_EPISODES)
+            found = spread.difference(ppo, random)
+            ppo_cell = (f"{ppo['mean']:.{digits}f} ± {ppo['std']:.{digits}f}" if ppo["n"] > 1
+                        else f"{ppo['mean']:.{digits}f} (one seed)")
+            lines.append(f"| {config} | {', '.join(str(e['seed']) for e in runs)} | {metric} | {ppo_cell} | "
+                         f"{random['mean']:.{digits}f} ± {random['std']:.{digits}f} | {found['delta']:+.{digits}f} | "
+                         f"{found['two_se']:.{digits}f} | {spread.VERDICT[found['beyond_spread']]} | "
+                         f"{spread.format_p(found['welch_p'])} |")
     return "\n".join(lines)
 
 
@@ -345,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{flag} {folder}: no such folder; give a sweep's output folder, e.g. {FULL_OUT}")
     if args.report:
         entries = report(Path(args.report), args.evaluate)
-        table = report_table(entries)
+        table = report_table(entries) + "\n\n" + seeds_table(entries)
         (Path(args.report) / "report.md").write_text(table + "\n")
         (Path(args.report) / "report.json").write_text(json.dumps(entries, indent=2) + "\n")
         print(table)

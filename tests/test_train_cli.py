@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -184,6 +185,14 @@ def test_report_evaluates_each_seed_and_takes_the_baselines_from_a_sibling_seed(
                                   *run_all.EVAL_POLICIES])  # the baselines ran once, for seed 1
     first, second = (json.loads((tmp_path / "tiny" / f"seed_{s}" / "evaluation.json").read_text()) for s in (1, 2))
     assert all(first[p] == second[p] for p in run_all.EVAL_POLICIES)
+    # a later report without --evaluate reads the cached evaluations and evaluates nothing
+    ran.clear()
+    assert [e["evaluation"] for e in run_all.report(tmp_path, evaluate=False)] == [first, second] and not ran
+    # the seeds table: PPO over the 2 seeds against random over its 10 episodes
+    row = next(line for line in run_all.seeds_table(entries).splitlines() if "| tiny | 1, 2 | tiles_cleaned |" in line)
+    delta = np.mean([first["ppo"]["tiles_cleaned"]["mean"], second["ppo"]["tiles_cleaned"]["mean"]]) - \
+        first["random"]["tiles_cleaned"]["mean"]
+    assert row.split(" | ")[5] == f"{delta:+.1f}"
     (tmp_path / "tiny" / "seed_1" / "evaluation.json").unlink()  # no sibling left: seed 1 runs them itself again
     (tmp_path / "tiny" / "seed_2" / "evaluation.json").rename(tmp_path / "seed_2_evaluation.json")
     run_all.report(tmp_path / "tiny" / "seed_1", evaluate=True)
