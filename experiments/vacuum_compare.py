@@ -4,8 +4,8 @@ Each ``--eval LABEL=DIR`` is a vacuum_eval.py ``--out`` folder; its "ppo" rows (
 over seeds) are renamed LABEL, and the planner rows of the first folder that has them are kept
 as the reference. For every level and figure the table gives each variant's mean ± std over its
 episodes (seeds × rooms) and its per-seed means; whether the difference is *beyond the spread*
-is judged on the per-seed means by the project's one rule (``swarm_clean.spread``: more than
-twice its standard error, with Welch's p beside it), and the seeds *separate* when every seed of
+is judged on the per-seed means by the project's one rule (``swarm_clean.spread``: Welch's test,
+p < 0.05, with twice the standard error beside it), and the seeds *separate* when every seed of
 one variant is above every seed of the other. For the yes/no figures (success, returned, depleted) it adds
 Fisher's exact test on the pooled counts, which treats every episode as independent and so
 ignores that the rooms of one seed share one trained network: a rough guide with 2 seeds, no more.

@@ -27,6 +27,8 @@ def summary(values: Sequence[float]) -> dict:
     values = [float(v) for v in values]
     if not values:
         raise ValueError("spread.summary needs at least one value")
+    if not all(np.isfinite(values)):
+        raise ValueError(f"spread.summary got a value that is not a finite number: {values}")
     return {"mean": float(np.mean(values)), "std": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
             "n": len(values), "values": values}
 
@@ -42,7 +44,8 @@ def difference(a: dict, b: dict, *, yardstick: bool = False, alpha: float = ALPH
 
     ``welch_p`` and ``beyond_spread`` (``welch_p < alpha``) are None when a side has a single value,
     except that with ``yardstick`` a single-valued side counts as exact (module docstring). When
-    neither side varies at all, p is 0 for any difference and 1 for none.
+    neither side varies at all, p is 0 for any difference and 1 for none (a difference within
+    float rounding of the means counts as none).
     """
     from scipy import stats
 
@@ -53,7 +56,7 @@ def difference(a: dict, b: dict, *, yardstick: bool = False, alpha: float = ALPH
     if not (counts[0] > 1 or (yardstick and counts[1] > 1)):
         return {"delta": delta, "two_se": 2 * error, "welch_p": None, "beyond_spread": None}
     if error == 0:
-        welch_p = 0.0 if delta else 1.0
+        welch_p = 1.0 if np.isclose(a["mean"], b["mean"], rtol=1e-9, atol=1e-12) else 0.0
     else:
         dof = error ** 4 / sum(v ** 2 / (side["n"] - 1) for v, side in zip(variances, (a, b)) if v > 0)
         welch_p = float(2 * stats.t.sf(abs(delta) / error, dof))

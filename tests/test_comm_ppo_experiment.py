@@ -28,7 +28,7 @@ def test_conditions_differ_only_in_radio_marks_and_critic(experiment):
     assert six.ppo.critic_layers == six.ppo.net_arch  # the ablation's only change is the critic
 
 
-def test_a_difference_counts_only_beyond_twice_its_standard_error(experiment):
+def test_each_condition_is_compared_with_none_and_one_seed_is_not_judged(experiment):
     def row(condition, tiles):
         stats = spread.summary(tiles)
         return {"robots": 2, "condition": condition, "ppo_tiles_cleaned": stats, "ppo_steps_to_90": stats,

@@ -29,6 +29,26 @@ def test_welch_p_is_scipys_welch_test():
     assert found["welch_p"] == pytest.approx(stats.ttest_ind(a, b, equal_var=False).pvalue)
 
 
+def test_a_side_without_variance_uses_the_other_sides_degrees_of_freedom():
+    varied, constant = [20.0, 21.0, 23.0, 24.0], [25.0, 25.0, 25.0]
+    found = spread.difference(spread.summary(varied), spread.summary(constant))
+    assert found["welch_p"] == pytest.approx(stats.ttest_1samp(varied, 25.0).pvalue)  # 3 degrees of freedom
+
+
+def test_float_rounding_is_no_difference_between_constant_sides():
+    found = spread.difference(spread.summary([0.1 + 0.2] * 3), spread.summary([0.3] * 3))
+    assert found["welch_p"] == 1.0 and found["beyond_spread"] is False
+
+
+def test_a_value_that_is_not_a_number_is_refused():
+    with pytest.raises(ValueError, match="not a finite number"):
+        spread.summary([1.0, float("nan")])
+
+
+def test_p_values_print_with_three_decimals_or_as_a_bound():
+    assert (spread.format_p(0.0523), spread.format_p(0.0004), spread.format_p(None)) == ("0.052", "< 0.001", "–")
+
+
 def test_one_value_is_not_judged_unless_it_is_a_yardstick():
     seeds, single = spread.summary([20.0, 21.0, 22.0]), spread.summary([40.0])
     unjudged = spread.difference(single, seeds)
@@ -38,6 +58,7 @@ def test_one_value_is_not_judged_unless_it_is_a_yardstick():
     judged = spread.difference(seeds, single, yardstick=True)
     assert judged["beyond_spread"] is True
     assert judged["welch_p"] == pytest.approx(stats.ttest_1samp([20.0, 21.0, 22.0], 40.0).pvalue)
+    assert spread.difference(single, seeds, yardstick=True)["welch_p"] == judged["welch_p"]  # either order
     assert spread.difference(single, spread.summary([30.0]), yardstick=True)["beyond_spread"] is None
 
 

@@ -200,6 +200,21 @@ def test_report_evaluates_each_seed_and_takes_the_baselines_from_a_sibling_seed(
     assert all(again[p] == second[p] for p in run_all.EVAL_POLICIES)
 
 
+def test_seeds_table_judges_ppo_against_random_over_the_seeds_and_leaves_one_seed_unjudged(run_all):
+    def entry(config, seed, ppo_tiles):
+        evaluation = {"ppo": {"tiles_cleaned": {"mean": ppo_tiles, "std": 1.0}},
+                      "random": {"tiles_cleaned": {"mean": 20.0, "std": 3.0}}}
+        return {"config": config, "seed": seed, "evaluation": evaluation}
+
+    entries = [entry("three", s, t) for s, t in ((1, 30.0), (2, 31.0), (3, 30.5))] + [entry("one", 4, 40.0)]
+    entries.append({"config": "unfinished", "seed": 5})  # no evaluation: no row
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in run_all.seeds_table(entries).splitlines()[2:]}
+    assert set(rows) == {"three", "one"}
+    assert rows["three"][1:6] == ["1, 2, 3", "tiles_cleaned", "30.5 ± 0.5", "20.0 ± 3.2", "+10.5"]
+    assert rows["three"][7] == "yes" and rows["three"][8] == "< 0.001 |"  # 10.5 tiles, t = 10.2 on ~10 dof
+    assert rows["one"][3] == "40.0 (one seed)" and rows["one"][7] == "n/a (one seed)"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("use_ray", [False, True])
 def test_run_all_runs_a_small_sweep(tmp_path, use_ray):

@@ -58,3 +58,11 @@ def test_imitation_only_controls_match_their_twin_but_for_the_ppo_episodes(contr
     assert (control.ppo, control.curriculum, control.robots) == (twin.ppo, twin.curriculum, twin.robots)
     assert (control.imitation.expert, control.imitation.epochs, control.imitation.memory) == (
         twin.imitation.expert, twin.imitation.epochs, twin.imitation.memory)
+
+
+def test_a_variant_with_one_seed_is_not_judged(compare):
+    rows = [episode("a", f"seed_{s}", s % 2, 0.5 + 0.1 * s) for s in (1, 2) for _ in range(5)]
+    rows += [episode("b", "seed_1", 1, 0.99)] * 5
+    clean = {d["figure"]: d for d in compare.differences(rows, "a", "b")}["clean"]
+    assert clean["exceeds_spread"] is None and clean["welch_p"] is None
+    assert "n/a (one seed)" in compare.differences_table([clean], "a", "b")
