@@ -2,7 +2,7 @@
 
 dm_env's conformance suite, Gymnasium's checker, rendering and registry, PettingZoo's API, render,
 seed, state and max_cycles tests, SuperSuit's shared-policy recipe with Stable-Baselines3, Shimmy
-and torchrl's dm_control converters, and every snippet of the README's "Using it from other
+and torchrl's dm_control converters, Tianshou's PettingZoo wrapper and collector, and every snippet of the README's "Using it from other
 libraries". The libraries come with the ``clients`` extra (``pip install -e ".[clients]"``).
 """
 
@@ -267,6 +267,32 @@ def test_torchrl_converts_the_single_agent_env_and_seeds_it(action_mode):
     assert not torch.equal(first["next", "proximity"], other["next", "proximity"])
 
 
+# --- Tianshou --------------------------------------------------------------------------------
+def _tianshou_returns(seed: int) -> list:
+    """Each robot's return in 2 episodes that Tianshou's Collector plays on 2 seeded copies, random actions."""
+    from tianshou.algorithm.algorithm_base import RandomActionPolicy
+    from tianshou.algorithm.multiagent.marl import MultiAgentPolicy
+    from tianshou.data import Collector, CollectStats
+    from tianshou.env import DummyVectorEnv, PettingZooEnv
+
+    def make():
+        return PettingZooEnv(sc.env(arena=SMALL, n_robots=2, max_cycles=15, comm=sc.CommConfig(mode="rt_aloha")))
+
+    envs = DummyVectorEnv([make, make])
+    policy = MultiAgentPolicy({agent: RandomActionPolicy(make().action_space) for agent in ("robot_0", "robot_1")})
+    np.random.seed(0)  # the random actions' generator
+    envs.seed(seed)
+    stats = Collector[CollectStats](policy, envs).collect(n_episode=2, reset_before_collect=True)
+    assert list(stats.lens) == [30, 30]  # 15 cycles of 2 robots
+    return stats.returns.tolist()
+
+
+def test_tianshou_collects_seeded_episodes_through_its_pettingzoo_wrapper():
+    first = _tianshou_returns(seed=0)
+    assert _tianshou_returns(seed=0) == first  # same seeds: the same episodes, radio included
+    assert _tianshou_returns(seed=7) != first  # other start poses
+
+
 # --- the README ------------------------------------------------------------------------------
 def _readme_snippets() -> list[str]:
     text = README.read_text()
@@ -277,7 +303,7 @@ def _readme_snippets() -> list[str]:
 def test_the_readme_section_has_the_promised_snippets():
     snippets = _readme_snippets()
     for needle in ("RecordVideo", "sc.parallel_env", "concat_vec_envs_v1", "DmControlCompatibilityV0",
-                   "DMControlWrapper"):
+                   "DMControlWrapper", "MultiAgentOffPolicyAlgorithm"):
         assert any(needle in s for s in snippets), needle
 
 
@@ -295,3 +321,5 @@ def test_readme_snippet_runs_as_written(index, tmp_path, monkeypatch):
         assert namespace["state"].shape == (25 + 2 * 4,) and not namespace["env"].agents
     if "DMControlWrapper" in snippet:
         assert namespace["rollout"].batch_size[0] == 10
+    if "MultiAgentOffPolicyAlgorithm" in snippet:  # 120 steps of 2 copies: one 60-step episode each
+        assert namespace["result"].train_step == 120 and namespace["result"].train_episode == 2
