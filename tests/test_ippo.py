@@ -207,6 +207,18 @@ def test_trained_robots_load_as_policies(tmp_path):
     actions = [p.act(o) for p, o in zip(run.policies, timestep.observation)]
     assert actions == [p.act(o) for p, o in zip(run.policies, timestep.observation)]  # deterministic
     assert all(a in (0, 1, 2) for a in actions)
+    # acting runs on one torch thread and leaves the caller's setting as it was
+    threads = torch.get_num_threads()
+    network, seen = run.policies[0].model.policy, []
+    real = network.get_distribution
+    network.get_distribution = lambda features: seen.append(torch.get_num_threads()) or real(features)
+    try:
+        torch.set_num_threads(2)
+        assert [p.act(o) for p, o in zip(run.policies, timestep.observation)] == actions
+        assert seen == [1] and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(threads)
+        del network.get_distribution
     paper_env = run.config.make_env(seed=5, observation="paper")
     with pytest.raises(ValueError, match="observation"):
         run.policies[0].reset(0, EnvSpec.from_env(paper_env))

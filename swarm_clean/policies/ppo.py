@@ -18,6 +18,7 @@ swarm_clean.ippo); ``deterministic`` takes pi's most likely action (the mixture'
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -29,6 +30,26 @@ from swarm_clean.adapters import FLAT_KEYS, flatten_observation
 from swarm_clean.policies.base import EnvSpec
 from swarm_clean.config import TrainConfig
 from swarm_clean.runs import RunDir
+
+
+@contextlib.contextmanager
+def one_thread():
+    """Runs the block on one intra-op torch thread, then restores the caller's setting.
+
+    A robot's forward pass is a few small matmuls: more threads only wait for each other, and on a
+    busy 2-core machine that made one pass cost ~540 µs of CPU instead of ~20 (an evaluation 4x
+    the CPU). Training sets one thread for the whole process; acting here leaves the caller's
+    setting as it found it.
+    """
+    threads = torch.get_num_threads()
+    if threads == 1:
+        yield
+        return
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 class PPOPolicy:
@@ -96,7 +117,7 @@ class PPOPolicy:
     def act(self, observation: dict) -> int:
         """The robot's action for its observation dict."""
         policy = self.model.policy
-        with torch.no_grad():
+        with torch.no_grad(), one_thread():
             features = torch.as_tensor(flatten_observation(observation)[None])
             probs = policy.get_distribution(features).distribution.probs[0]
         if self.deterministic:
