@@ -41,14 +41,18 @@ import argparse
 import dataclasses
 import json
 import shutil
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from swarm_clean import spread
-
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import run_all  # noqa: E402  (--full reads its folders and its evaluation's settings)
+from swarm_clean import spread  # noqa: E402
+
 RESULTS = HERE / "results" / "indirect_ppo"
 EVAL_SEED = 5000  # never a training episode's seed (those are hashed from the run seed)
 CONDITIONS_2 = {
@@ -64,9 +68,9 @@ CONDITIONS_6 = {
     "marks visited, critic 2x256": "marks_ppo_6robots_visited_critic256.yaml",
 }
 BASELINES = ("grassfire", "random")
-FULL_RESULTS = HERE / "results" / "comm_full"
-FULL_SUITE = HERE / "results" / "full"
-FULL_EVAL_EPISODES = 10  # run_all.py's evaluation: seeds 5000..5009
+FULL_RESULTS = run_all.COMM_OUT
+FULL_SUITE = run_all.FULL_OUT
+FULL_EVAL_EPISODES = run_all.EVAL_EPISODES
 FULL_CONDITIONS = {  # run_all --comm's configs (and run 7) by name: (robots, condition)
     "comm_full_2robots_none": (2, "none"),
     "comm_full_2robots_rt_aloha": (2, "rt-ALOHA p=0.3"),
@@ -249,7 +253,6 @@ def comparisons(rows: list[dict]) -> list[dict]:
     return pairs
 
 
-VERDICT = {True: "yes", False: "no", None: "n/a (one seed)"}
 METRIC_NAMES = {"ppo_tiles_cleaned": "PPO tiles cleaned (eval)", "ppo_steps_to_90": "PPO steps to 90 % (eval)",
                 "train_tiles_last10": "team tiles, last 10 % of training"}
 

@@ -205,7 +205,7 @@ def comparisons(rows: list[dict]) -> list[dict]:
             continue
         found = spread.difference(row["100%"], base["100%"])
         out.append({"cell": row["label"], "baseline": base["label"], "difference": found["delta"],
-                    "relative": found["delta"] / base["100%"]["mean"], "standard_error": found["two_se"] / 2,
+                    "relative": found["delta"] / base["100%"]["mean"], "two_se": found["two_se"],
                     "beyond_spread": found["beyond_spread"], "welch_p": found["welch_p"]})
     return out
 
@@ -216,7 +216,7 @@ def comparison_markdown(pairs: list[dict]) -> str:
              "|---|---|---|---|---|---|---|"]
     for p in pairs:
         lines.append(f"| {p['cell']} | {p['baseline']} | {p['difference']:+.0f} | {p['relative']:+.0%} | "
-                     f"{2 * p['standard_error']:.0f} | {spread.VERDICT[p['beyond_spread']]} | "
+                     f"{p['two_se']:.0f} | {spread.VERDICT[p['beyond_spread']]} | "
                      f"{spread.format_p(p['welch_p'])} |")
     return "\n".join(lines) + "\n"
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from scipy import stats
 
 ALPHA = 0.05  # a difference with Welch p below this is beyond the spread
 VERDICT = {True: "yes", False: "no", None: "n/a (one seed)"}
@@ -47,8 +48,6 @@ def difference(a: dict, b: dict, *, yardstick: bool = False, alpha: float = ALPH
     neither side varies at all, p is 0 for any difference and 1 for none (a difference within
     float rounding of the means counts as none).
     """
-    from scipy import stats
-
     variances = [side["std"] ** 2 / side["n"] for side in (a, b)]
     error = float(np.sqrt(sum(variances)))
     delta = float(a["mean"] - b["mean"])
