@@ -375,6 +375,9 @@ def main(argv: list[str] | None = None) -> int:
     for flag, folder in (("--report", args.report), ("--prune", args.prune)):
         if folder and not Path(folder).is_dir():
             parser.error(f"{flag} {folder}: no such folder; give a sweep's output folder, e.g. {FULL_OUT}")
+    if args.evaluate and not args.report:
+        parser.error("--evaluate goes with --report DIR (it evaluates the finished runs of a report); "
+                     "to train, leave it out")
     if args.report:
         entries = report(Path(args.report), args.evaluate)
         table = report_table(entries) + "\n\n" + seeds_table(entries)

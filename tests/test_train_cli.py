@@ -249,3 +249,6 @@ def test_run_all_names_a_missing_report_or_prune_folder_in_one_line(tmp_path, ru
             run_all.main([flag, str(tmp_path / "nothing")])
         assert stopped.value.code == 2
         assert f"{flag} {tmp_path / 'nothing'}: no such folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stopped:  # alone it would have started the default sweep
+        run_all.main(["--evaluate"])
+    assert stopped.value.code == 2 and "--evaluate goes with --report DIR" in capsys.readouterr().err
