@@ -67,7 +67,9 @@ def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: boo
     if scale != 1.0:
         config = config.scaled(scale)
     config = dataclasses.replace(config, seed=seed)
-    resume = resume and RunDir(out_dir).latest_checkpoint() is not None
+    # A folder that stopped before its first checkpoint holds a config and metrics but nothing to
+    # load: resuming it starts again from episode 1 (and rewrites its metrics); a new folder starts.
+    resume = resume and RunDir(out_dir).holds_run()
     summary = ippo.train(config, out_dir, resume=resume, progress=False)
     summary.update(seed=seed, config=Path(config_path).stem)
     return summary
