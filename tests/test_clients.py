@@ -7,6 +7,8 @@ libraries". The libraries come with the ``clients`` extra (``pip install -e ".[c
 """
 
 import contextlib
+import importlib
+import os
 import re
 import types
 import warnings
@@ -29,6 +31,14 @@ pytestmark = pytest.mark.clients
 
 SMALL = sc.ArenaSpec(rows=5, cols=5)
 README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def client(module: str):
+    """``module`` imported; the test skips without it, unless SWARM_CLEAN_REQUIRE_CLIENTS is set (CI sets it,
+    so a client library that failed to install fails the run instead of skipping its tests)."""
+    if os.environ.get("SWARM_CLEAN_REQUIRE_CLIENTS"):
+        return importlib.import_module(module)
+    return pytest.importorskip(module)
 
 
 def _gym_warnings(caught, wheels: bool = False) -> list[str]:
@@ -124,8 +134,8 @@ def test_rendered_frames_follow_the_episode_and_the_renderer_is_made_lazily():
 
 
 def test_record_video_writes_one_frame_per_step_at_render_fps(tmp_path):
-    imageio = pytest.importorskip("imageio.v2")
-    pytest.importorskip("moviepy")
+    imageio = client("imageio.v2")
+    client("moviepy")
     from gymnasium.wrappers import RecordVideo
 
     env = RecordVideo(gym.make("swarm_clean/Clean-v0", arena={"rows": 5, "cols": 5}, max_steps=6,
@@ -190,7 +200,7 @@ def test_pettingzoo_state_test_passes_and_the_aec_state_is_the_parallel_state():
 
 # --- SuperSuit -> SB3, and subprocess vector envs --------------------------------------------
 def test_supersuit_copies_are_seeded_apart_and_step_independently():
-    ss = pytest.importorskip("supersuit")
+    ss = client("supersuit")
     env = sc.parallel_env(arena=SMALL, n_robots=2, max_steps=10)
     vec_env = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 2, base_class="stable_baselines3")
     observations, _ = vec_env.venv.reset(seed=0)
@@ -222,7 +232,7 @@ def test_subproc_vec_env_runs_the_gym_env_in_worker_processes():
 # --- Shimmy and torchrl ----------------------------------------------------------------------
 @pytest.mark.parametrize("action_mode", ["discrete", "wheels"])
 def test_shimmy_converts_the_single_agent_env_and_seeds_it(action_mode):
-    shimmy = pytest.importorskip("shimmy")
+    shimmy = client("shimmy")
     env = shimmy.DmControlCompatibilityV0(sc.make_env(SMALL, 1, action_mode=action_mode, single_agent=True,
                                                       max_steps=15))
     with _record() as caught:
@@ -248,8 +258,8 @@ def test_shimmy_converts_the_single_agent_env_and_seeds_it(action_mode):
 
 @pytest.mark.parametrize("action_mode", ["discrete", "wheels"])
 def test_torchrl_converts_the_single_agent_env_and_seeds_it(action_mode):
-    torch = pytest.importorskip("torch")
-    pytest.importorskip("torchrl")
+    torch = client("torch")
+    client("torchrl")
     from torchrl.envs import DMControlWrapper
     from torchrl.envs.utils import check_env_specs
 
@@ -288,6 +298,7 @@ def _tianshou_returns(seed: int) -> list:
 
 
 def test_tianshou_collects_seeded_episodes_through_its_pettingzoo_wrapper():
+    client("tianshou")
     first = _tianshou_returns(seed=0)
     assert _tianshou_returns(seed=0) == first  # same seeds: the same episodes, radio included
     assert _tianshou_returns(seed=7) != first  # other start poses
@@ -311,6 +322,8 @@ def test_the_readme_section_has_the_promised_snippets():
 def test_readme_snippet_runs_as_written(index, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the video snippet writes into ./videos
     snippet = _readme_snippets()[index]
+    for module in sorted(set(re.findall(r"^\s*(?:from|import)\s+(\w+)", snippet, flags=re.M))):
+        client(module)  # the libraries the snippet imports (the clients extra)
     namespace = {}
     exec(compile(snippet, f"README.md snippet {index}", "exec"), namespace)
     if "RecordVideo" in snippet:
