@@ -32,7 +32,10 @@ evaluation.json exists is not run again, so the script resumes.
 budgets where the curves flatten, each evaluated by ``run_all.py --report DIR --evaluate`` on 10
 unseen seeds at the run's episode length) and run 7's three seeds in the full suite (the 6-robot
 ``none``), and writes the tables and comparisons (comparison.md, comparison.json) and the figure
-(learning_curves.png) into experiments/results/comm_full.
+(learning_curves.png) into experiments/results/comm_full. Its second stage, the 2-robot runs of
+``run_all.py --comm-long`` continued to 600 episodes (experiments/results/comm_full_600, evaluated
+the same way), gets its own tables and figure there, with run 6's three seeds as ``none``. A run
+evaluated before it went on is left out until it is evaluated again.
 """
 
 from __future__ import annotations
@@ -71,8 +74,12 @@ BASELINES = ("grassfire", "random")
 FULL_RESULTS = run_all.COMM_OUT
 FULL_SUITE = run_all.FULL_OUT
 FULL_EVAL_EPISODES = run_all.EVAL_EPISODES
-FULL_CONDITIONS = {  # run_all --comm's configs (and run 7) by name: (robots, condition)
+FULL_LONG_RESULTS = run_all.COMM_LONG_OUT
+# Each stage: its folder (run_all --comm, --comm-long) and the full suite's runs that are its none condition.
+FULL_STAGES = ((FULL_RESULTS, ("run7_6robots_20x20",)), (FULL_LONG_RESULTS, ("run6_2robots_1000x600",)))
+FULL_CONDITIONS = {  # run_all --comm's configs (and runs 6 and 7) by name: (robots, condition)
     "comm_full_2robots_none": (2, "none"),
+    "run6_2robots_1000x600": (2, "none"),
     "comm_full_2robots_rt_aloha": (2, "rt-ALOHA p=0.3"),
     "comm_full_2robots_marks_visited": (2, "marks visited"),
     "comm_full_2robots_marks_visited_critic256": (2, "marks visited, critic 2x256"),
@@ -172,9 +179,10 @@ def collect(out: Path) -> list[dict]:
     return entries
 
 
-def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[dict]:
-    """``collect``'s entries from run_all's folders: the runs below ``out`` and run 7's in ``suite``
-    (default FULL_SUITE), those evaluated (``evaluation.json``) only.
+def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None,
+                 suite_runs: tuple[str, ...] = ("run7_6robots_20x20",)) -> list[dict]:
+    """``collect``'s entries from run_all's folders: the runs below ``out`` and those of ``suite_runs``
+    in ``suite`` (default FULL_SUITE), those evaluated on their final checkpoint only.
 
     run_all keeps each policy's mean and std over its evaluation episodes, so a trained team's
     values are its mean (one per training seed) and a baseline's ``spread.summary`` is rebuilt from its
@@ -185,16 +193,20 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None) -> list[di
 
     suite = FULL_SUITE if suite is None else suite
     entries = []
-    for evaluation_path in sorted(out.glob("*/seed_*/evaluation.json")) + sorted(
-            (suite / "run7_6robots_20x20").glob("seed_*/evaluation.json")):
+    found = sorted(out.glob("*/seed_*/evaluation.json"))
+    for name in suite_runs:
+        found += sorted((suite / name).glob("seed_*/evaluation.json"))
+    for evaluation_path in found:
         run = RunDir(evaluation_path.parent)
+        stored = run_all._cached_evaluation(run.path)
+        if stored is None:  # evaluated before the run went on
+            continue
         config = run.load_config()
         if config.name not in FULL_CONDITIONS:
             continue
         robots, condition = FULL_CONDITIONS[config.name]
         rows = run.read_metrics()
         episodes = sorted({r["episode"] for r in rows})
-        stored = json.loads(evaluation_path.read_text())
         evaluation = {"ppo": {m: [stored["ppo"][m]["mean"]] for m in BASELINE_METRICS}, "eval_cpu_s": 0.0}
         n = FULL_EVAL_EPISODES
         baselines = {who: {m: spread.from_population(stored[who][m]["mean"], stored[who][m]["std"], n)
@@ -317,10 +329,10 @@ def plot_curves(entries: list[dict], path: Path, window: int = 5) -> None:
     plt.close(figure)
 
 
-def report(out: Path, eval_episodes: int, full: bool = False) -> str:
+def report(out: Path, eval_episodes: int, full: bool = False, suite_runs: tuple[str, ...] = ("run7_6robots_20x20",)) -> str:
     """Rebuilds results.json, results.md and learning_curves.png from the run folders (``full``: run_all's,
-    see ``collect_full``); returns the markdown."""
-    entries = collect_full(out) if full else collect(out)
+    see ``collect_full``, with ``suite_runs`` from the full suite); returns the markdown."""
+    entries = collect_full(out, suite_runs=suite_runs) if full else collect(out)
     if not entries:
         raise SystemExit(f"no evaluated run below {out}: train and evaluate first (see this script's docstring)")
     out.mkdir(parents=True, exist_ok=True)
@@ -352,11 +364,14 @@ def main() -> None:
     if args.full:
         if args.only or args.report_only:
             parser.error("--full trains nothing and reads every condition; leave out --only and --report-only")
-        out = FULL_RESULTS if args.out == RESULTS else args.out
-        if not any(out.glob("*/seed_*/evaluation.json")):
-            parser.error(f"no evaluated run below {out}: run experiments/run_all.py --comm, then "
-                         f"run_all.py --report {out} --evaluate")
-        print(report(out, FULL_EVAL_EPISODES, full=True))
+        stages = FULL_STAGES if args.out == RESULTS else ((args.out, FULL_STAGES[0][1]),)
+        built = [(out, suite_runs) for out, suite_runs in stages if any(out.glob("*/seed_*/evaluation.json"))]
+        if not built:
+            parser.error(f"no evaluated run below {stages[0][0]}: run experiments/run_all.py --comm, then "
+                         f"run_all.py --report {stages[0][0]} --evaluate")
+        for out, suite_runs in built:  # one table per stage (250 episodes; 600 for 2 robots)
+            print(f"## {out.relative_to(HERE.parent) if out.is_relative_to(HERE.parent) else out}\n")
+            print(report(out, FULL_EVAL_EPISODES, full=True, suite_runs=suite_runs))
         return
     for name in ("seeds", "steps", "eval_episodes"):
         if getattr(args, name) < 1:

@@ -8,6 +8,7 @@
     python experiments/run_all.py --seeds 5 --ray ray://head:10001   # ... on a Ray cluster
     python experiments/run_all.py --full --jobs 2 --resume  # the full-scale suite, in resumable chunks
     python experiments/run_all.py --comm --resume           # the learners' communication comparison (issue 12)
+    python experiments/run_all.py --comm-long --resume      # its 2-robot runs continued to 600 episodes
     python experiments/run_all.py --prune experiments/results/full   # keep only each run's latest checkpoint
     python experiments/run_all.py --report experiments/results/full  # the table of every run so far, done or not
 
@@ -55,8 +56,14 @@ def select(names: list[str]) -> list[Path]:
     return picked
 
 
-def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: bool) -> dict:
-    """Trains one (config, seed); returns its summary plus seed, config (file stem) and run_dir."""
+def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: bool, episodes: int | None = None,
+            start_from: str | None = None) -> dict:
+    """Trains one (config, seed); returns its summary plus seed, config (file stem) and run_dir.
+
+    ``episodes`` replaces the config's total. ``start_from``: a finished run of the same config
+    and seed that ``out_dir``, when it holds no run yet, starts as a copy of (``continue_run``),
+    so the run goes on from there and the original folder stays as it was.
+    """
     import dataclasses
 
     from swarm_clean import ippo
@@ -67,12 +74,41 @@ def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: boo
     if scale != 1.0:
         config = config.scaled(scale)
     config = dataclasses.replace(config, seed=seed)
+    if episodes is not None:
+        config = dataclasses.replace(config, episodes=episodes)
+    if start_from is not None and not RunDir(out_dir).holds_run():
+        continue_run(Path(start_from), Path(out_dir))
+        resume = True
     # A folder that stopped before its first checkpoint holds a config and metrics but nothing to
     # load: resuming it starts again from episode 1 (and rewrites its metrics); a new folder starts.
     resume = resume and RunDir(out_dir).holds_run()
     summary = ippo.train(config, out_dir, resume=resume, progress=False)
     summary.update(seed=seed, config=Path(config_path).stem)
     return summary
+
+
+def continue_run(source: Path, dest: Path) -> None:
+    """Makes ``dest`` a copy of the finished run ``source`` to train on from: its config, metrics,
+    summary and final checkpoint (not its evaluation, plots or TensorBoard files). The copy is
+    written beside ``dest`` and renamed into place, so ``dest`` is whole or absent."""
+    from swarm_clean.runs import RunDir
+
+    run = RunDir(source)
+    if not run.holds_run():
+        raise ValueError(f"{source} holds no run to continue; train it first")
+    planned = run.load_config().episodes
+    done = len({r["episode"] for r in run.read_metrics()})
+    final = run.checkpoint_path(planned)
+    if done < planned or not final.is_dir():
+        raise ValueError(f"{source} has not finished its {planned} episodes ({done} done); finish it first "
+                         "(the same sweep with --resume)")
+    partial = dest.with_name(f".{dest.name}.partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    for name in ("config.yaml", "metrics.csv", "summary.json"):
+        shutil.copy2(source / name, partial / name)
+    shutil.copytree(final, partial / "checkpoints" / final.name)
+    partial.rename(dest)
 
 
 def jobs_for(configs: list[Path], out: Path, scale: float, seeds: int) -> list[tuple]:
@@ -96,11 +132,16 @@ def _init_worker(stop) -> None:
     _STOP = stop
 
 
-def _run_unless_stopped(*job):
+def _run_job(job: tuple, resume: bool) -> dict:
+    """``run_one`` of a job: (config path, run folder, scale, seed[, episodes, start_from])."""
+    return run_one(*job[:4], resume, *job[4:])
+
+
+def _run_unless_stopped(job: tuple, resume: bool):
     """``run_one`` in a worker, unless the sweep was stopped before this job began."""
     if _STOP is not None and _STOP.is_set():
         raise KeyboardInterrupt("the sweep was stopped before this run began")
-    return run_one(*job)
+    return _run_job(job, resume)
 
 
 def run_local(jobs: list[tuple], n_jobs: int, resume: bool):
@@ -113,7 +154,7 @@ def run_local(jobs: list[tuple], n_jobs: int, resume: bool):
     stop = context.Event()
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=n_jobs, mp_context=context,
                                                   initializer=_init_worker, initargs=(stop,))
-    futures = {pool.submit(_run_unless_stopped, *job, resume): job for job in jobs}
+    futures = {pool.submit(_run_unless_stopped, job, resume): job for job in jobs}
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         for future in concurrent.futures.as_completed(futures):
@@ -144,8 +185,8 @@ def run_ray(jobs: list[tuple], address: str | None, n_jobs: int, resume: bool):
         ray.init(address=address)
     else:
         ray.init(num_cpus=n_jobs, include_dashboard=False)
-    remote = ray.remote(num_cpus=1)(run_one)
-    pending = {remote.remote(*job, resume): job for job in jobs}
+    remote = ray.remote(num_cpus=1)(_run_job)
+    pending = {remote.remote(job, resume): job for job in jobs}
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1)
         job = pending.pop(done[0])
@@ -195,6 +236,23 @@ COMM_OUT = HERE / "results" / "comm_full"
 def comm_jobs(out: Path) -> list[tuple]:
     """The jobs of the communication comparison, in COMM_SUITE's order."""
     return jobs_for([HERE / name for name in COMM_SUITE], out, 1.0, COMM_SEEDS)
+
+
+# The 2-robot comparison's second stage: run 6's 600 episodes, where the time to clean flattens
+# (run 6 reaches 90 % of the dirt by step 159 +- 31 at 600 against 383 +- 130 at 250, while its
+# tiles flatten early). Each run continues its finished 250-episode folder in COMM_OUT from a copy
+# (the first stage stays as it was, and thanks to the prefix property costs only 350 episodes);
+# run 6's three seeds in FULL_OUT are the no-communication condition.
+COMM_LONG_SUITE = ("comm_full/2robots_rt_aloha.yaml", "comm_full/2robots_marks_visited.yaml",
+                   "comm_full/2robots_marks_visited_critic256.yaml")
+COMM_LONG_EPISODES = 600
+COMM_LONG_OUT = HERE / "results" / "comm_full_600"
+
+
+def comm_long_jobs(out: Path, first: Path = COMM_OUT) -> list[tuple]:
+    """The second stage's jobs: each 2-robot condition's seeds to COMM_LONG_EPISODES, from ``first``'s folders."""
+    return [(*job, COMM_LONG_EPISODES, str(first / Path(job[1]).relative_to(out)))
+            for job in jobs_for([HERE / name for name in COMM_LONG_SUITE], out, 1.0, COMM_SEEDS)]
 
 
 def prune(out: Path) -> list[Path]:
@@ -248,7 +306,7 @@ def report(out: Path, evaluate: bool) -> list[dict]:
                        run_dir=str(run.path.relative_to(out)))
         finished = len(episodes) >= config.episodes
         summary["finished"] = finished
-        if finished and (evaluate or (run.path / "evaluation.json").is_file()):
+        if finished and (evaluate or _cached_evaluation(run.path) is not None):
             summary["evaluation"] = _evaluation(run.path)
         entries.append(summary)
     return entries
@@ -261,9 +319,11 @@ def _evaluation(run_dir: Path) -> dict:
     robots, steps, radio, marks) already holds their figures: they are copied from it, not rerun.
     """
     cached = run_dir / "evaluation.json"
-    if cached.is_file():
-        return json.loads(cached.read_text())
+    stored = _cached_evaluation(run_dir)
+    if stored is not None:
+        return stored
     from swarm_clean.evaluate import compare, results_json, shared_settings
+    from swarm_clean.runs import RunDir
 
     settings = shared_settings([f"ppo:{run_dir}"])
     baselines = _sibling_baselines(run_dir, settings)
@@ -271,8 +331,24 @@ def _evaluation(run_dir: Path) -> dict:
     evaluations = compare(specs, settings=settings, episodes=EVAL_EPISODES, seed=EVAL_SEED)
     result = {spec.split(":")[0]: entry["team"] for spec, entry in results_json(evaluations).items()}
     result.update(baselines or {})
-    cached.write_text(json.dumps(result, indent=2) + "\n")
+    cached.write_text(json.dumps({**result, "checkpoint": RunDir(run_dir).latest_checkpoint().name}, indent=2) + "\n")
     return result
+
+
+def _cached_evaluation(run_dir: Path) -> dict | None:
+    """The run's evaluation.json without its ``checkpoint`` key, or None when there is none or it
+    evaluated another checkpoint than the run's newest (the run went on after it was evaluated)."""
+    from swarm_clean.runs import RunDir
+
+    cached = run_dir / "evaluation.json"
+    if not cached.is_file():
+        return None
+    stored = json.loads(cached.read_text())
+    evaluated = stored.pop("checkpoint", None)  # older files lack it: taken as the final checkpoint's
+    latest = RunDir(run_dir).latest_checkpoint()
+    if evaluated is not None and latest is not None and evaluated != latest.name:
+        return None
+    return stored
 
 
 def _sibling_baselines(run_dir: Path, settings) -> dict | None:
@@ -368,6 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--comm", action="store_true",
                         help="the learners' communication comparison (no radio / rt-ALOHA / marks / critic "
                              f"2x256, 3 seeds) into {COMM_OUT.relative_to(HERE.parent)}")
+    parser.add_argument("--comm-long", action="store_true",
+                        help=f"its 2-robot runs continued to {COMM_LONG_EPISODES} episodes (copies of the finished "
+                             f"{COMM_OUT.name} folders) into {COMM_LONG_OUT.relative_to(HERE.parent)}")
     parser.add_argument("--prune", metavar="DIR", help="keep only the newest checkpoint of every run below DIR, then exit")
     parser.add_argument("--report", metavar="DIR",
                         help="write DIR/report.md and report.json for every run below DIR (done or not), then exit")
@@ -393,15 +472,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.jobs < 1 or args.seeds < 1 or not args.scale > 0:
         parser.error("--jobs and --seeds must be >= 1 and --scale > 0")
-    if args.full and args.comm:
-        parser.error("--full and --comm are two sweeps; run one at a time (or each in its own process)")
-    if args.full or args.comm:
-        flag = "--full" if args.full else "--comm"
+    sweeps = [flag for flag, on in (("--full", args.full), ("--comm", args.comm), ("--comm-long", args.comm_long))
+              if on]
+    if len(sweeps) > 1:
+        parser.error(f"{' and '.join(sweeps)} are separate sweeps; run one at a time (or each in its own process)")
+    if sweeps:
+        flag = sweeps[0]
         if args.names or args.scale != 1.0 or args.seeds != 1:
             parser.error(f"{flag} runs a fixed full-scale sweep; leave out names, --scale and --seeds")
-        default = FULL_OUT if args.full else COMM_OUT
+        default = {"--full": FULL_OUT, "--comm": COMM_OUT, "--comm-long": COMM_LONG_OUT}[flag]
         out = default if args.out == parser.get_default("out") else Path(args.out)
-        jobs = full_jobs(out, args.jobs) if args.full else comm_jobs(out)
+        jobs = {"--full": lambda: full_jobs(out, args.jobs), "--comm": lambda: comm_jobs(out),
+                "--comm-long": lambda: comm_long_jobs(out)}[flag]()
     else:
         try:
             configs = select(args.names)

@@ -184,6 +184,7 @@ def test_report_evaluates_each_seed_and_takes_the_baselines_from_a_sibling_seed(
     assert sorted(ran) == sorted([f"ppo:{tmp_path / 'tiny' / 'seed_1'}", f"ppo:{tmp_path / 'tiny' / 'seed_2'}",
                                   *run_all.EVAL_POLICIES])  # the baselines ran once, for seed 1
     first, second = (json.loads((tmp_path / "tiny" / f"seed_{s}" / "evaluation.json").read_text()) for s in (1, 2))
+    assert first.pop("checkpoint") == second.pop("checkpoint") == "episode_000002"  # what was evaluated
     assert all(first[p] == second[p] for p in run_all.EVAL_POLICIES)
     # a later report without --evaluate reads the cached evaluations and evaluates nothing
     ran.clear()
@@ -237,6 +238,64 @@ def test_resume_restarts_a_folder_stopped_before_its_first_checkpoint(tmp_path, 
     assert strip(RunDir(stopped).read_metrics()) == strip(RunDir(tmp_path / "whole").read_metrics())
 
 
+def _tiny_yaml(tmp_path, episodes=2, checkpoint_every=10):
+    import yaml as _yaml
+
+    from swarm_clean.arena import ArenaSpec
+    from swarm_clean.config import TrainConfig
+
+    config = TrainConfig(name="tiny", robots=1, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=8, episodes=episodes, checkpoint_every=checkpoint_every)
+    path = tmp_path / "tiny.yaml"
+    path.write_text(_yaml.safe_dump(config.to_dict()))
+    return str(path)
+
+
+def test_comm_long_continues_each_2_robot_condition_from_its_first_stage_folder(tmp_path, run_all):
+    jobs = run_all.comm_long_jobs(tmp_path / "long", first=tmp_path / "first")
+    assert len(jobs) == 3 * run_all.COMM_SEEDS
+    for config_path, folder, scale, seed, episodes, start in jobs:
+        assert episodes == run_all.COMM_LONG_EPISODES == 600 and scale == 1.0
+        assert Path(start) == tmp_path / "first" / Path(folder).relative_to(tmp_path / "long")
+        assert "2robots" in config_path and "none" not in config_path  # run 6 is the no-communication condition
+
+
+def test_a_run_continued_from_a_copy_of_a_finished_run_is_the_longer_run_and_leaves_the_original(tmp_path, run_all):
+    path = _tiny_yaml(tmp_path, episodes=2, checkpoint_every=1)
+    straight = run_all.run_one(path, str(tmp_path / "straight"), 1.0, 4, resume=False, episodes=4)
+    first = run_all.run_one(path, str(tmp_path / "first"), 1.0, 4, resume=False)
+    before = (tmp_path / "first" / "metrics.csv").read_text()
+    longer = run_all.run_one(path, str(tmp_path / "longer"), 1.0, 4, resume=True, episodes=4,
+                             start_from=str(tmp_path / "first"))
+    assert first["episodes"] == 2 and longer["episodes"] == straight["episodes"] == 4
+    assert (tmp_path / "first" / "metrics.csv").read_text() == before  # the first stage is kept as it was
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+    assert strip(RunDir(tmp_path / "longer").read_metrics()) == strip(RunDir(tmp_path / "straight").read_metrics())
+    assert not list(tmp_path.glob(".*partial"))
+    # an unfinished first stage is refused, naming it, and nothing is created
+    unfinished = tmp_path / "unfinished"
+    run_all.run_one(path, str(unfinished), 1.0, 4, resume=False)
+    (unfinished / "metrics.csv").write_text(before.splitlines(keepends=True)[0] + before.splitlines(keepends=True)[1])
+    with pytest.raises(ValueError, match="unfinished has not finished its 2 episodes"):
+        run_all.run_one(path, str(tmp_path / "nope"), 1.0, 4, resume=True, episodes=4, start_from=str(unfinished))
+    assert not (tmp_path / "nope").exists()
+
+
+def test_an_evaluation_of_an_earlier_checkpoint_is_not_reported_for_a_run_that_went_on(tmp_path, run_all):
+    import json
+
+    path = _tiny_yaml(tmp_path, episodes=2, checkpoint_every=1)
+    run_all.run_one(path, str(tmp_path / "tiny" / "seed_4"), 1.0, 4, resume=False)
+    [entry] = run_all.report(tmp_path, evaluate=True)
+    evaluation_path = tmp_path / "tiny" / "seed_4" / "evaluation.json"
+    assert json.loads(evaluation_path.read_text())["checkpoint"] == "episode_000002" and "checkpoint" not in entry["evaluation"]
+    run_all.run_one(path, str(tmp_path / "tiny" / "seed_4"), 1.0, 4, resume=True, episodes=3)
+    [entry] = run_all.report(tmp_path, evaluate=False)
+    assert entry["finished"] and "evaluation" not in entry  # episode 2's evaluation is stale
+    [entry] = run_all.report(tmp_path, evaluate=True)
+    assert json.loads(evaluation_path.read_text())["checkpoint"] == "episode_000003" and entry["evaluation"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("use_ray", [False, True])
 def test_run_all_runs_a_small_sweep(tmp_path, use_ray):
@@ -274,3 +333,6 @@ def test_run_all_names_a_missing_report_or_prune_folder_in_one_line(tmp_path, ru
     with pytest.raises(SystemExit) as stopped:  # alone it would have started the default sweep
         run_all.main(["--evaluate"])
     assert stopped.value.code == 2 and "--evaluate goes with --report DIR" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stopped:
+        run_all.main(["--comm", "--comm-long"])
+    assert stopped.value.code == 2 and "--comm and --comm-long are separate sweeps" in capsys.readouterr().err
