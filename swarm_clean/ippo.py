@@ -513,6 +513,26 @@ def _sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+@contextlib.contextmanager
+def _signals_deferred():
+    """Ctrl-C and SIGTERM do nothing while the block runs (in the main thread), so a second signal
+    cannot cut short the checkpoint that the first one asked for; the run stops right after it.
+
+    The handlers are swapped rather than the signals masked: a process-directed signal reaches
+    whichever thread does not mask it (torch's, TensorBoard's), and Python then runs the handler
+    in the main thread all the same.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {signum: signal.signal(signum, lambda signum, frame: None) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
 def load_checkpoint(run: RunDir, checkpoint: Path, n_robots: int, *,
                     shared: bool = False) -> tuple[list[RobotLearner], dict]:
     """The learners (one entry per robot; ``shared``: robot 0's for all) and run state in ``checkpoint``.
@@ -576,7 +596,8 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: bool = False, ove
     files from ``out_dir`` first (without it such a folder is refused). Everything is checked
     before anything is written, a start that fails leaves the folder as it was, and the folder
     is locked while the run goes. Ctrl-C (KeyboardInterrupt) or SIGTERM saves a checkpoint of
-    the finished episodes and the summary, then re-raises. Uses one torch thread (the networks
+    the finished episodes and the summary, then re-raises (a second signal while the checkpoint is
+    written is ignored, so it cannot lose it). Uses one torch thread (the networks
     are small; runs go in parallel processes instead).
 
     Returns:
@@ -709,7 +730,8 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         # The checkpoint holds the run as the last finished episode left it, never a part of the
         # episode in flight, so a resume replays that episode exactly as an uninterrupted run would.
         if episode_end is not None:
-            episode_end.save(run, learners)
+            with _signals_deferred():  # a second signal waits for the checkpoint
+                episode_end.save(run, learners)
         raise
     finally:
         if workers is not None:

@@ -194,6 +194,33 @@ def test_interrupt_saves_finished_episodes_and_resume_completes(tmp_path, monkey
     assert summary["episodes"] == 4
 
 
+def test_a_second_sigterm_while_the_interrupt_saves_does_not_lose_the_checkpoint(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    real_run_episodes, real_save = ippo.run_episodes, ippo.EpisodeEnd.save
+    calls = []
+
+    def interrupted_mid_episode_3(arenas, learners, actor, update_interval, timings, on_step=None):
+        calls.append(1)
+
+        def interrupt(step):
+            if len(calls) == 3 and step == 4:
+                os.kill(os.getpid(), signal.SIGTERM)
+
+        return real_run_episodes(arenas, learners, actor, update_interval, timings, on_step=interrupt)
+
+    def save_under_a_second_sigterm(self, run, learners):
+        os.kill(os.getpid(), signal.SIGTERM)  # as a second `kill` of an impatient user would
+        return real_save(self, run, learners)
+
+    monkeypatch.setattr(ippo, "run_episodes", interrupted_mid_episode_3)
+    monkeypatch.setattr(ippo.EpisodeEnd, "save", save_under_a_second_sigterm)
+    with pytest.raises(KeyboardInterrupt):
+        ippo.train(tiny_config(update="episode", checkpoint_every=10), tmp_path / "run", progress=False)
+    assert RunDir(tmp_path / "run").latest_checkpoint().name == "episode_000002"
+
+
 def test_trained_robots_load_as_policies(tmp_path):
     ippo.train(tiny_config(episodes=1), tmp_path / "run", progress=False)
     run = load_run(tmp_path / "run", deterministic=True)
