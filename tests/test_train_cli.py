@@ -219,20 +219,12 @@ def test_seeds_table_judges_ppo_against_random_over_the_seeds_and_leaves_one_see
 def test_resume_restarts_a_folder_stopped_before_its_first_checkpoint(tmp_path, run_all):
     import shutil
 
-    import yaml as _yaml
-
-    from swarm_clean.arena import ArenaSpec
-    from swarm_clean.config import TrainConfig
-
-    config = TrainConfig(name="tiny", robots=1, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
-                         steps=8, episodes=3, checkpoint_every=10)
-    path = tmp_path / "tiny.yaml"
-    path.write_text(_yaml.safe_dump(config.to_dict()))
-    whole = run_all.run_one(str(path), str(tmp_path / "whole"), 1.0, 3, resume=False)
+    path = _tiny_yaml(tmp_path, episodes=3)
+    whole = run_all.run_one(path, str(tmp_path / "whole"), 1.0, 3, resume=False)
     stopped = tmp_path / "stopped"
-    run_all.run_one(str(path), str(stopped), 1.0, 3, resume=False)
+    run_all.run_one(path, str(stopped), 1.0, 3, resume=False)
     shutil.rmtree(RunDir(stopped).checkpoints_dir)  # as a run stopped before its first checkpoint leaves it
-    again = run_all.run_one(str(path), str(stopped), 1.0, 3, resume=True)
+    again = run_all.run_one(path, str(stopped), 1.0, 3, resume=True)
     assert again["episodes"] == whole["episodes"] == 3
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
     assert strip(RunDir(stopped).read_metrics()) == strip(RunDir(tmp_path / "whole").read_metrics())
