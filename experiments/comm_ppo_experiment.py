@@ -180,7 +180,7 @@ def collect(out: Path) -> list[dict]:
 
 
 def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None,
-                 suite_runs: tuple[str, ...] = ("run7_6robots_20x20",)) -> list[dict]:
+                 suite_runs: tuple[str, ...] = FULL_STAGES[0][1]) -> list[dict]:
     """``collect``'s entries from run_all's folders: the runs below ``out`` and those of ``suite_runs``
     in ``suite`` (default FULL_SUITE), those evaluated on their final checkpoint only.
 
@@ -329,7 +329,7 @@ def plot_curves(entries: list[dict], path: Path, window: int = 5) -> None:
     plt.close(figure)
 
 
-def report(out: Path, eval_episodes: int, full: bool = False, suite_runs: tuple[str, ...] = ("run7_6robots_20x20",)) -> str:
+def report(out: Path, eval_episodes: int, full: bool = False, suite_runs: tuple[str, ...] = FULL_STAGES[0][1]) -> str:
     """Rebuilds results.json, results.md and learning_curves.png from the run folders (``full``: run_all's,
     see ``collect_full``, with ``suite_runs`` from the full suite); returns the markdown."""
     entries = collect_full(out, suite_runs=suite_runs) if full else collect(out)

@@ -20,7 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-EVAL_SEED = 5000  # the suite's evaluation seeds (run_all.EVAL_SEED)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run_all import EVAL_SEED  # noqa: E402  (the suite's unseen evaluation seeds, 5000, 5001, ...)
 
 
 def edge_ring(shape: tuple[int, int]) -> np.ndarray:

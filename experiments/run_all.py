@@ -306,8 +306,9 @@ def report(out: Path, evaluate: bool) -> list[dict]:
                        run_dir=str(run.path.relative_to(out)))
         finished = len(episodes) >= config.episodes
         summary["finished"] = finished
-        if finished and (evaluate or _cached_evaluation(run.path) is not None):
-            summary["evaluation"] = _evaluation(run.path)
+        evaluation = (_evaluation(run.path) if evaluate else _cached_evaluation(run.path)) if finished else None
+        if evaluation is not None:
+            summary["evaluation"] = evaluation
         entries.append(summary)
     return entries
 
@@ -318,7 +319,6 @@ def _evaluation(run_dir: Path) -> dict:
     The baselines do not train, so a sibling seed's folder evaluated on the same settings (arena,
     robots, steps, radio, marks) already holds their figures: they are copied from it, not rerun.
     """
-    cached = run_dir / "evaluation.json"
     stored = _cached_evaluation(run_dir)
     if stored is not None:
         return stored
@@ -331,7 +331,8 @@ def _evaluation(run_dir: Path) -> dict:
     evaluations = compare(specs, settings=settings, episodes=EVAL_EPISODES, seed=EVAL_SEED)
     result = {spec.split(":")[0]: entry["team"] for spec, entry in results_json(evaluations).items()}
     result.update(baselines or {})
-    cached.write_text(json.dumps({**result, "checkpoint": RunDir(run_dir).latest_checkpoint().name}, indent=2) + "\n")
+    evaluated = RunDir(run_dir).latest_checkpoint().name
+    (run_dir / "evaluation.json").write_text(json.dumps({**result, "checkpoint": evaluated}, indent=2) + "\n")
     return result
 
 
@@ -480,10 +481,10 @@ def main(argv: list[str] | None = None) -> int:
         flag = sweeps[0]
         if args.names or args.scale != 1.0 or args.seeds != 1:
             parser.error(f"{flag} runs a fixed full-scale sweep; leave out names, --scale and --seeds")
-        default = {"--full": FULL_OUT, "--comm": COMM_OUT, "--comm-long": COMM_LONG_OUT}[flag]
+        default, plan = {"--full": (FULL_OUT, lambda out: full_jobs(out, args.jobs)), "--comm": (COMM_OUT, comm_jobs),
+                         "--comm-long": (COMM_LONG_OUT, comm_long_jobs)}[flag]
         out = default if args.out == parser.get_default("out") else Path(args.out)
-        jobs = {"--full": lambda: full_jobs(out, args.jobs), "--comm": lambda: comm_jobs(out),
-                "--comm-long": lambda: comm_long_jobs(out)}[flag]()
+        jobs = plan(out)
     else:
         try:
             configs = select(args.names)

@@ -497,40 +497,38 @@ class EpisodeEnd:
 
 
 @contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM raises KeyboardInterrupt (as Ctrl-C does) while training, in the main thread."""
+def _signal_handlers(signums, handler):
+    """``handler`` for the signals ``signums`` while the block runs (in the main thread; elsewhere
+    Python cannot set handlers, and the block runs as it is), the previous handlers after."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    previous = {signum: signal.signal(signum, handler) for signum in signums}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
-@contextlib.contextmanager
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt (as Ctrl-C does) while training."""
+    return _signal_handlers((signal.SIGTERM,), _raise_interrupt)
+
+
 def _signals_deferred():
-    """Ctrl-C and SIGTERM do nothing while the block runs (in the main thread), so a second signal
-    cannot cut short the checkpoint that the first one asked for; the run stops right after it.
+    """Ctrl-C and SIGTERM do nothing while the block runs, so a second signal cannot cut short the
+    checkpoint that the first one asked for; the run stops right after it.
 
     The handlers are swapped rather than the signals masked: a process-directed signal reaches
     whichever thread does not mask it (torch's, TensorBoard's), and Python then runs the handler
     in the main thread all the same.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {signum: signal.signal(signum, lambda signum, frame: None) for signum in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+    return _signal_handlers((signal.SIGINT, signal.SIGTERM), lambda signum, frame: None)
 
 
 def load_checkpoint(run: RunDir, checkpoint: Path, n_robots: int, *,
@@ -730,7 +728,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         # The checkpoint holds the run as the last finished episode left it, never a part of the
         # episode in flight, so a resume replays that episode exactly as an uninterrupted run would.
         if episode_end is not None:
-            with _signals_deferred():  # a second signal waits for the checkpoint
+            with _signals_deferred():  # a second signal is ignored until the checkpoint is written
                 episode_end.save(run, learners)
         raise
     finally:
