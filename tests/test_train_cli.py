@@ -126,6 +126,29 @@ def test_experiment_configs_are_the_nine_reference_runs(run_all):
     assert len({c.seed for c in configs.values()}) == 9
 
 
+def test_each_variant_config_differs_from_its_reference_run_only_in_what_it_tests(run_all):
+    import dataclasses
+
+    from swarm_clean.config import TrainConfig
+    from swarm_clean.rewards import RewardConfig
+
+    variants = sorted(run_all.HERE.glob("variant_run*.yaml"))
+    tested = {}
+    for path in variants:
+        variant = TrainConfig.from_yaml(path)
+        reference = TrainConfig.from_yaml(run_all.select([path.stem.split("_")[1]])[0])
+        differs = {f.name for f in dataclasses.fields(variant)
+                   if getattr(variant, f.name) != getattr(reference, f.name)} - {"name", "description"}
+        if "reward" in differs:
+            differs.remove("reward")
+            differs |= {f"reward.{f.name}" for f in dataclasses.fields(RewardConfig)
+                        if getattr(variant.reward, f.name) != getattr(reference.reward, f.name)}
+        tested[path.stem] = differs
+    assert tested == {"variant_run5_compass": {"compass"}, "variant_run5_finish_reward": {"reward.finish"},
+                      "variant_run5_no_wall_penalty": {"reward.out_of_bounds"}, "variant_run8_compass": {"compass"}}
+    assert TrainConfig.from_yaml(run_all.HERE / "variant_run5_no_wall_penalty.yaml").reward.out_of_bounds == 0.0
+
+
 def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path, run_all):
     picked = run_all.select(["run6", "run1"])
     assert [p.stem.split("_")[0] for p in picked] == ["run6", "run1"]
