@@ -16,6 +16,7 @@ Metrics, per episode (a run that never gets there counts as ``max_steps``):
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -190,13 +191,14 @@ def evaluate(spec: str, *, episodes: int = 5, seed: int = 0, deterministic: bool
 
 
 def shared_settings(specs: Sequence[str]) -> EnvSettings:
-    """The settings all of ``specs`` run on by default: the first PPO run's arena, team size, steps,
-    radio and marks (not its observation: each team declares its own), else ``EnvSettings()``."""
+    """The settings all of ``specs`` run on by default: the env the first PPO run trained in (arena,
+    team size, steps, radio, marks, perception, patch radius, compass, battery, LiDAR), else
+    ``EnvSettings()``. Its action mode and observation kind are left open: each team declares its own
+    (``fit_team``), so a planner beside a PPO run reads the same floor through its own inputs."""
     implied = next(filter(None, (implied_settings(spec) for spec in specs)), None)
     if implied is None:
         return EnvSettings()
-    return EnvSettings(arena=implied.arena, n_robots=implied.n_robots, max_steps=implied.max_steps,
-                       comm=implied.comm, marks=implied.marks)
+    return dataclasses.replace(implied, action_mode=None, observation=None)
 
 
 def compare(specs: Sequence[str], *, settings: EnvSettings | None = None, **kwargs) -> dict[str, Evaluation]:

@@ -187,6 +187,24 @@ def test_ppo_robots_join_mixed_teams_and_lend_one_robot_to_all(ppo_run):
         evaluate(f"ppo:{ppo_run}", arena=arena, n_robots=3, max_steps=10, episodes=1)
 
 
+def test_baselines_beside_a_ppo_run_play_the_env_it_trained_in_compass_and_perception_included(tmp_path):
+    from swarm_clean import ippo
+    from swarm_clean.config import PPOConfig, TrainConfig
+    from swarm_clean.evaluate import compare, shared_settings
+
+    config = TrainConfig(name="compass", robots=1, arena=sc.ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=6, episodes=1, update="episode", ppo=PPOConfig(n_epochs=1, batch_size=4),
+                         compass=True, perception="tile", patch_radius=1)
+    ippo.train(config, tmp_path / "run", progress=False)
+    spec = f"ppo:{tmp_path / 'run'}"
+    settings = shared_settings([spec, "random"])
+    assert (settings.compass, settings.perception, settings.patch_radius) == (True, "tile", 1)
+    assert settings.action_mode is None and settings.observation is None
+    results = compare([spec, "random", "grassfire"], settings=settings, episodes=1, max_steps=6)
+    assert all(evaluation.settings.compass and evaluation.settings.perception == "tile"
+               for evaluation in results.values())
+
+
 def test_a_ppo_folder_without_a_run_says_so(tmp_path):
     with pytest.raises(ValueError, match="no training run"):
         evaluate(f"ppo:{tmp_path}", episodes=1)

@@ -39,7 +39,7 @@ def add_evaluation_arguments(parser) -> None:
 
 
 def settings_from_args(args, specs: list[str]) -> EnvSettings:
-    """The settings every team runs on: the first PPO run's (arena, team, steps, radio, marks), else
+    """The settings every team runs on: the env the first PPO run trained in (``shared_settings``), else
     the defaults, with the flags given applied over them."""
     base = shared_settings(specs)
     settings = base.replace(arena=arena_from_args(args, base.arena), n_robots=args.robots, max_steps=args.max_steps)
