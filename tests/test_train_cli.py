@@ -145,7 +145,8 @@ def test_each_variant_config_differs_from_its_reference_run_only_in_what_it_test
                         if getattr(variant.reward, f.name) != getattr(reference.reward, f.name)}
         tested[path.stem] = differs
     assert tested == {"variant_run5_compass": {"compass"}, "variant_run5_finish_reward": {"reward.finish"},
-                      "variant_run5_no_wall_penalty": {"reward.out_of_bounds"}, "variant_run8_compass": {"compass"}}
+                      "variant_run5_no_wall_penalty": {"reward.out_of_bounds"}, "variant_run8_compass": {"compass"},
+                      "variant_run8_no_wall_penalty": {"reward.out_of_bounds"}}
     assert TrainConfig.from_yaml(run_all.HERE / "variant_run5_no_wall_penalty.yaml").reward.out_of_bounds == 0.0
 
 
