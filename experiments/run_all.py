@@ -415,6 +415,18 @@ def seeds_table(entries: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def merge_results(out: Path, results: list[dict]) -> list[dict]:
+    """``results`` with the entries of OUT/results.json that are of other runs: a sweep of a few
+    configs into a folder that holds more keeps the others' rows (a run is its OUT/<name>/seed_<S>)."""
+    def run_key(entry: dict) -> tuple[str, ...]:
+        return Path(entry["run_dir"]).parts[-2:]
+
+    stored = out / "results.json"
+    earlier = json.loads(stored.read_text()) if stored.is_file() else []
+    fresh = {run_key(entry) for entry in results}
+    return [entry for entry in earlier if run_key(entry) not in fresh] + list(results)
+
+
 def results_table(results: list[dict]) -> str:
     """A markdown table: per run, the last-10 % mean reward and tiles cleaned of each robot."""
     lines = ["| run | seed | episodes | mean steps/episode | reward per robot (last 10 %) | tiles per robot "
@@ -514,10 +526,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 130
     out.mkdir(parents=True, exist_ok=True)
-    table = results_table(results)
-    (out / "results.md").write_text(table + "\n")
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    print(table)
+    merged = merge_results(out, results)
+    (out / "results.md").write_text(results_table(merged) + "\n")
+    (out / "results.json").write_text(json.dumps(merged, indent=2) + "\n")
+    print(results_table(results))
     print(f"{len(results)} run(s) done, {failed} failed, in {(time.perf_counter() - start) / 60:.1f} min",
           file=sys.stderr)
     return 1 if failed else 0

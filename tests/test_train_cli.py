@@ -312,6 +312,22 @@ def test_an_evaluation_of_an_earlier_checkpoint_is_not_reported_for_a_run_that_w
     assert json.loads(evaluation_path.read_text())["checkpoint"] == "episode_000003" and entry["evaluation"]
 
 
+def test_a_sweep_into_a_folder_keeps_the_results_of_the_runs_it_did_not_run(tmp_path):
+    import json
+
+    first = _tiny_yaml(tmp_path, episodes=1)
+    second = tmp_path / "other.yaml"
+    second.write_text(Path(first).read_text().replace("name: tiny", "name: other"))
+    out = tmp_path / "out"
+    script = Path(__file__).resolve().parents[1] / "experiments" / "run_all.py"
+    for flags in ([first], [str(second)], [first, "--resume"]):  # tiny twice: one row, not two
+        done = subprocess.run([sys.executable, str(script), *flags, "--out", str(out)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    table = (out / "results.md").read_text()
+    assert table.count("| tiny |") == 1 and table.count("| other |") == 1
+    assert sorted(entry["config"] for entry in json.loads((out / "results.json").read_text())) == ["other", "tiny"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("use_ray", [False, True])
 def test_run_all_runs_a_small_sweep(tmp_path, use_ray):
