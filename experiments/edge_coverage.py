@@ -72,10 +72,14 @@ def markdown(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def played_runs_main(argv: list[str] | None, description: str, measure, table, default_steps: int) -> int:
+    """The command line of a script that plays trained runs on unseen seeds (this one, policy_shape):
+    RUN... [--steps N] [--episodes K] [--json F]; ``measure(run, episodes, steps)`` gives one run's
+    result, ``table(results)`` their markdown. Bad folders and flags stop with one line."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("runs", nargs="+", help="trained run folders (each with a checkpoint)")
-    parser.add_argument("--steps", type=int, default=5000, help="steps per episode at most (default 5000)")
+    parser.add_argument("--steps", type=int, default=default_steps,
+                        help=f"steps per episode at most (default {default_steps})")
     parser.add_argument("--episodes", type=int, default=3, help="unseen seeds 5000, 5001, ... (default 3)")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args(argv)
@@ -85,14 +89,18 @@ def main(argv: list[str] | None = None) -> int:
         if not (Path(run) / "config.yaml").is_file():
             parser.error(f"{run}: not a run folder (no config.yaml); give a folder that swarm-clean train wrote")
     try:
-        results = [coverage(run, args.episodes, args.steps) for run in args.runs]
+        results = [measure(run, args.episodes, args.steps) for run in args.runs]
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(markdown(results))
+    print(table(results))
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return played_runs_main(argv, __doc__.splitlines()[0], coverage, markdown, default_steps=5000)
 
 
 if __name__ == "__main__":

@@ -16,8 +16,6 @@ Prints one markdown row per run and writes them as JSON with ``--json F``.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -25,6 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from edge_coverage import played_runs_main  # noqa: E402  (the same command line)
 from run_all import EVAL_SEED  # noqa: E402  (the suite's unseen evaluation seeds, 5000, 5001, ...)
 
 
@@ -95,26 +94,7 @@ def markdown(results: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", help="trained run folders (each with a checkpoint)")
-    parser.add_argument("--steps", type=int, default=1000, help="steps per episode at most (default 1000)")
-    parser.add_argument("--episodes", type=int, default=3, help="unseen seeds 5000, 5001, ... (default 3)")
-    parser.add_argument("--json", type=Path, help="also write the figures here")
-    args = parser.parse_args(argv)
-    if args.steps < 1 or args.episodes < 1:
-        parser.error("--steps and --episodes must be at least 1")
-    for run in args.runs:
-        if not (Path(run) / "config.yaml").is_file():
-            parser.error(f"{run}: not a run folder (no config.yaml); give a folder that swarm-clean train wrote")
-    try:
-        results = [shape(run, args.episodes, args.steps) for run in args.runs]
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    print(markdown(results))
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
-    return 0
+    return played_runs_main(argv, __doc__.splitlines()[0], shape, markdown, default_steps=1000)
 
 
 if __name__ == "__main__":
