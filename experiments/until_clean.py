@@ -67,7 +67,7 @@ def brackets(rows: list[dict], facts: dict) -> list[dict]:
     return out
 
 
-def seed_figures(rows: list[dict], facts: dict, last: int = 5) -> dict:
+def seed_figures(rows: list[dict], last: int = 5) -> dict:
     """A seed's whole-run figures: mean steps per episode, % of episodes clean, mean steps of the last ``last``."""
     return {"mean_steps": float(np.mean([r["steps"] for r in rows])),
             "clean_percent": float(100 * np.mean([r["clean"] for r in rows])),
@@ -98,7 +98,7 @@ def seeds_summary(groups: list[Path]) -> list[dict]:
         per_seed = []
         for config_path in seeds:
             rows, facts = episodes(config_path.parent)
-            per_seed.append({"seed": facts["seed"], **seed_figures(rows, facts)})
+            per_seed.append({"seed": facts["seed"], **seed_figures(rows)})
         summaries.append({"config": facts["config"], "folder": str(folder), "cap": facts["cap"],
                           "seeds": per_seed,
                           "figures": {key: spread.summary([s[key] for s in per_seed]) for key in per_seed[0]
@@ -114,7 +114,9 @@ def seeds_summary(groups: list[Path]) -> list[dict]:
 def seeds_markdown(summaries: list[dict]) -> str:
     from swarm_clean import spread
 
-    cell = lambda s, fmt: f"{fmt.format(s['mean'])} ± {fmt.format(s['std'])}"  # noqa: E731
+    def cell(figure: dict, fmt: str) -> str:
+        return f"{fmt.format(figure['mean'])} ± {fmt.format(figure['std'])}"
+
     lines = ["| config | seeds | steps per episode (all) | episodes that cleaned the floor | steps per episode, last 5 |",
              "|---|---|---|---|---|"]
     for entry in summaries:
