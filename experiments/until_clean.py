@@ -86,8 +86,8 @@ def brackets_markdown(results: list[dict]) -> str:
 
 
 def seeds_summary(groups: list[Path]) -> list[dict]:
-    """Per config folder (seed_* below it): each seed's figures, their mean ± std, and the test
-    against the first folder's."""
+    """Per config folder (seed_* below it): each finished seed's figures, their mean ± std, and the
+    test against the first folder's; seeds still short of their episodes are listed as unfinished."""
     from swarm_clean import spread
 
     summaries = []
@@ -95,12 +95,18 @@ def seeds_summary(groups: list[Path]) -> list[dict]:
         seeds = sorted(folder.glob("seed_*/config.yaml"))
         if not seeds:
             raise ValueError(f"{folder}: no seed_*/ run folders below it; give a config's folder of seeds")
-        per_seed = []
+        per_seed, unfinished = [], []
         for config_path in seeds:
             rows, facts = episodes(config_path.parent)
-            per_seed.append({"seed": facts["seed"], **seed_figures(rows)})
+            if len(rows) < facts["planned"]:  # its early, short episodes would bias the whole-run figures
+                unfinished.append({"seed": facts["seed"], "episodes": len(rows), "planned": facts["planned"]})
+            else:
+                per_seed.append({"seed": facts["seed"], **seed_figures(rows)})
+        if not per_seed:
+            raise ValueError(f"{folder}: no seed_*/ run below it has finished its episodes yet; "
+                             "summarise it once one has (or give its run folders without --seeds)")
         summaries.append({"config": facts["config"], "folder": str(folder), "cap": facts["cap"],
-                          "seeds": per_seed,
+                          "seeds": per_seed, "unfinished": unfinished,
                           "figures": {key: spread.summary([s[key] for s in per_seed]) for key in per_seed[0]
                                       if key != "seed"}})
     reference = summaries[0]
@@ -124,6 +130,10 @@ def seeds_markdown(summaries: list[dict]) -> str:
         lines.append(f"| {entry['config']} | {', '.join(str(s['seed']) for s in entry['seeds'])} | "
                      f"{cell(f['mean_steps'], '{:.0f}')} | {cell(f['clean_percent'], '{:.0f}')} % | "
                      f"{cell(f['last_steps'], '{:.0f}')} |")
+    left_out = [f"{e['config']} seed {s['seed']} ({s['episodes']}/{s['planned']} episodes)"
+                for e in summaries for s in e["unfinished"]]
+    if left_out:
+        lines += ["", "Left out, not finished: " + ", ".join(left_out) + "."]
     tests = [e for e in summaries if "against" in e]
     if tests:
         lines += ["", "| config vs " + summaries[0]["config"] + " | figure | Δ | 2 × s.e. | beyond the spread | Welch p |",

@@ -88,3 +88,21 @@ def test_bad_folders_are_named_in_one_line(tmp_path, until_clean, capsys):
     assert stopped.value.code == 2 and "not a run folder (no config.yaml)" in capsys.readouterr().err
     assert until_clean.main(["--seeds", str(tmp_path)]) == 2
     assert "no seed_*/ run folders below it" in capsys.readouterr().err
+
+
+def test_an_unfinished_seed_is_left_out_of_the_summary_and_named(sweep, until_clean, tmp_path, capsys):
+    import shutil
+
+    from swarm_clean.runs import RunDir
+
+    folder = tmp_path / "tiny"
+    shutil.copytree(sweep / "tiny", folder)
+    RunDir(folder / "seed_2").truncate_metrics(6)  # seed 2 stopped at 6 of its 12 episodes
+    [summary] = until_clean.seeds_summary([folder])
+    assert [s["seed"] for s in summary["seeds"]] == [1]
+    assert summary["unfinished"] == [{"seed": 2, "episodes": 6, "planned": 12}]
+    assert summary["seeds"][0] == until_clean.seeds_summary([sweep / "tiny"])[0]["seeds"][0]
+    assert "Left out, not finished: tiny seed 2 (6/12 episodes)." in until_clean.seeds_markdown([summary])
+    RunDir(folder / "seed_1").truncate_metrics(3)
+    assert until_clean.main(["--seeds", str(folder)]) == 2
+    assert "has finished its episodes yet" in capsys.readouterr().err
