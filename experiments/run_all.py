@@ -148,7 +148,7 @@ def run_local(jobs: list[tuple], n_jobs: int, resume: bool):
     """Yields summaries as runs finish, ``n_jobs`` processes at a time.
 
     Ctrl-C or SIGTERM of the sweep stops it cleanly: the runs in flight save the checkpoint of
-    their last finished episode (``ippo.train``), no further run starts, and the sweep exits 130.
+    their last finished episode, or keep their newest one when stopped inside an update (``ippo.train``), no further run starts, and the sweep exits 130.
     """
     context = multiprocessing.get_context("spawn")
     stop = context.Event()
@@ -522,8 +522,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"done {job[1]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min, "
                   f"team tiles {summary['team']['mean_tiles_cleaned']:.1f}", file=sys.stderr)
     except KeyboardInterrupt:
-        print("stopped: the runs in flight saved their last finished episode; continue them with --resume",
-              file=sys.stderr)
+        print("stopped: the runs in flight saved their last finished episode (one stopped inside an episodic update "
+              "keeps its newest checkpoint instead); continue them with --resume", file=sys.stderr)
         return 130
     out.mkdir(parents=True, exist_ok=True)
     merged = merge_results(out, results)
