@@ -2,7 +2,7 @@
 
     python experiments/bench_arenas.py [--robots 2] [--steps 500] [--rounds 4] [--envs 2] [--segment episode 100 1]
 
-The rollout alone (``swarm_clean.rollout``: physics and the team's batched acting, no learner
+The rollout alone (``swarm_clean.learn.rollout``: physics and the team's batched acting, no learner
 update): K = 1 plays its episodes one after another in this process; K arenas play a round of
 K episodes at once, each in its own worker process, in segments of ``--segment`` env steps
 ("episode": whole episodes, as ``update: episode`` trains; 100: ``every:100``; 1: ``update:
@@ -19,10 +19,10 @@ import argparse
 import os
 import time
 
-from swarm_clean import ippo, lean_ppo
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import TrainConfig
-from swarm_clean.rollout import ArenaWorkers
+from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.rollout import ArenaWorkers
+from swarm_clean.maps.arena import ArenaSpec
 
 
 def run(config: TrainConfig, actor, n_envs: int, processes: bool, segment: int | None, rounds: int) -> dict:

@@ -21,9 +21,9 @@ import time
 import numpy as np
 
 import swarm_clean as sc
-from swarm_clean.arena import parse_grid_arg
-from swarm_clean.comm import CommConfig, make_channel
-from swarm_clean.marks import KINDS, MarkConfig
+from swarm_clean.maps.arena import parse_grid_arg
+from swarm_clean.task.features.marks import KINDS, MarkConfig
+from swarm_clean.task.features.radio import CommConfig, make_channel
 
 
 def time_steps(env, actions: np.ndarray) -> float:

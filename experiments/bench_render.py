@@ -23,9 +23,10 @@ import time
 
 def measure(size: str, arena: str, robots: int, steps: int, frames: int) -> dict:
     """This interpreter's figures, with the backend MUJOCO_GL names."""
-    from swarm_clean import ArenaSpec, make_env, render
-    from swarm_clean.arena import parse_grid_arg
-    from swarm_clean.policies import load_team
+    from swarm_clean import ArenaSpec, make_env
+    from swarm_clean.analysis import render
+    from swarm_clean.analysis.registry import load_team
+    from swarm_clean.maps.arena import parse_grid_arg
 
     width, height = render.parse_size(size)
     rows, cols = parse_grid_arg(arena)

@@ -26,7 +26,7 @@ env. Printed per case:
   robots' forward passes are batched into one);
 * env steps per wall second, training (its episode loop, from the run's summary: set-up and the
   K > 1 workers' start-up left out) and bare: with ``--envs K`` > 1 the K arenas play in K
-  worker processes (``swarm_clean.rollout``), which only wall time shows (CPU time adds the
+  worker processes (``swarm_clean.learn.rollout``), which only wall time shows (CPU time adds the
   cores up; the workers' CPU time is counted in the loop's and in ``CPU s``), and the bare env
   steps its episodes in K processes, each taking every K-th episode;
 * the RSS sampled each second, and the machine's load average at the end.
@@ -46,7 +46,7 @@ import tempfile
 import threading
 import time
 
-from swarm_clean.bench import rss_mb
+from swarm_clean.analysis.bench import rss_mb
 
 
 def bare_episodes(config, episodes: list[int]) -> dict:
@@ -71,7 +71,7 @@ def record_actions() -> dict:
     training's simulation time (about a microsecond of a ~2 ms step)."""
     import numpy as np
 
-    from swarm_clean import ippo
+    from swarm_clean.learn import ippo
 
     played: dict[int, list] = {}
     build, step = ippo.Arenas.build, ippo.Arenas.step
@@ -131,9 +131,9 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     """Trains one team size in this process, then runs its episodes bare; returns throughput, time shares and RSS."""
     import dataclasses
 
-    from swarm_clean import ippo
-    from swarm_clean.arena import ArenaSpec
-    from swarm_clean.config import PPOConfig, TrainConfig
+    from swarm_clean.learn import ippo
+    from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.maps.arena import ArenaSpec
 
     side = side or (20 if robots > 2 else 10)
     ppo = PPOConfig(policy=policy) if epochs is None else PPOConfig(n_epochs=epochs, policy=policy)

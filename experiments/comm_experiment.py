@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 
 import swarm_clean as sc
-from swarm_clean.arena import parse_grid_arg
-from swarm_clean.comm import CommConfig
-from swarm_clean.evaluate import run_episode, steps_to
-from swarm_clean.policies import load_team
-from swarm_clean.runs import cached_result, store_result
+from swarm_clean.analysis.evaluate import run_episode, steps_to
+from swarm_clean.analysis.registry import load_team
+from swarm_clean.maps.arena import parse_grid_arg
+from swarm_clean.runs.folder import cached_result, store_result
+from swarm_clean.task.features.radio import CommConfig
 
 MILESTONES = (0.25, 0.5, 0.75, 0.9, 1.0)
 RESULTS = Path(__file__).resolve().parent / "results" / "comm"

@@ -20,7 +20,7 @@ evaluation.json (the team, grassfire and random on the same ``--eval-episodes`` 
 ``<condition>/baselines.json``); checkpoints, plots and tensorboard files are
 removed once the team is evaluated. Then ``results.json``, ``results.md`` (the table, and every
 condition against ``none``: whether the difference is beyond the seed-to-seed spread, and Welch's p,
-by ``swarm_clean.spread``) and
+by ``swarm_clean.analysis.spread``) and
 ``learning_curves.png`` (team tiles cleaned per episode, mean ± std over seeds). A run whose
 evaluation.json exists is not run again, so the script resumes.
 
@@ -54,7 +54,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import run_all  # noqa: E402  (--full reads its folders and its evaluation's settings)
-from swarm_clean import spread  # noqa: E402
+
+from swarm_clean.analysis import spread  # noqa: E402
 
 RESULTS = HERE / "results" / "indirect_ppo"
 EVAL_SEED = 5000  # never a training episode's seed (those are hashed from the run seed)
@@ -97,7 +98,7 @@ def slug(text: str) -> str:
 
 def condition_config(robots: int, label: str, episode_scale: float, steps: int):
     """The TrainConfig of one condition at the reduced scale."""
-    from swarm_clean.config import TrainConfig
+    from swarm_clean.learn.config import TrainConfig
 
     table = CONDITIONS_2 if robots == 2 else CONDITIONS_6
     config = TrainConfig.from_yaml(HERE / table[label])
@@ -108,8 +109,8 @@ def condition_config(robots: int, label: str, episode_scale: float, steps: int):
 
 def run_one(config, folder: Path, eval_episodes: int) -> dict:
     """Trains ``config`` into ``folder``, evaluates the team and the baselines; returns the evaluation."""
-    from swarm_clean import ippo
-    from swarm_clean.evaluate import evaluate
+    from swarm_clean.analysis.evaluate import evaluate
+    from swarm_clean.learn import ippo
 
     start = time.process_time()
     summary = ippo.train(config, folder, overwrite=True, progress=False)
@@ -139,7 +140,7 @@ def team_metrics(evaluation) -> dict:
 def baselines(group: Path, settings, eval_episodes: int) -> dict:
     """Grassfire's and random's team metrics on the evaluation seeds of a condition; the same for
     every training seed of it, so computed once and kept in the condition's baselines.json."""
-    from swarm_clean.evaluate import evaluate
+    from swarm_clean.analysis.evaluate import evaluate
 
     cached = group / "baselines.json"
     if cached.is_file():
@@ -160,7 +161,8 @@ def collect(out: Path) -> list[dict]:
     the baselines' ``spread.summary`` over their evaluation episodes."""
     import yaml
 
-    from swarm_clean.runs import RunDir
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.runs.folder import RunDir
 
     entries = []
     for evaluation_path in sorted(out.glob("*robots/*/seed_*/evaluation.json")):
@@ -171,7 +173,7 @@ def collect(out: Path) -> list[dict]:
         curve = [sum(r["tiles_cleaned"] for r in rows if r["episode"] == e) for e in episodes]
         meta = yaml.safe_load((folder.parent / "condition.yaml").read_text())
         evaluation = json.loads(evaluation_path.read_text())
-        entries.append({"robots": meta["robots"], "condition": meta["condition"], "seed": run.load_config().seed,
+        entries.append({"robots": meta["robots"], "condition": meta["condition"], "seed": TrainConfig.from_run(run).seed,
                         "curve": curve, "summary": json.loads((folder / "summary.json").read_text()),
                         "evaluation": evaluation,
                         "baselines": {who: {m: spread.summary(evaluation[who][m]) for m in BASELINE_METRICS}
@@ -189,7 +191,8 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None,
     mean, std (ddof 0 there, 1 here) and episode count.
     The CPU time is the training loop's (``time_s.total``).
     """
-    from swarm_clean.runs import RunDir
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.runs.folder import RunDir
 
     suite = FULL_SUITE if suite is None else suite
     entries = []
@@ -201,7 +204,7 @@ def collect_full(out: Path = FULL_RESULTS, suite: Path | None = None,
         stored = run_all._cached_evaluation(run.path)
         if stored is None:  # evaluated before the run went on
             continue
-        config = run.load_config()
+        config = TrainConfig.from_run(run)
         if config.name not in FULL_CONDITIONS:
             continue
         robots, condition = FULL_CONDITIONS[config.name]

@@ -35,8 +35,8 @@ def edge_ring(shape: tuple[int, int]) -> np.ndarray:
 
 def coverage(run_dir: str, episodes: int, steps: int, seed: int = EVAL_SEED) -> dict:
     """The edge ring's and the inner tiles' share entered and dirty tiles left, per episode and as means."""
-    from swarm_clean import evaluate
-    from swarm_clean.runs import RunDir
+    from swarm_clean.analysis import evaluate
+    from swarm_clean.runs.folder import RunDir
 
     checkpoint = RunDir(run_dir).latest_checkpoint()
     spec = f"ppo:{run_dir}"

@@ -27,7 +27,7 @@ Resumable: a run folder with zero_shot.json is finished and skipped (its results
 one with only checkpoints continues training; a finished run's checkpoints, tensorboard files and
 plots are deleted (only the small files stay). Runs go seed by seed (seed 0 of every condition
 first). Every finished run under OUT enters results.json, results.md (the table, and which
-differences are beyond the spread, by swarm_clean.spread) and training_curves.png (team tiles cleaned per training episode,
+differences are beyond the spread, by swarm_clean.analysis.spread) and training_curves.png (team tiles cleaned per training episode,
 mean over seeds, a panel per network; the expert agreement of the imitation episodes), so a later
 call with more ``--seeds`` or other conditions adds to the table; a folder made on another plan
 (episodes, steps, test scale, evaluation episodes) is refused: use another --out.
@@ -81,7 +81,7 @@ def conditions(policies, imitation=(False, True), sharing=SHARING) -> list[Condi
 
 def train_config(condition: Condition, plan: dict, seed: int):
     """Reference run 6 at the plan's episodes and steps, with the condition's network, imitation and sharing."""
-    from swarm_clean.config import ImitationConfig, PPOConfig, TrainConfig
+    from swarm_clean.learn.config import ImitationConfig, PPOConfig, TrainConfig
 
     base = TrainConfig.from_yaml(HERE / "run6_2robots_1000x600.yaml")
     episodes = plan["train_episodes"]
@@ -97,8 +97,8 @@ def train_config(condition: Condition, plan: dict, seed: int):
 
 def test_settings(test: str, test_scale: float):
     """The EnvSettings of one zero-shot test (its steps scaled, at least 20)."""
-    from swarm_clean.arena import ArenaSpec
-    from swarm_clean.config import EnvSettings
+    from swarm_clean.maps.arena import ArenaSpec
+    from swarm_clean.task.settings import EnvSettings
 
     rows, cols, robots, obstacles, steps = TESTS[test]
     if isinstance(obstacles, Path):
@@ -117,7 +117,7 @@ def evaluate_test(spec: str, test: str, test_scale: float, episodes: int) -> dic
     """Means over ``episodes`` seeded episodes of one test: share of the dirt cleaned, steps to 90 %, collisions."""
     import numpy as np
 
-    from swarm_clean.evaluate import evaluate
+    from swarm_clean.analysis.evaluate import evaluate
 
     settings = test_settings(test, test_scale)
     evaluation = evaluate(spec, episodes=episodes, seed=10_000, settings=settings)
@@ -153,8 +153,8 @@ def run_condition(condition: Condition, out: str, plan: dict, seed: int) -> dict
     """Trains one (condition, seed) into ``out`` (continuing a folder that has checkpoints), then tests it zero-shot."""
     import torch
 
-    from swarm_clean import ippo
-    from swarm_clean.runs import RunDir
+    from swarm_clean.learn import ippo
+    from swarm_clean.runs.folder import RunDir
 
     folder = Path(out)
     done = read_finished(folder, plan)
@@ -224,7 +224,7 @@ def imitation_log(metrics: Path, episodes: int) -> dict:
 
 def summary_rows(results: list[dict]) -> list[dict]:
     """Per condition and test: ``spread.summary`` over seeds of each metric (a planner's: over its episodes)."""
-    from swarm_clean import spread
+    from swarm_clean.analysis import spread
 
     rows = []
     for name in dict.fromkeys(r["condition"] for r in results):
@@ -242,12 +242,12 @@ def summary_rows(results: list[dict]) -> list[dict]:
 
 def separations(rows: list[dict], metric: str = "cleaned_share") -> dict[str, list[tuple[str, str]]]:
     """Per test, the (better, worse) condition pairs whose difference in ``metric`` is beyond the
-    spread (``swarm_clean.spread``).
+    spread (``swarm_clean.analysis.spread``).
 
     A learner trained on fewer than 2 seeds has no spread and enters no pair; a baseline (seeds
     None in the runs, 1 here) is a yardstick on the same start poses and enters them all.
     """
-    from swarm_clean import spread
+    from swarm_clean.analysis import spread
 
     pairs = {}
     for test in TESTS:
@@ -276,7 +276,7 @@ def markdown(rows: list[dict], plan: dict, cpu: dict) -> str:
         seeds = next(r["seeds"] for r in rows if r["condition"] == name)
         lines.append(f"| {name} | {seeds} | " + " | ".join(cells) + " |")
     lines += ["", "Differences in tiles cleaned beyond the spread (Welch's test over the seeds, p < 0.05, "
-              "swarm_clean.spread; a baseline is a yardstick; learners with fewer than 2 seeds left out):", ""]
+              "swarm_clean.analysis.spread; a baseline is a yardstick; learners with fewer than 2 seeds left out):", ""]
     for test, pairs in separations(rows).items():
         learners = [f"{a} > {b}" for a, b in pairs if a not in BASELINES and b not in BASELINES]
         above_random = [a for a, b in pairs if b == "random" and a not in BASELINES]

@@ -42,12 +42,12 @@ from pathlib import Path
 import numpy as np
 
 import swarm_clean as sc
-from swarm_clean.comm import CommConfig
-from swarm_clean.evaluate import run_episode, steps_to
-from swarm_clean.marks import KINDS, MarkConfig
-from swarm_clean.policies import load_team
-from swarm_clean import spread
-from swarm_clean.runs import cached_result, store_result
+from swarm_clean.analysis import spread
+from swarm_clean.analysis.evaluate import run_episode, steps_to
+from swarm_clean.analysis.registry import load_team
+from swarm_clean.runs.folder import cached_result, store_result
+from swarm_clean.task.features.marks import KINDS, MarkConfig
+from swarm_clean.task.features.radio import CommConfig
 
 MILESTONES = (0.5, 0.9, 1.0)
 RESULTS = Path(__file__).resolve().parent / "results" / "indirect"

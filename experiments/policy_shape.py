@@ -31,7 +31,7 @@ def own_policy(policy, observation: dict) -> np.ndarray:
     """pi, the action probabilities of ``policy`` (a PPOPolicy) for ``observation`` without its epsilon."""
     import torch
 
-    from swarm_clean.policies.ppo import flatten_observation, one_thread
+    from swarm_clean.learn.trained import flatten_observation, one_thread
 
     network = policy.model.policy
     epsilon, network.epsilon = network.epsilon, 0.0
@@ -62,9 +62,9 @@ class _Reading:
 
 def shape(run_dir: str, episodes: int, steps: int, seed: int = EVAL_SEED) -> dict:
     """pi's mean P(FORWARD), mean entropy (nats) and greedy-turn share over every robot-step played."""
-    from swarm_clean import evaluate
-    from swarm_clean.motion import FORWARD
-    from swarm_clean.runs import RunDir
+    from swarm_clean.analysis import evaluate
+    from swarm_clean.runs.folder import RunDir
+    from swarm_clean.sim.motion import FORWARD
 
     spec = f"ppo:{run_dir}"
     settings, team = evaluate.load_fitted_team(spec, evaluate.resolve_settings(spec, max_steps=steps))

@@ -66,9 +66,9 @@ def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: boo
     """
     import dataclasses
 
-    from swarm_clean import ippo
-    from swarm_clean.config import TrainConfig
-    from swarm_clean.runs import RunDir
+    from swarm_clean.learn import ippo
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.runs.folder import RunDir
 
     config = TrainConfig.from_yaml(config_path)
     if scale != 1.0:
@@ -91,12 +91,13 @@ def continue_run(source: Path, dest: Path) -> None:
     """Makes ``dest`` a copy of the finished run ``source`` to train on from: its config, metrics,
     summary and final checkpoint (not its evaluation, plots or TensorBoard files). The copy is
     written beside ``dest`` and renamed into place, so ``dest`` is whole or absent."""
-    from swarm_clean.runs import RunDir
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.runs.folder import RunDir
 
     run = RunDir(source)
     if not run.holds_run():
         raise ValueError(f"{source} holds no run to continue; train it first")
-    planned = run.load_config().episodes
+    planned = TrainConfig.from_run(run).episodes
     done = len({r["episode"] for r in run.read_metrics()})
     final = run.checkpoint_path(planned)
     if done < planned or not final.is_dir():
@@ -261,7 +262,7 @@ def prune(out: Path) -> list[Path]:
     A folder's newest checkpoint is all ``--resume`` needs, so a pruned tree is small enough to
     commit and continue from a fresh clone.
     """
-    from swarm_clean.runs import RunDir
+    from swarm_clean.runs.folder import RunDir
 
     removed = []
     for config in sorted(out.rglob("config.yaml")):
@@ -285,8 +286,9 @@ def report(out: Path, evaluate: bool) -> list[dict]:
     evaluated before -- the trained team against random, grassfire and boustrophedon on 10 unseen
     seeds (written once to the run's ``evaluation.json`` and reused after).
     """
-    from swarm_clean.config import TrainConfig
-    from swarm_clean.runs import RunDir, summarize
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.runs.folder import RunDir
+    from swarm_clean.runs.report import summarize
 
     entries = []
     for config_path in sorted(out.rglob("config.yaml")):
@@ -322,8 +324,8 @@ def _evaluation(run_dir: Path) -> dict:
     stored = _cached_evaluation(run_dir)
     if stored is not None:
         return stored
-    from swarm_clean.evaluate import compare, results_json, shared_settings
-    from swarm_clean.runs import RunDir
+    from swarm_clean.analysis.evaluate import compare, results_json, shared_settings
+    from swarm_clean.runs.folder import RunDir
 
     settings = shared_settings([f"ppo:{run_dir}"])
     baselines = _sibling_baselines(run_dir, settings)
@@ -339,7 +341,7 @@ def _evaluation(run_dir: Path) -> dict:
 def _cached_evaluation(run_dir: Path) -> dict | None:
     """The run's evaluation.json without its ``checkpoint`` key, or None when there is none or it
     evaluated another checkpoint than the run's newest (the run went on after it was evaluated)."""
-    from swarm_clean.runs import RunDir
+    from swarm_clean.runs.folder import RunDir
 
     cached = run_dir / "evaluation.json"
     if not cached.is_file():
@@ -354,7 +356,7 @@ def _cached_evaluation(run_dir: Path) -> dict | None:
 
 def _sibling_baselines(run_dir: Path, settings) -> dict | None:
     """EVAL_POLICIES' entries from another seed's evaluation.json of the same sweep folder with these settings."""
-    from swarm_clean.evaluate import shared_settings
+    from swarm_clean.analysis.evaluate import shared_settings
 
     for sibling in sorted(run_dir.parent.glob("seed_*/evaluation.json")):
         if sibling.parent == run_dir or shared_settings([f"ppo:{sibling.parent}"]) != settings:
@@ -390,9 +392,9 @@ def seeds_table(entries: list[dict]) -> str:
     """Markdown: per config with evaluated seeds, the trained team against random on the unseen seeds.
 
     PPO: mean ± std over the seeds of each seed's mean; random: over its evaluation episodes (the
-    same for every seed); the difference judged by ``swarm_clean.spread`` (n/a with one seed).
+    same for every seed); the difference judged by ``swarm_clean.analysis.spread`` (n/a with one seed).
     """
-    from swarm_clean import spread
+    from swarm_clean.analysis import spread
 
     lines = ["| run | seeds | metric | PPO (over seeds) | random (over episodes) | Δ | 2 × s.e. | "
              "beyond the spread | Welch p |", "|---|---|---|---|---|---|---|---|---|"]

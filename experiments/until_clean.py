@@ -5,7 +5,7 @@ script counts, per bracket of episodes, the mean episode length, the episodes th
 floor and those that hit the cap, and the outer-wall bumps per 1000 steps (from the
 ``out_of_bounds`` reward column; "–" when the config pays nothing for a bump). With ``--seeds``
 it also summarises each config over its seed folders (mean ± std over the seeds) and tests each
-against the first config given (``swarm_clean.spread``: Welch, beyond the spread below p = 0.05).
+against the first config given (``swarm_clean.analysis.spread``: Welch, beyond the spread below p = 0.05).
 
     python experiments/until_clean.py experiments/results/full/run5_1robot_until_clean/seed_5 \\
         experiments/results/variants_full/variant_run5_no_wall_penalty/seed_5
@@ -30,10 +30,11 @@ BRACKET_STARTS = (1, 11, 31, 51, 71, 91, 111, 131)
 
 def episodes(run_dir: Path) -> tuple[list[dict], dict]:
     """Per episode (team sums over the robots) and the run's facts: cap, dirt, wall penalty, config name."""
-    from swarm_clean.runs import RunDir
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.runs.folder import RunDir
 
     run = RunDir(run_dir)
-    config = run.load_config()
+    config = TrainConfig.from_run(run)
     dirt = int(config.arena.layout().dirt_mask().sum())
     by_episode: dict[int, dict] = {}
     for row in run.read_metrics():
@@ -88,7 +89,7 @@ def brackets_markdown(results: list[dict]) -> str:
 def seeds_summary(groups: list[Path]) -> list[dict]:
     """Per config folder (seed_* below it): each finished seed's figures, their mean ± std, and the
     test against the first folder's; seeds still short of their episodes are listed as unfinished."""
-    from swarm_clean import spread
+    from swarm_clean.analysis import spread
 
     summaries = []
     for folder in groups:
@@ -118,7 +119,7 @@ def seeds_summary(groups: list[Path]) -> list[dict]:
 
 
 def seeds_markdown(summaries: list[dict]) -> str:
-    from swarm_clean import spread
+    from swarm_clean.analysis import spread
 
     def cell(figure: dict, fmt: str) -> str:
         return f"{fmt.format(figure['mean'])} ± {fmt.format(figure['std'])}"

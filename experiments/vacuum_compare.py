@@ -4,7 +4,7 @@ Each ``--eval LABEL=DIR`` is a vacuum_eval.py ``--out`` folder; its "ppo" rows (
 over seeds) are renamed LABEL, and the planner rows of the first folder that has them are kept
 as the reference. For every level and figure the table gives each variant's mean ± std over its
 episodes (seeds × rooms) and its per-seed means; whether the difference is *beyond the spread*
-is judged on the per-seed means by the project's one rule (``swarm_clean.spread``: Welch's test,
+is judged on the per-seed means by the project's one rule (``swarm_clean.analysis.spread``: Welch's test,
 p < 0.05, with twice the standard error beside it), and the seeds *separate* when every seed of
 one variant is above every seed of the other. For the yes/no figures (success, returned, depleted) it adds
 Fisher's exact test on the pooled counts, which treats every episode as independent and so
@@ -28,9 +28,10 @@ from scipy.stats import fisher_exact
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from swarm_clean import spread  # noqa: E402
 from vacuum_eval import FIGURES, read_row, summarise, table  # noqa: E402
 from vacuum_figures import held_out_figure  # noqa: E402
+
+from swarm_clean.analysis import spread  # noqa: E402
 
 
 def labelled_rows(evals: list[tuple[str, Path]]) -> list[dict]:

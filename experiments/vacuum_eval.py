@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from swarm_clean import rooms
-from swarm_clean.config import TrainConfig
-from swarm_clean.curriculum import succeeded
-from swarm_clean.evaluate import load_fitted_team, run_episode
+from swarm_clean.analysis.evaluate import load_fitted_team, run_episode
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.curriculum import succeeded
+from swarm_clean.maps import rooms
 
 ROOM_SEED = 5000
 PLANNERS = ("grassfire+return", "boustrophedon+return")

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from swarm_clean.runs import RunDir
+from swarm_clean.runs.folder import RunDir
 
 
 def curriculum_figure(runs: list[Path], out: Path) -> Path:

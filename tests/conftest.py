@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean import ippo, rollout
-
+from swarm_clean.learn import ippo, rollout
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 

@@ -11,8 +11,8 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 import swarm_clean as sc
-from swarm_clean.adapters import flatten_observation
-from swarm_clean.environment import ClosedEnvironmentError
+from swarm_clean.task.environment import ClosedEnvironmentError
+from swarm_clean.task.observations import flatten_observation
 
 
 def test_gymnasium_check_env_passes():

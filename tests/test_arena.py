@@ -7,7 +7,8 @@ import mujoco
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.arena import build_mjcf, parse_grid_arg, parse_tiles_arg
+from swarm_clean.maps.arena import parse_grid_arg, parse_tiles_arg
+from swarm_clean.sim.mjcf import build_mjcf
 
 
 def test_reference_layout_matches_the_paper():
@@ -74,7 +75,7 @@ def test_generated_model_has_walls_obstacles_and_robots():
 
 def test_cli_arena_writes_self_contained_mjcf(tmp_path):
     out = tmp_path / "arena.xml"
-    result = subprocess.run([sys.executable, "-m", "swarm_clean.cli", "arena", "--rows", "6", "--cols", "8",
+    result = subprocess.run([sys.executable, "-m", "swarm_clean.interfaces.cli", "arena", "--rows", "6", "--cols", "8",
                              "--dirt", "5", "--obstacles", "1,1;2,3", "--robots", "2", "--out", str(out)],
                             capture_output=True, text=True, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
@@ -85,7 +86,7 @@ def test_cli_arena_writes_self_contained_mjcf(tmp_path):
 
 
 def test_cli_arena_bad_value_is_one_line_without_traceback(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "swarm_clean.cli", "arena", "--rows", "4", "--cols", "4",
+    result = subprocess.run([sys.executable, "-m", "swarm_clean.interfaces.cli", "arena", "--rows", "4", "--cols", "4",
                              "--dirt", "9,9", "--out", str(tmp_path / "a.xml")], capture_output=True, text=True)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and "outside" in result.stderr

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean import FORWARD, TURN_LEFT, rooms
-from swarm_clean.battery import BatteryConfig
+from swarm_clean import FORWARD, TURN_LEFT
+from swarm_clean.maps import rooms
+from swarm_clean.task.features.battery import BatteryConfig
 
 CORRIDOR = "Bdddd"  # one row: the base at the west end, facing east
 

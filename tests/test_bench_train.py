@@ -5,9 +5,9 @@ import tempfile
 import numpy as np
 import pytest
 
-from swarm_clean import ippo
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import TrainConfig
+from swarm_clean.learn import ippo
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.maps.arena import ArenaSpec
 
 
 def test_the_replay_steps_the_training_episodes_again_on_the_same_trajectories(monkeypatch, experiment_script):

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.evaluate import run_episode
-from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
-from swarm_clean.policies import CEPPolicy, EnvSpec, load_policy, load_team
-from swarm_clean.policies.baselines import DIRECTIONS
-from swarm_clean.tilemaps import TileState
+from swarm_clean.analysis.evaluate import run_episode
+from swarm_clean.analysis.registry import load_policy, load_team
+from swarm_clean.policies import CEPPolicy, EnvSpec
+from swarm_clean.policies.planning import DIRECTIONS
+from swarm_clean.sim.motion import FORWARD, TURN_LEFT, TURN_RIGHT
+from swarm_clean.task.tilemaps import TileState
 
 
 class GridWorld:

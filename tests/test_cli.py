@@ -9,7 +9,7 @@ import pytest
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "swarm_clean.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "swarm_clean.interfaces.cli", *args], capture_output=True, text=True,
                           cwd=cwd)
 
 
@@ -50,19 +50,19 @@ def test_file_system_errors_are_one_line(tmp_path):
 
 def test_an_invalid_mujoco_gl_breaks_only_rendering(tmp_path):
     env = {**os.environ, "MUJOCO_GL": "nonsense"}
-    assert subprocess.run([sys.executable, "-m", "swarm_clean.cli", "--help"], capture_output=True, text=True,
+    assert subprocess.run([sys.executable, "-m", "swarm_clean.interfaces.cli", "--help"], capture_output=True, text=True,
                           env=env).returncode == 0
-    arena = subprocess.run([sys.executable, "-m", "swarm_clean.cli", "arena", "--out", str(tmp_path / "a.xml")],
+    arena = subprocess.run([sys.executable, "-m", "swarm_clean.interfaces.cli", "arena", "--out", str(tmp_path / "a.xml")],
                            capture_output=True, text=True, env=env)
     assert arena.returncode == 0, arena.stderr
-    video = subprocess.run([sys.executable, "-m", "swarm_clean.cli", "render", "--policy", "random", "--max-steps",
+    video = subprocess.run([sys.executable, "-m", "swarm_clean.interfaces.cli", "render", "--policy", "random", "--max-steps",
                             "1", "--quiet", "--out", str(tmp_path / "x.mp4")], capture_output=True, text=True, env=env)
     assert video.returncode == 2 and len(video.stderr.strip().splitlines()) == 1
     assert "MUJOCO_GL='nonsense'" in video.stderr and "egl, osmesa, glfw" in video.stderr
 
 
 def test_ctrl_c_during_start_up_is_one_line_and_exit_130(monkeypatch, capsys):
-    from swarm_clean import cli
+    from swarm_clean.interfaces import cli
 
     def interrupted():
         raise KeyboardInterrupt
@@ -84,7 +84,7 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(monkeypatch, capsys):
     (["render", "--policy", "random", "--room", "2:5", "--arena", "5x5", "--out", "{tmp}/v.mp4"], "--room"),
 ])
 def test_edge_numbers_are_refused_in_one_line(tmp_path, capsys, argv, named):
-    from swarm_clean.cli import main
+    from swarm_clean.interfaces.cli import main
 
     assert main([a.format(tmp=tmp_path) for a in argv]) == 2
     error = capsys.readouterr().err
@@ -96,7 +96,7 @@ def test_edge_numbers_are_refused_in_one_line(tmp_path, capsys, argv, named):
                                          ("reward: {step: .nan}", "RewardConfig.step"),
                                          ("robots: 1\nrobots: 2", "given twice")])
 def test_bad_config_values_fail_the_dry_run_in_one_line(tmp_path, capsys, text, named):
-    from swarm_clean.cli import main
+    from swarm_clean.interfaces.cli import main
 
     path = tmp_path / "c.yaml"
     path.write_text(text)
@@ -106,7 +106,7 @@ def test_bad_config_values_fail_the_dry_run_in_one_line(tmp_path, capsys, text, 
 
 
 def test_config_odds_are_named(tmp_path, capsys):
-    from swarm_clean.cli import main
+    from swarm_clean.interfaces.cli import main
 
     assert main(["train", "--dry-run", "--config", str(tmp_path)]) == 2
     assert "is a folder" in capsys.readouterr().err
@@ -118,8 +118,8 @@ def test_config_odds_are_named(tmp_path, capsys):
 
 
 def test_bench_json_into_a_new_folder_and_a_bad_path_fails_first(tmp_path, monkeypatch, capsys):
-    from swarm_clean import bench
-    from swarm_clean.cli import main
+    from swarm_clean.analysis import bench
+    from swarm_clean.interfaces.cli import main
 
     monkeypatch.setattr(bench, "run_benchmark", lambda **k: {"cases": {}, "rss_mb_process_with_6_robot_env": 1.0,
                                                              "rss_mb_added_by_6_robot_env": 0.5})
@@ -132,8 +132,8 @@ def test_bench_json_into_a_new_folder_and_a_bad_path_fails_first(tmp_path, monke
 
 @pytest.mark.parametrize("out", ["/proc/x.mp4", "{tmp}", "{tmp}/x.gif/"])
 def test_unwritable_video_paths_fail_before_training_or_rendering(tmp_path, capsys, monkeypatch, out):
-    from swarm_clean import ippo
-    from swarm_clean.cli import main
+    from swarm_clean.interfaces.cli import main
+    from swarm_clean.learn import ippo
 
     out = out.format(tmp=tmp_path)
     if out.endswith("/"):
@@ -148,11 +148,11 @@ def test_unwritable_video_paths_fail_before_training_or_rendering(tmp_path, caps
 
 
 def test_runs_check_says_what_is_wrong_with_a_run_folder(tmp_path, capsys):
-    from swarm_clean import ippo
-    from swarm_clean.cli import main
-    from swarm_clean.config import PPOConfig, TrainConfig
-    from swarm_clean.arena import ArenaSpec
-    from swarm_clean.runs import RunDir
+    from swarm_clean.interfaces.cli import main
+    from swarm_clean.learn import ippo
+    from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.maps.arena import ArenaSpec
+    from swarm_clean.runs.folder import RunDir
 
     config = TrainConfig(name="tiny", robots=1, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=4, episodes=3, checkpoint_every=1, ppo=PPOConfig(n_epochs=1, batch_size=4))
@@ -174,8 +174,8 @@ def test_runs_check_says_what_is_wrong_with_a_run_folder(tmp_path, capsys):
 def test_render_room_films_the_generated_room_with_a_base_per_robot():
     import argparse
 
-    from swarm_clean import rooms
-    from swarm_clean.commands import render as render_command
+    from swarm_clean.interfaces.commands import render as render_command
+    from swarm_clean.maps import rooms
 
     parser = argparse.ArgumentParser()
     render_command.register(parser.add_subparsers())

@@ -24,8 +24,8 @@ from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parall
 from pettingzoo.test.state_test import state_test
 
 import swarm_clean as sc
-from swarm_clean.adapters import GYM_IDS, RENDER_FPS
-from swarm_clean.environment import ClosedEnvironmentError
+from swarm_clean.interfaces.adapters import GYM_IDS, RENDER_FPS
+from swarm_clean.task.environment import ClosedEnvironmentError
 
 pytestmark = pytest.mark.clients
 

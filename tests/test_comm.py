@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.comm import CommConfig, make_channel
-from swarm_clean.tilemaps import TileState
+from swarm_clean.task.features.radio import CommConfig, make_channel
+from swarm_clean.task.tilemaps import TileState
 
 UNKNOWN, DIRTY, CLEAN, OBSTACLE = (int(s) for s in (TileState.UNKNOWN, TileState.DIRTY, TileState.CLEAN, TileState.OBSTACLE))
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from swarm_clean import spread
+from swarm_clean.analysis import spread
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +54,10 @@ def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, experi
 
     import numpy as np
 
-    from swarm_clean import ippo
-    from swarm_clean.arena import ArenaSpec
-    from swarm_clean.config import TrainConfig
-    from swarm_clean.marks import MarkConfig
+    from swarm_clean.learn import ippo
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.maps.arena import ArenaSpec
+    from swarm_clean.task.features.marks import MarkConfig
 
     run_all = experiment_script("run_all")
     out = tmp_path / "comm_full"

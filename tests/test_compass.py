@@ -1,11 +1,10 @@
 """The whole-map summary: the way to the nearest tile a robot believes unfinished; the finish reward."""
 
-import numpy as np
 import pytest
 
 import swarm_clean as sc
 from swarm_clean import FORWARD, TURN_LEFT
-from swarm_clean.tilemaps import TileState
+from swarm_clean.task.tilemaps import TileState
 
 
 def test_compass_points_at_the_nearest_unknown_or_dirty_tile_in_the_robot_frame():

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean import rooms
-from swarm_clean.config import TrainConfig
-from swarm_clean.curriculum import Curriculum, CurriculumConfig, succeeded
-from swarm_clean.ippo import train
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.curriculum import Curriculum, CurriculumConfig, succeeded
+from swarm_clean.learn.ippo import train
+from swarm_clean.maps import rooms
 
 
 def _stats(returned, dirty_remaining, collisions=3):

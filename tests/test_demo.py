@@ -2,8 +2,8 @@
 
 import json
 
-from swarm_clean import cli
-from swarm_clean.commands import demo
+from swarm_clean.interfaces import cli
+from swarm_clean.interfaces.commands import demo
 
 
 def test_a_short_demo_writes_the_learning_check_and_its_numbers(tmp_path, capsys):

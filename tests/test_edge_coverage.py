@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from swarm_clean import ippo
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import TrainConfig
+from swarm_clean.learn import ippo
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.maps.arena import ArenaSpec
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,11 @@ import pytest
 import torch
 
 import swarm_clean as sc
-from swarm_clean import encoders, rooms
-from swarm_clean.adapters import flat_observation_space, flatten_observation
-from swarm_clean.config import TrainConfig
-from swarm_clean.ippo import create_learners, train
+from swarm_clean.learn import encoders
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.ippo import create_learners, train
+from swarm_clean.maps import rooms
+from swarm_clean.task.observations import flat_observation_space, flatten_observation
 
 
 def _vacuum_env():

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean import epuck
-from swarm_clean.motion import wrap_angle
+from swarm_clean.core import epuck
+from swarm_clean.sim.motion import wrap_angle
 
 
 def _wheel_env(arena, pose):

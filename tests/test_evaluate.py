@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean import cli
-from swarm_clean.evaluate import METRICS, compare, evaluate, run_episode, steps_to
-from swarm_clean.policies import load_team
+from swarm_clean.analysis.evaluate import METRICS, compare, evaluate, run_episode, steps_to
+from swarm_clean.analysis.registry import load_team
+from swarm_clean.interfaces import cli
 
 SMALL = sc.ArenaSpec(6, 6, dirt="all", obstacles="reference")
 
@@ -159,8 +159,8 @@ def test_compare_needs_two_policies(capsys):
 @pytest.fixture(scope="module")
 def ppo_run(tmp_path_factory):
     """A one-episode, 2-robot run on a 3 x 3 floor (seconds): enough to load its checkpoints."""
-    from swarm_clean import ippo
-    from swarm_clean.config import PPOConfig, TrainConfig
+    from swarm_clean.learn import ippo
+    from swarm_clean.learn.config import PPOConfig, TrainConfig
 
     config = TrainConfig(name="tiny", robots=2, arena=sc.ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=6, episodes=1, update="episode", ppo=PPOConfig(n_epochs=1, batch_size=4))
@@ -188,9 +188,9 @@ def test_ppo_robots_join_mixed_teams_and_lend_one_robot_to_all(ppo_run):
 
 
 def test_baselines_beside_a_ppo_run_play_the_env_it_trained_in_compass_and_perception_included(tmp_path):
-    from swarm_clean import ippo
-    from swarm_clean.config import PPOConfig, TrainConfig
-    from swarm_clean.evaluate import compare, shared_settings
+    from swarm_clean.analysis.evaluate import compare, shared_settings
+    from swarm_clean.learn import ippo
+    from swarm_clean.learn.config import PPOConfig, TrainConfig
 
     config = TrainConfig(name="compass", robots=1, arena=sc.ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=6, episodes=1, update="episode", ppo=PPOConfig(n_epochs=1, batch_size=4),
@@ -213,7 +213,7 @@ def test_a_ppo_folder_without_a_run_says_so(tmp_path):
 def test_comm_flag_builds_the_radio_and_names_a_bad_key():
     import math
 
-    from swarm_clean.commands.evaluate import parse_comm_arg
+    from swarm_clean.interfaces.commands.evaluate import parse_comm_arg
 
     radio = parse_comm_arg("rt_aloha,p=0.3,range=inf,carrier_sense=false")
     assert (radio.mode, radio.p, radio.range, radio.carrier_sense) == ("rt_aloha", 0.3, math.inf, False)
@@ -227,7 +227,7 @@ def test_comm_flag_builds_the_radio_and_names_a_bad_key():
 def test_evaluate_video_films_the_first_episode_with_pictures(tmp_path):
     import imageio.v2 as imageio
 
-    from swarm_clean.cli import main
+    from swarm_clean.interfaces.cli import main
 
     video = tmp_path / "eval" / "first.gif"
     assert main(["evaluate", "--policy", "grassfire", "--arena", "4x4", "--dirt", "all", "--obstacles", "none",
@@ -275,7 +275,7 @@ def test_cli_evaluate_names_the_bad_flag_in_one_line(argv, flag, capsys):
 @pytest.mark.parametrize("flag, name", [("--json", "r.json"), ("--csv", "r.csv"), ("--plot", "r.png"),
                                         ("--video", "r.mp4")])
 def test_unwritable_outputs_fail_before_the_evaluation_runs(tmp_path, capsys, monkeypatch, flag, name):
-    from swarm_clean.commands import evaluate as command
+    from swarm_clean.interfaces.commands import evaluate as command
 
     monkeypatch.setattr(command, "compare", lambda *a, **k: pytest.fail("evaluated before checking the paths"))
     for path in (f"/proc/{name}", str(tmp_path)):  # not creatable; a folder
@@ -301,8 +301,8 @@ def test_load_policy_names_a_spec_that_is_not_a_string():
 
 
 def test_marks_flags_lay_marks_of_the_kind_and_decay_given():
-    from swarm_clean.commands.evaluate import settings_from_args
-    from swarm_clean.marks import MarkConfig
+    from swarm_clean.interfaces.commands.evaluate import settings_from_args
+    from swarm_clean.task.features.marks import MarkConfig
 
     args = cli.build_parser().parse_args(["evaluate", "--policy", "grassfire", "--arena", "4x4", "--dirt", "all",
                                           "--obstacles", "none", "--marks", "target", "--mark-decay", "0.2"])

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm_clean.evaluate import evaluate
+from swarm_clean.analysis.evaluate import evaluate
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
@@ -72,7 +72,7 @@ def test_a_finished_run_is_skipped_and_another_plan_refused(generalisation, monk
 
 
 def test_separations_name_only_the_pairs_beyond_the_spread(generalisation, monkeypatch):
-    from swarm_clean import spread
+    from swarm_clean.analysis import spread
 
     monkeypatch.setattr(generalisation, "TESTS", {"t": None})
 

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_clean import config as config_module
-from swarm_clean import imitation, ippo
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import ImitationConfig, PPOConfig, TrainConfig
-from swarm_clean.evaluate import run_episode
+from swarm_clean.analysis.evaluate import run_episode
+from swarm_clean.learn import config as config_module
+from swarm_clean.learn import imitation, ippo
+from swarm_clean.learn.config import ImitationConfig, PPOConfig, TrainConfig
+from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.policies.baselines import GrassfirePolicy
 
 
@@ -36,7 +36,7 @@ def test_an_expert_episode_records_what_the_expert_did_from_the_learners_observa
 
 
 def test_a_return_expert_cleans_and_docks_and_needs_a_battery():
-    from swarm_clean import rooms
+    from swarm_clean.maps import rooms
 
     config = small_floor(arena=rooms.generate(0, 3), battery={}, steps=200)
     stats, observations, actions = imitation.expert_episode(config.make_env(seed=1), imitation.make_experts(
@@ -106,7 +106,7 @@ def comparable(rows):
 
 
 def test_training_with_imitation_logs_the_actors_rising_agreement_in_metrics(tmp_path):
-    from swarm_clean.runs import RunDir
+    from swarm_clean.runs.folder import RunDir
 
     config = small_floor(episodes=22, imitation=ImitationConfig(expert="grassfire", episodes=20))
     ippo.train(config, tmp_path / "run", progress=False)
@@ -120,7 +120,7 @@ def test_training_with_imitation_logs_the_actors_rising_agreement_in_metrics(tmp
 
 @pytest.mark.parametrize("sharing", ["independent", "shared"])
 def test_a_run_with_imitation_resumes_exactly(sharing, tmp_path):
-    from swarm_clean.runs import RunDir
+    from swarm_clean.runs.folder import RunDir
 
     schedule = ImitationConfig(episodes=1, mix=0.5)
     config = small_floor(robots=2, arena=ArenaSpec(rows=4, cols=4), steps=12, episodes=6, imitation=schedule,

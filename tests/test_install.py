@@ -13,7 +13,7 @@ def test_installed_package_loads_its_assets(tmp_path):
     build = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation", "-q",
                             "--target", str(target), str(REPO)], capture_output=True, text=True)
     assert build.returncode == 0, build.stderr[-2000:]
-    code = ("import swarm_clean, swarm_clean.epuck as e; "
+    code = ("import swarm_clean, swarm_clean.sim.mjcf as e; "
             "env = swarm_clean.make_env(n_robots=1, seed=0); env.reset(); "
             "print(swarm_clean.__file__); print(e.assets_dir())")
     env = dict(os.environ, PYTHONPATH=str(target))

@@ -7,12 +7,12 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from swarm_clean import ippo, lean_ppo
-from swarm_clean.arena import ArenaSpec
+from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.learn.trained import PPOPolicy, load_run
+from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.policies.base import EnvSpec
-from swarm_clean.policies.ppo import PPOPolicy, load_run
-from swarm_clean.config import PPOConfig, TrainConfig
-from swarm_clean.runs import RunDir
+from swarm_clean.runs.folder import RunDir
 from tests.conftest import alive
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -114,7 +114,7 @@ def test_train_writes_the_run_folder(tmp_path):
     rows = run.read_metrics()
     assert [(r["episode"], r["robot"]) for r in rows] == [(e, i) for e in (1, 2, 3) for i in (0, 1)]
     assert all(r["steps"] <= 6 for r in rows)
-    assert run.load_config() == tiny_config(episodes=3)
+    assert TrainConfig.from_run(run) == tiny_config(episodes=3)
     assert run.latest_checkpoint().name == "episode_000003"
     assert all(run.tensorboard_dir(i).is_dir() and any(run.tensorboard_dir(i).iterdir()) for i in (0, 1))
     assert sorted(p.name for p in run.plots_dir.iterdir()) == ["cumulative_steps.png", "tiles_cleaned.png",
@@ -378,7 +378,7 @@ def test_a_folder_with_another_runs_files_is_refused_unless_overwritten(tmp_path
     assert RunDir(out).latest_checkpoint().name == "episode_000002"  # nothing deleted
     ippo.train(tiny_config(episodes=1, seed=5), out, overwrite=True, progress=False)
     run = RunDir(out)
-    assert [c.name for c in run.checkpoints()] == ["episode_000001"] and run.load_config().seed == 5
+    assert [c.name for c in run.checkpoints()] == ["episode_000001"] and TrainConfig.from_run(run).seed == 5
     assert [r["episode"] for r in run.read_metrics()] == [1, 1]
 
 
@@ -426,7 +426,7 @@ def test_a_second_process_cannot_train_a_locked_run_folder(tmp_path):
     ippo.train(tiny_config(episodes=1), out, progress=False)
     holder = textwrap.dedent(f"""
         import sys, time
-        from swarm_clean.runs import RunDir
+        from swarm_clean.runs.folder import RunDir
         with RunDir({str(out)!r}).lock():
             print("locked", flush=True)
             sys.stdin.read()

@@ -9,9 +9,9 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 
-from swarm_clean import ippo, lean_ppo
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import PPOConfig, TrainConfig
+from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.maps.arena import ArenaSpec
 
 OBS_SPACE = spaces.Box(-1.0, 1.0, shape=(5,), dtype=np.float32)
 ACT_SPACE = spaces.Discrete(3)
@@ -212,14 +212,13 @@ def test_acting_samples_the_distribution_reproducibly_with_its_log_probability()
 
 
 def test_policies_with_their_own_extractor_act_through_torch_with_sb3s_distribution():
-    from swarm_clean.adapters import flat_observation_space, flatten_observation, observation_layout
-
     import swarm_clean as sc
-    from swarm_clean import rooms
+    from swarm_clean.maps import rooms
+    from swarm_clean.task.observations import flat_entries, flat_observation_space, flatten_observation
 
     env = sc.make_env(rooms.generate(1, 0), 1, battery=sc.BatteryConfig(), lidar=sc.LidarConfig(beams=36),
                       patch_radius=5, seed=0)
-    layout = observation_layout(env.observation_spec()[0])
+    layout = flat_entries(env.observation_spec()[0])
     torch.manual_seed(0)
     robot = ippo.RobotLearner.create(flat_observation_space(env), ACT_SPACE, PPOConfig(policy="multi_encoder"),
                                      layout)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.tilemaps import TileMaps, TileState, merge_maps
+from swarm_clean.task.tilemaps import TileMaps, TileState, merge_maps
 
 SQUARE = "\n".join(["#########"] + ["#.......#"] * 7 + ["#########"])  # 7 x 7 floor inside walls
 
@@ -94,8 +94,8 @@ def test_bad_lidar_configs_name_the_field():
 
 def test_map_observations_stay_inside_their_specs_and_spaces_with_free_cells():
     import swarm_clean as sc
-    from swarm_clean import rooms
-    from swarm_clean.adapters import flat_observation_space, flatten_observation
+    from swarm_clean.maps import rooms
+    from swarm_clean.task.observations import flat_observation_space, flatten_observation
 
     env = sc.make_env(rooms.generate(1, 0), 1, battery=sc.BatteryConfig(), lidar=sc.LidarConfig(beams=36), seed=0)
     spec = env.observation_spec()[0]

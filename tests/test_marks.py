@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.adapters import flat_observation_space, flatten_observation
-from swarm_clean.evaluate import run_episode
-from swarm_clean.marks import MarkConfig, Marks
-from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
-from swarm_clean.policies import GrassfirePolicy, load_team
+from swarm_clean.analysis.evaluate import run_episode
+from swarm_clean.analysis.registry import load_team
+from swarm_clean.policies import GrassfirePolicy
+from swarm_clean.sim.motion import FORWARD, TURN_LEFT, TURN_RIGHT
+from swarm_clean.task.features.marks import MarkConfig, Marks
+from swarm_clean.task.observations import flat_observation_space, flatten_observation
 
 ARENA = sc.ArenaSpec(rows=6, cols=6, dirt="all", obstacles="none")
 

@@ -5,14 +5,17 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from swarm_clean import attention, cli, epuck, ippo, lean_ppo
-from swarm_clean.adapters import flat_observation_space, flatten_observation, observation_layout
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import PPOConfig, RelationalConfig, TrainConfig
-from swarm_clean.environment import make_env
-from swarm_clean.evaluate import evaluate
-from swarm_clean.networks import ObservationSplit, PatchCNNExtractor, RelationalExtractor
-from swarm_clean.tilemaps import TileState
+from swarm_clean.analysis import attention_maps
+from swarm_clean.analysis.evaluate import evaluate
+from swarm_clean.core import epuck
+from swarm_clean.interfaces import cli
+from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.config import PPOConfig, RelationalConfig, TrainConfig
+from swarm_clean.learn.networks import ObservationSplit, PatchCNNExtractor, RelationalExtractor
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.task.environment import make_env
+from swarm_clean.task.observations import flat_entries, flat_observation_space, flatten_observation
+from swarm_clean.task.tilemaps import TileState
 
 POLICY_TYPES = ("mlp", "cnn", "relational")
 SMALL = dict(conv_channels=(4, 8), relational=RelationalConfig(blocks=2, heads=2, width=16), n_epochs=1, batch_size=8)
@@ -42,7 +45,7 @@ def test_the_layout_slices_the_flat_vector_into_the_observation_entries():
     observation = env.step(np.array([0, 1])).observation[1]
     flat = flatten_observation(observation)
     entries = {key: flat[offset:offset + int(np.prod(shape))].reshape(shape)
-               for key, shape, offset in observation_layout(env.observation_spec()[0])}
+               for key, shape, offset in flat_entries(env.observation_spec()[0])}
     assert list(entries) == ["position", "heading", "proximity", "local_map", "nearest_target"]
     assert sum(v.size for v in entries.values()) == flat.size
     np.testing.assert_allclose(entries["position"], observation["position"], rtol=1e-6)
@@ -56,7 +59,7 @@ def test_the_split_gives_back_the_patch_one_hot_and_the_scalars():
     timestep = env.reset()
     timestep = env.step(np.array([0]))
     observation = timestep.observation[0]
-    split = ObservationSplit(flat_observation_space(env), observation_layout(env.observation_spec()[0]))
+    split = ObservationSplit(flat_observation_space(env), flat_entries(env.observation_spec()[0]))
     patch, scalars = split(torch.as_tensor(flatten_observation(observation)[None]))
     assert patch.shape == (1, len(TileState), 5, 5)
     np.testing.assert_array_equal(patch[0].argmax(dim=0).numpy(), observation["local_map"])
@@ -83,7 +86,7 @@ def test_a_patch_shaped_entry_becomes_an_extra_channel():
 
 def test_relational_attention_is_a_distribution_over_the_cells_and_the_robot():
     env = make_env(ArenaSpec(rows=5, cols=5), 2, seed=0)
-    extractor = RelationalExtractor(flat_observation_space(env), observation_layout(env.observation_spec()[0]),
+    extractor = RelationalExtractor(flat_observation_space(env), flat_entries(env.observation_spec()[0]),
                                     conv_channels=(4,), blocks=2, heads=4, width=16)
     extractor.keep_attention = True
     batch = observations(env, steps=2)
@@ -163,12 +166,12 @@ def test_evaluate_saves_the_attention_of_one_episode_and_draws_it(relational_run
     assert cli.main(["evaluate", "--policy", f"ppo:{relational_run}", "--episodes", "1", "--max-steps", "8",
                      "--deterministic", "--attention", str(out)]) == 0
     assert "attention weights" in capsys.readouterr().out
-    record = attention.load(out)
+    record = attention_maps.load(out)
     assert record["attention"].shape == (8, 2, 2, 2, 26, 26)
     np.testing.assert_allclose(record["attention"].sum(axis=-1), 1.0, rtol=1e-5)
     assert record["tiles"].shape == (8, 2, 2) and record["local_maps"].shape == (8, 2, 5, 5)
     assert record["obstacles"].shape == (6, 6)
-    floor = attention.floor_attention(record)
+    floor = attention_maps.floor_attention(record)
     seen = ~np.isnan(floor)
     assert seen[tuple(record["tiles"][0, 0])] and np.all(floor[seen] > 0)
     assert (tmp_path / "attention.png").stat().st_size > 10_000
@@ -184,20 +187,20 @@ def test_attention_of_a_policy_without_it_is_one_line_error(relational_run, tmp_
 
 
 def test_live_attention_tints_each_robots_patch_in_its_colour(relational_run):
-    from swarm_clean import render
-    from swarm_clean.arena import robot_color
-    from swarm_clean.evaluate import load_fitted_team, resolve_settings, run_episode
+    from swarm_clean.analysis import render
+    from swarm_clean.analysis.evaluate import load_fitted_team, resolve_settings, run_episode
+    from swarm_clean.sim.mjcf import robot_color
 
     spec = f"ppo:{relational_run}"
     settings, team = load_fitted_team(spec, resolve_settings(spec, max_steps=3), deterministic=True)
     env = settings.make_env(seed=0)
-    live = attention.LiveAttention(team)
+    live = attention_maps.LiveAttention(team)
     run_episode(env, live.policies, seed=0, max_steps=3)
     tints = live.cells(env.task.layout.shape)
     for robot, policy in enumerate(live.policies):
         mine = [(ix, iy, rgba) for ix, iy, rgba in tints if rgba[:3] == robot_color(robot)[:3]]
         assert mine and all(abs(ix - policy.tile[0]) <= 2 and abs(iy - policy.tile[1]) <= 2 for ix, iy, _ in mine)
-        assert max(rgba[3] for _, _, rgba in mine) == pytest.approx(attention.LiveAttention.MAX_ALPHA)
+        assert max(rgba[3] for _, _, rgba in mine) == pytest.approx(attention_maps.LiveAttention.MAX_ALPHA)
         np.testing.assert_allclose(policy.weights.sum(), 1.0 - float(
             policy.extractor.attention[0, -1, :, -1, -1].mean()), rtol=1e-5)  # the cells' share; the rest is its own
     with render.FloorRenderer(env, (160, 160), overlay=False, tints=live) as renderer:

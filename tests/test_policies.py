@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.evaluate import run_episode
-from swarm_clean.policies import (BUILTIN_POLICIES, BoustrophedonPolicy, BraitenbergPolicy, EnvSpec,
-                                  GrassfirePolicy, RandomPolicy, load_policy, load_team, register_policy)
-from swarm_clean.policies.baselines import heading_index, plan_first_action
-from swarm_clean.tilemaps import TileState
+from swarm_clean.analysis.evaluate import run_episode
+from swarm_clean.analysis.registry import BUILTIN_POLICIES, load_policy, load_team, register_policy
+from swarm_clean.policies import BoustrophedonPolicy, BraitenbergPolicy, EnvSpec, GrassfirePolicy, RandomPolicy
+from swarm_clean.policies.planning import heading_index, plan_first_action
+from swarm_clean.task.tilemaps import TileState
 
 
 def _observation(shape, tile, heading_deg, known=None):

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_clean import ippo
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import PPOConfig, TrainConfig
-from swarm_clean.policies.ppo import flatten_observation, load_run
+from swarm_clean.learn import ippo
+from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.learn.trained import flatten_observation, load_run
+from swarm_clean.maps.arena import ArenaSpec
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,11 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from swarm_clean import FORWARD, TURN_LEFT, ArenaSpec, make_env, render
-from swarm_clean.cli import main
-from swarm_clean.evaluate import run_episode
-from swarm_clean.policies import load_team
+from swarm_clean import FORWARD, TURN_LEFT, ArenaSpec, make_env
+from swarm_clean.analysis import render
+from swarm_clean.analysis.evaluate import run_episode
+from swarm_clean.analysis.registry import load_team
+from swarm_clean.interfaces.cli import main
 
 SIZE = (320, 240)
 # Robot 0 starts on (1, 1) facing +x; (2, 1) ahead of it is dirty under the reference rule.
@@ -204,7 +205,8 @@ def run_python(code: str, **env):
 NO_VENDOR = "/nonexistent/50_mesa.json"
 FRAME_SCRIPT = """
     import mujoco, os
-    from swarm_clean import ArenaSpec, make_env, render
+    from swarm_clean import ArenaSpec, make_env
+    from swarm_clean.analysis import render
     env = make_env(ArenaSpec(), 1, start_poses=[(1, 1, 0)], seed=0)
     env.reset()
     with render.FloorRenderer(env, (320, 240), overlay=False) as renderer:
@@ -234,7 +236,7 @@ def test_backend_choice_prefers_egl_then_osmesa_and_respects_mujoco_gl():
 RENDER_CLI = """
     import sys
     {patch}
-    from swarm_clean.cli import main
+    from swarm_clean.interfaces.cli import main
     sys.exit(main(["render", "--policy", "random", "--max-steps", "1", "--quiet", "--out", {out!r}]))
 """
 
@@ -259,9 +261,9 @@ def test_broken_egl_is_a_one_line_message_suggesting_osmesa(tmp_path):
 
 
 def test_the_video_of_a_ppo_team_shows_the_episode_evaluate_reports(tmp_path):
-    from swarm_clean import ippo
-    from swarm_clean.config import PPOConfig, TrainConfig
-    from swarm_clean.evaluate import evaluate
+    from swarm_clean.analysis.evaluate import evaluate
+    from swarm_clean.learn import ippo
+    from swarm_clean.learn.config import PPOConfig, TrainConfig
 
     config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=6, episodes=1, ppo=PPOConfig(n_epochs=1, batch_size=4))

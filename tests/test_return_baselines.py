@@ -3,8 +3,9 @@
 import pytest
 
 import swarm_clean as sc
-from swarm_clean import rooms
-from swarm_clean.policies import EnvSpec, load_policy
+from swarm_clean.analysis.registry import load_policy
+from swarm_clean.maps import rooms
+from swarm_clean.policies import EnvSpec
 
 
 def _episode(spec, name, capacity=1.0, n_robots=1, seed=0):

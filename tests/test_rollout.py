@@ -14,11 +14,10 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_clean import ippo, lean_ppo, rollout
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import PPOConfig, TrainConfig
-from swarm_clean.runs import RunDir
-
+from swarm_clean.learn import ippo, lean_ppo, rollout
+from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.runs.folder import RunDir
 from tests.conftest import alive
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,9 +153,9 @@ def _group(pgid: int) -> list[int]:
 def test_sigterm_to_the_whole_group_mid_round_keeps_the_finished_round_and_leaves_no_process(tmp_path):
     out = tmp_path / "run"
     script = textwrap.dedent(f"""
-        from swarm_clean import ippo
-        from swarm_clean.arena import ArenaSpec
-        from swarm_clean.config import PPOConfig, TrainConfig
+        from swarm_clean.learn import ippo
+        from swarm_clean.maps.arena import ArenaSpec
+        from swarm_clean.learn.config import PPOConfig, TrainConfig
 
         if __name__ == "__main__":
             config = TrainConfig(name="long", robots=2, arena=ArenaSpec(rows=8, cols=8), steps=600, episodes=4,

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean import rooms
-from swarm_clean.arena import build_mjcf
-from swarm_clean.floorplan import merged_rectangles
+from swarm_clean.maps import rooms
+from swarm_clean.maps.floorplan import merged_rectangles
+from swarm_clean.sim.mjcf import build_mjcf
 
 L_ROOM = """
 #####
@@ -113,7 +113,7 @@ def test_several_bases_on_distinct_edge_tiles():
 
 def test_no_base_stands_in_front_of_another():
     # A robot docked for good on a base in front of another base would wall that base in.
-    from swarm_clean.floorplan import STEPS, base_heading
+    from swarm_clean.maps.floorplan import STEPS, base_heading
 
     for level in rooms.LEVELS:
         for seed in (5002, *range(20)):

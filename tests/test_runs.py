@@ -1,11 +1,12 @@
-"""TrainConfig (YAML, validation, swarm_clean.config) and the run folder: checkpoints, metrics, summary, plots."""
+"""TrainConfig (YAML, validation, swarm_clean.learn.config) and the run folder: checkpoints, metrics, summary, plots."""
 
 import pytest
 
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.rewards import COMPONENTS, RewardConfig
-from swarm_clean.config import EpsilonSchedule, PPOConfig, TrainConfig, parse_update
-from swarm_clean.runs import METRIC_COLUMNS, RunDir, cached_result, episode_rows, plot_run, store_result, summarize
+from swarm_clean.learn.config import EpsilonSchedule, PPOConfig, TrainConfig, parse_update
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.runs.folder import METRIC_COLUMNS, RunDir, cached_result, store_result
+from swarm_clean.runs.report import episode_rows, plot_run, summarize
+from swarm_clean.task.rewards import COMPONENTS, RewardConfig
 
 
 def test_defaults_are_reference_run_1():
@@ -204,8 +205,8 @@ def test_plots_are_written(tmp_path):
 
 
 def test_marks_and_a_larger_critic_round_trip_and_reach_the_env_and_the_learner(tmp_path):
-    from swarm_clean.ippo import RobotLearner
-    from swarm_clean.adapters import flat_observation_space, robot_action_space
+    from swarm_clean.learn.ippo import RobotLearner
+    from swarm_clean.task.observations import flat_observation_space, robot_action_space
 
     config = TrainConfig(name="marks", robots=2, arena=ArenaSpec(rows=5, cols=5), steps=20, episodes=2,
                          marks={"kind": "target", "decay": 0.05},

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_clean import ippo, lean_ppo
-from swarm_clean.adapters import flatten_observation
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import PPOConfig, RelationalConfig, TrainConfig
-from swarm_clean.policies.ppo import load_run
-from swarm_clean.runs import RunDir
+from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.config import PPOConfig, RelationalConfig, TrainConfig
+from swarm_clean.learn.trained import load_run
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.runs.folder import RunDir
+from swarm_clean.task.observations import flatten_observation
 
 POLICY_TYPES = ("mlp", "cnn", "relational")
 SMALL = dict(conv_channels=(4, 8), relational=RelationalConfig(blocks=1, heads=2, width=16), n_epochs=1, batch_size=8)

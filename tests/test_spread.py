@@ -1,10 +1,10 @@
-"""swarm_clean.spread: the one rule every experiment uses for "beyond the seed-to-seed spread"."""
+"""swarm_clean.analysis.spread: the one rule every experiment uses for "beyond the seed-to-seed spread"."""
 
 import numpy as np
 import pytest
 from scipy import stats
 
-from swarm_clean import spread
+from swarm_clean.analysis import spread
 
 
 def test_a_difference_is_beyond_the_spread_only_where_welchs_test_says_so():

@@ -5,7 +5,7 @@ import pytest
 
 import swarm_clean as sc
 from swarm_clean import FORWARD, TileState
-from swarm_clean.tilemaps import TileMaps, window
+from swarm_clean.task.tilemaps import TileMaps, window
 
 
 def _known_tiles(env, robot=0):

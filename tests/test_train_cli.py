@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 import yaml
 
-from swarm_clean import ippo
-from swarm_clean.cli import main
-from swarm_clean.runs import RunDir
+from swarm_clean.interfaces.cli import main
+from swarm_clean.learn import ippo
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.runs.folder import RunDir
 
 TINY = ["--arena", "3x3", "--dirt", "all", "--obstacles", "none", "--steps", "5", "--quiet"]
 
@@ -71,7 +72,7 @@ def test_train_then_resume_to_more_episodes(tmp_path, capsys):
     assert main(["train", "--out", str(out), "--resume", "--episodes", "3", "--quiet"]) == 0
     run = RunDir(out)
     assert [r["episode"] for r in run.read_metrics()] == [1, 2, 3]
-    assert run.load_config().episodes == 3
+    assert TrainConfig.from_run(run).episodes == 3
     assert main(["train", "--out", str(out), "--resume", "--steps", "9", "--quiet"]) == 2
     assert "steps" in capsys.readouterr().err
 
@@ -111,7 +112,7 @@ def run_all(experiment_script):
 
 
 def test_experiment_configs_are_the_nine_reference_runs(run_all):
-    from swarm_clean.config import TrainConfig
+    from swarm_clean.learn.config import TrainConfig
 
     configs = {p.stem: TrainConfig.from_yaml(p) for p in run_all.select([])}
     assert len(configs) == 9
@@ -129,8 +130,8 @@ def test_experiment_configs_are_the_nine_reference_runs(run_all):
 def test_each_variant_config_differs_from_its_reference_run_only_in_what_it_tests(run_all):
     import dataclasses
 
-    from swarm_clean.config import TrainConfig
-    from swarm_clean.rewards import RewardConfig
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.task.rewards import RewardConfig
 
     variants = sorted(run_all.HERE.glob("variant_run*.yaml"))
     tested = {}
@@ -166,7 +167,7 @@ def test_run_all_selects_by_prefix_and_plans_seeded_folders(tmp_path, run_all):
 def test_comm_sweep_conditions_are_twins_of_runs_6_and_7_that_differ_only_in_what_they_compare(tmp_path, run_all):
     import dataclasses
 
-    from swarm_clean.config import TrainConfig
+    from swarm_clean.learn.config import TrainConfig
 
     jobs = run_all.comm_jobs(tmp_path)
     assert len(jobs) == 3 * len(run_all.COMM_SUITE)
@@ -190,9 +191,9 @@ def test_report_evaluates_each_seed_and_takes_the_baselines_from_a_sibling_seed(
     import dataclasses
     import json
 
-    from swarm_clean import evaluate
-    from swarm_clean.arena import ArenaSpec
-    from swarm_clean.config import TrainConfig
+    from swarm_clean.analysis import evaluate
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.maps.arena import ArenaSpec
 
     config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=12, episodes=2, checkpoint_every=2)
@@ -257,8 +258,8 @@ def test_resume_restarts_a_folder_stopped_before_its_first_checkpoint(tmp_path, 
 def _tiny_yaml(tmp_path, episodes=2, checkpoint_every=10):
     import yaml as _yaml
 
-    from swarm_clean.arena import ArenaSpec
-    from swarm_clean.config import TrainConfig
+    from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.maps.arena import ArenaSpec
 
     config = TrainConfig(name="tiny", robots=1, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=8, episodes=episodes, checkpoint_every=checkpoint_every)
@@ -346,7 +347,7 @@ def test_run_all_runs_a_small_sweep(tmp_path, use_ray):
 def test_train_video_films_an_evaluation_episode_after_training(tmp_path):
     import imageio.v2 as imageio
 
-    from swarm_clean.cli import main
+    from swarm_clean.interfaces.cli import main
 
     video = tmp_path / "film" / "trained.gif"
     code = main(["train", "--robots", "1", "--arena", "3x3", "--dirt", "all", "--obstacles", "none", "--steps", "5",

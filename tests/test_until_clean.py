@@ -4,10 +4,10 @@ import csv
 
 import pytest
 
-from swarm_clean import ippo
-from swarm_clean.arena import ArenaSpec
-from swarm_clean.config import PPOConfig, TrainConfig
-from swarm_clean.rewards import RewardConfig
+from swarm_clean.learn import ippo
+from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.task.rewards import RewardConfig
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +93,7 @@ def test_bad_folders_are_named_in_one_line(tmp_path, until_clean, capsys):
 def test_an_unfinished_seed_is_left_out_of_the_summary_and_named(sweep, until_clean, tmp_path, capsys):
     import shutil
 
-    from swarm_clean.runs import RunDir
+    from swarm_clean.runs.folder import RunDir
 
     folder = tmp_path / "tiny"
     shutil.copytree(sweep / "tiny", folder)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm_clean.config import TrainConfig
+from swarm_clean.learn.config import TrainConfig
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 

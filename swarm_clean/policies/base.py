@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from swarm_clean.arena import ArenaLayout
+from swarm_clean.maps.arena import ArenaLayout
 
 
 @dataclass(frozen=True)
@@ -20,7 +20,7 @@ class EnvSpec:
     observation_spec: Any  # one robot's OrderedDict of dm_env specs
     action_spec: Any  # the whole team's dm_env BoundedArray
     seed: int | None = None  # the episode's seed, for policies that draw random numbers
-    marks: Any = None  # the env's swarm_clean.marks.MarkConfig, None without marks
+    marks: Any = None  # the env's swarm_clean.task.features.marks.MarkConfig, None without marks
 
     @classmethod
     def from_env(cls, env, seed: int | None = None) -> "EnvSpec":

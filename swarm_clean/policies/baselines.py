@@ -1,8 +1,7 @@
 """Classic controllers to compare learners against: random, Braitenberg, grassfire, boustrophedon.
 
-With a battery (``observation["battery"]``, ``["base"]``), ``GrassfireReturnPolicy`` and
-``BoustrophedonReturnPolicy`` go back to their base when their work is done or their battery
-falls to a margin computed from the way home, charge there and carry on.
+Their versions that go home on a battery are in ``swarm_clean.policies.homing``; the search they
+plan with in ``swarm_clean.policies.planning``.
 
 Grassfire and boustrophedon plan on what the robot itself knows: its tile, its heading and its
 private map (``observation["private_map"]``, filled by its own perception and, when a radio is on,
@@ -11,80 +10,15 @@ by what it heard). Unknown tiles are assumed passable until seen.
 
 from __future__ import annotations
 
-import collections
 import math
 
 import numpy as np
 
-from swarm_clean import epuck
-from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
+from swarm_clean.core import epuck
 from swarm_clean.policies.base import EnvSpec
-from swarm_clean.tilemaps import TileState
-
-# Cardinal directions by index: 0 = +x (heading 0), 1 = +y, 2 = -x, 3 = -y; TURN_LEFT adds one.
-DIRECTIONS = ((1, 0), (0, 1), (-1, 0), (0, -1))
-
-
-def heading_index(heading: np.ndarray) -> int:
-    """The cardinal direction index (0 +x, 1 +y, 2 -x, 3 -y) nearest an observed (sin, cos) heading."""
-    yaw = np.arctan2(heading[0], heading[1])
-    return int(np.round(yaw / (np.pi / 2))) % 4
-
-
-def plan_first_action(passable: np.ndarray, tile: tuple[int, int], direction: int,
-                      targets: np.ndarray) -> int | None:
-    """First discrete action of a shortest path (turns count as steps) to any target tile.
-
-    Breadth-first search over (tile, heading) states. Returns None when no target is reachable.
-
-    Args:
-      passable: bool [ix, iy], tiles the robot may drive onto.
-      tile: the robot's tile (ix, iy).
-      direction: the robot's heading index (see ``heading_index``).
-      targets: bool [ix, iy], the tiles to reach; the robot's own tile is never a target.
-    """
-    plan = plan_path(passable, tile, direction, targets)
-    return None if plan is None else plan[0]
-
-
-def plan_path(passable: np.ndarray, tile: tuple[int, int], direction: int,
-              targets: np.ndarray) -> tuple[int, int] | None:
-    """(first action, number of actions) of a shortest path to any target tile (``plan_first_action``), or None."""
-    plan = _search(passable, tile, direction, targets)
-    return None if plan is None else (plan[0], plan[1])
-
-
-def plan_goal(passable: np.ndarray, tile: tuple[int, int], direction: int,
-              targets: np.ndarray) -> tuple[int, tuple[int, int]] | None:
-    """(first action, target tile reached) of a shortest path to any target tile (``plan_first_action``), or None."""
-    plan = _search(passable, tile, direction, targets)
-    return None if plan is None else (plan[0], plan[2])
-
-
-def _search(passable: np.ndarray, tile: tuple[int, int], direction: int,
-            targets: np.ndarray) -> tuple[int, int, tuple[int, int]] | None:
-    """Breadth-first search over (tile, heading): (first action, number of actions, target tile) or None."""
-    cols, rows = passable.shape
-    start = (tile[0], tile[1], direction)
-    first_action = {start: (None, 0)}
-    frontier = collections.deque([start])
-    while frontier:
-        state = frontier.popleft()
-        x, y, d = state
-        action_here, length = first_action[state]
-        if (x, y) != tile and targets[x, y]:
-            return action_here, length, (x, y)
-        dx, dy = DIRECTIONS[d]
-        successors = ((FORWARD, (x + dx, y + dy, d)), (TURN_LEFT, (x, y, (d + 1) % 4)),
-                      (TURN_RIGHT, (x, y, (d - 1) % 4)))
-        for action, (nx, ny, nd) in successors:
-            nxt = (nx, ny, nd)
-            if nxt in first_action or not (0 <= nx < cols and 0 <= ny < rows) or not passable[nx, ny]:
-                continue
-            first_action[nxt] = (action if action_here is None else action_here, length + 1)
-            frontier.append(nxt)
-    return None
-
+from swarm_clean.policies.planning import DIRECTIONS, heading_index, manhattan, plan_first_action, plan_goal
+from swarm_clean.sim.motion import FORWARD, TURN_LEFT
+from swarm_clean.task.tilemaps import TileState
 
 class _MapFollower:
     """Shared bookkeeping of the map planners: pose from the observation, and blocked moves.
@@ -205,7 +139,7 @@ class GrassfirePolicy(_MapFollower):
                     continue
                 if self.mark_kind == "visited" and is_unknown and self._trail:
                     away = plan_goal(passable, tile, direction, candidates & ~self._near_trail(stage.shape))
-                    if away is not None and _manhattan(tile, away[1]) <= _manhattan(tile, plan[1]) + self.detour:
+                    if away is not None and manhattan(tile, away[1]) <= manhattan(tile, plan[1]) + self.detour:
                         return away
                 return plan
         return None
@@ -265,10 +199,6 @@ class GrassfirePolicy(_MapFollower):
             if 0 <= x < shape[0] and 0 <= y < shape[1]:
                 mask[x, y] = True
         return mask
-
-
-def _manhattan(a: tuple[int, int], b: tuple[int, int]) -> int:
-    return abs(a[0] - b[0]) + abs(a[1] - b[1])
 
 
 class BoustrophedonPolicy(_MapFollower):
@@ -381,168 +311,3 @@ class BraitenbergPolicy:
         return np.clip([left, right], -epuck.MAX_WHEEL_SPEED, epuck.MAX_WHEEL_SPEED)
 
 
-class _ReturnToBase:
-    """Mixin for the map planners: heads home by BFS on the private map when done or short of charge.
-
-    The margin is (``safety`` + ``crowding`` per teammate) x (actions on the shortest known way
-    home) x (the battery the robot has used per step so far, measured from its own readings) +
-    ``reserve``. Docked after a
-    low-battery return, it turns in place (charging) until full, then carries on; docked with
-    its work done it stays (the battery feature then counts it as returned). After ``patience``
-    blocked FORWARDs in a row (robots pressing into each other) it gives way: it turns right, and a
-    sweep drops the lane tile it was heading for. Always right, as on a road: two robots meeting
-    head on then step to opposite sides and pass (turning by robot id sent every other pair to the
-    same side, where they met again until their batteries ran out). Work is done only when the
-    map itself shows nothing left to seek: a robot hemmed in by others (every way to its work
-    blocked) waits, turning, for ``blocked_steps`` steps, then makes way by going to charge on its
-    base, instead of declaring itself done, which left robots that had never left their base
-    docked there for good. Two robots head on in a one-tile doorway give way on the spot again
-    and again; from the second give-way on one tile, each backs off with probability 1/2 (its own
-    generator, seeded by the episode and its id) to the free neighbour tile farthest from the
-    other and waits there 2 x ``blocked_steps`` steps, so that one lets the other through.
-    """
-
-    safety = 1.5
-    crowding = 0.25
-    reserve = 0.05
-    full = 0.98
-    patience = 3
-
-    def __init__(self, blocked_steps: int = 12):
-        # Longer than the plain planners' 3 steps: a robot docked for good never moves off its base.
-        super().__init__(blocked_steps)
-
-    def reset(self, robot_id, env_spec) -> None:
-        """Forgets the previous episode."""
-        super().reset(robot_id, env_spec)
-        if "battery" not in env_spec.observation_spec:
-            raise ValueError(f"{type(self).__name__} needs a battery: make_env(battery=sc.BatteryConfig(), ...) "
-                             "on an arena with a base ('B')")
-        self._base = None
-        self._homing = False
-        self._done = False
-        self._last_battery = None
-        self._used, self._moving_steps = 0.0, 0
-        self._stalls = 0
-        self._hemmed = 0
-        self._give_ways = (None, 0)  # (tile, give-ways in a row on it)
-        self._retreat = None  # (tile to back off to, step to wait there until)
-        self._rng = np.random.default_rng([robot_id, env_spec.seed or 0, 0xBAC])
-
-    def act(self, observation: dict) -> int:
-        """The next action: explore (the planner's), or the first action of the way home."""
-        last = self._last
-        passable, tile, direction = self._passable(observation)
-        stalled = last is not None and last[2] == FORWARD and last[0] == tile
-        self._stalls = self._stalls + 1 if stalled else 0
-        if self._stalls >= self.patience:
-            self._stalls = 0
-            self._give_way()
-            here, count = self._give_ways
-            self._give_ways = (tile, count + 1 if here == tile else 1)
-            if self._give_ways[1] >= 2 and self._rng.random() < 0.5:
-                self._retreat = self._retreat_tile(passable, tile, direction)
-            return self._remember(tile, direction, TURN_RIGHT)
-        if self._retreat is not None:
-            action = self._retreating(passable, tile, direction)
-            if action is not None:
-                return self._remember(tile, direction, action)
-        battery, docked = float(observation["battery"][0]), bool(observation["docked"][0])
-        if self._base is None:
-            self._base = self._base_tile(observation)
-        self._meter(battery, docked)
-        home = np.zeros_like(passable)
-        home[self._base] = True
-        way = self._way(observation, passable, tile, direction, home)
-        if docked:
-            if self._done or (self._homing and battery < self.full):
-                return self._remember(tile, direction, TURN_LEFT)
-            self._homing = False
-        elif way is not None and battery < self._safety() * way[1] * self._per_step() + self.reserve:
-            self._homing = True
-        if not self._homing and not self._done:
-            action = self._explore(observation, passable, tile, direction)
-            if action is not None:
-                self._hemmed = 0
-                return self._remember(tile, direction, action)
-            if self._explore(observation, observation["private_map"] != int(TileState.OBSTACLE), tile,
-                             direction) is None:
-                self._done = True
-            elif self._hemmed < self.blocked_steps:  # hemmed in by robots for now: wait
-                self._hemmed += 1
-                return self._remember(tile, direction, TURN_RIGHT)
-            else:  # still hemmed in: make way, charging on the base meanwhile
-                self._hemmed = 0
-                self._homing = True
-        return self._remember(tile, direction, TURN_LEFT if way is None else way[0])
-
-    def _retreat_tile(self, passable: np.ndarray, tile, direction: int) -> tuple[tuple[int, int], int] | None:
-        """(the free neighbour tile farthest from the robot in the way, the step to wait there until), or None."""
-        dx, dy = DIRECTIONS[direction]
-        ahead = (tile[0] + dx, tile[1] + dy)
-        free = [(tile[0] + ex, tile[1] + ey) for ex, ey in DIRECTIONS]
-        free = [t for t in free if 0 <= t[0] < passable.shape[0] and 0 <= t[1] < passable.shape[1] and passable[t]
-                and t != ahead]
-        if not free:
-            return None
-        goal = max(free, key=lambda t: _manhattan(t, ahead))
-        return goal, self._step + 2 * self.blocked_steps
-
-    def _retreating(self, passable: np.ndarray, tile, direction: int) -> int | None:
-        """The next action of a back-off (to its tile, then waiting there), None once it is over."""
-        goal, until = self._retreat
-        if self._step >= until:
-            self._retreat = None
-            return None
-        if tile == goal:
-            return TURN_RIGHT
-        target = np.zeros_like(passable)
-        target[goal] = True
-        action = plan_first_action(passable, tile, direction, target)
-        if action is None:
-            self._retreat = None
-        return action
-
-    def _safety(self) -> float:
-        """``safety``, plus ``crowding`` per teammate: others on the way home cost waits and detours."""
-        return self.safety + self.crowding * (self.env_spec.n_robots - 1)
-
-    def _give_way(self) -> None:
-        """Called when the robot gives way to another; planners may drop their current goal."""
-
-    def _way(self, observation, passable, tile, direction, home) -> tuple[int, int] | None:
-        if tuple(tile) == self._base:
-            return None
-        way = plan_path(passable, tile, direction, home)
-        if way is None:  # perhaps only a passing robot is in the way: try the map alone
-            way = plan_path(observation["private_map"] != int(TileState.OBSTACLE), tile, direction, home)
-        return way
-
-    def _base_tile(self, observation) -> tuple[int, int]:
-        """The base's tile, from the robot's position and the base's offset in its frame."""
-        sin, cos = observation["heading"]
-        dx, dy = observation["base"][:2]
-        xy = observation["position"] + np.array([cos * dx - sin * dy, sin * dx + cos * dy])
-        return tuple(int(v) for v in self.env_spec.layout.tile_of(xy))
-
-    def _meter(self, battery: float, docked: bool) -> None:
-        if self._last_battery is not None and not docked and battery < self._last_battery:
-            self._used += self._last_battery - battery
-            self._moving_steps += 1
-        self._last_battery = battery
-
-    def _per_step(self) -> float:
-        """Battery used per step away from the base so far (a cautious 0.01 before the first)."""
-        return self._used / self._moving_steps if self._moving_steps else 0.01
-
-
-class GrassfireReturnPolicy(_ReturnToBase, GrassfirePolicy):
-    """Grassfire that returns to its base: ``grassfire+return``."""
-
-
-class BoustrophedonReturnPolicy(_ReturnToBase, BoustrophedonPolicy):
-    """Boustrophedon that returns to its base: ``boustrophedon+return``."""
-
-    def _give_way(self) -> None:
-        """Drops the lane tile it was heading for (another robot holds it)."""
-        self._next += 1

@@ -1,6 +1,6 @@
 """The communication paper's agent: Q-learning on the grid plus conditional exhaustive planning.
 
-Chen & Hung (ICC 2019, Sections II-B and III-B; REFERENCE.md §3). The robot explores by
+Chen & Hung (ICC 2019, Sections II-B and III-B). The robot explores by
 tabular Q-learning over grid moves and switches to grassfire planning once exploring stops
 paying:
 
@@ -32,10 +32,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm_clean.motion import FORWARD, TURN_LEFT, TURN_RIGHT
 from swarm_clean.policies.base import EnvSpec
-from swarm_clean.policies.baselines import DIRECTIONS, GrassfirePolicy, plan_goal
-from swarm_clean.tilemaps import TileState
+from swarm_clean.policies.baselines import GrassfirePolicy
+from swarm_clean.policies.planning import DIRECTIONS, plan_goal
+from swarm_clean.sim.motion import FORWARD, TURN_LEFT, TURN_RIGHT
+from swarm_clean.task.tilemaps import TileState
 
 
 class CEPPolicy(GrassfirePolicy):

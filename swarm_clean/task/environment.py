@@ -1,0 +1,290 @@
+"""make_env: the dm_env environment that runs a CleaningTask, one motion primitive per step."""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import dm_env
+import numpy as np
+from dm_control.rl import control
+from dm_env import specs
+
+from swarm_clean.core.plain import check_number
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.sim.motion import MotionConfig
+from swarm_clean.sim.physics import CleaningPhysics
+from swarm_clean.task.cleaning import ACTION_MODES, OBSERVATIONS, CleaningTask
+from swarm_clean.task.feature import Feature
+from swarm_clean.task.rewards import RewardConfig
+from swarm_clean.task.tilemaps import PERCEPTION
+
+# What the bound physics keeps besides its MjData (views into it); close() drops them with the data.
+_PHYSICS_VIEWS = ("_raw_model", "_raw_data", "_option", "_qpos", "_ctrl", "_sensordata")
+
+
+class ClosedEnvironmentError(RuntimeError):
+    """The environment was closed; its physics is gone."""
+
+
+class CleaningEnvironment(control.Environment):
+    """A dm_env environment: every robot acts at once; one step runs one primitive per robot.
+
+    Episodes end (discount 0) when no dirt is left and are truncated (discount 1) at ``max_steps``.
+    ``pickle`` and ``copy.deepcopy`` copy the whole current state (physics, task, random streams,
+    features such as the radio): the copy carries on the episode.
+    """
+
+    def __init__(self, physics: CleaningPhysics, task: CleaningTask, max_steps: int):
+        super().__init__(physics, task)
+        self.max_steps = max_steps
+        self.closed = False
+
+    def reset(self) -> dm_env.TimeStep:
+        """Starts an episode; returns its FIRST TimeStep."""
+        self._check_open()
+        return super().reset()
+
+    def step(self, action, *, on_tick=None, tick_steps: int = 5) -> dm_env.TimeStep:
+        """Runs one primitive (or one wheel period) for every robot; returns the next TimeStep.
+
+        ``on_tick(physics)``, if given, is called after every ``tick_steps`` physics steps of
+        the motion (a renderer takes its frames there); it changes nothing in the rollout.
+        """
+        self._check_open()
+        if self._reset_next_step:
+            return self.reset()
+        self._task.before_step(action, self._physics)
+        self._task.run_motion(self._physics, on_tick, tick_steps)
+        self._task.after_step(self._physics)
+        reward = self._task.get_reward(self._physics)
+        observation = self._task.get_observation(self._physics)
+        self._step_count += 1
+        discount = self._task.get_termination(self._physics)
+        if discount is None and self._step_count >= self.max_steps:
+            discount = 1.0
+        if discount is not None:
+            self._reset_next_step = True
+            return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
+        return dm_env.TimeStep(dm_env.StepType.MID, reward, 1.0, observation)
+
+    def reward_spec(self) -> specs.Array:
+        """Rewards are individual: one float per robot, (n_robots,)."""
+        return specs.Array((self._task.n_robots,), np.float64, name="reward")
+
+    def close(self) -> None:
+        """Frees the physics (MuJoCo model and data); stepping or resetting afterwards raises ClosedEnvironmentError."""
+        if self.closed:
+            return
+        self.closed = True
+        self._physics.free()
+        for name in _PHYSICS_VIEWS:
+            self._physics.__dict__.pop(name, None)
+
+    def __getstate__(self) -> dict:
+        self._check_open()  # a closed env has no physics left to copy
+        return self.__dict__.copy()
+
+    def __setstate__(self, state: dict) -> None:
+        # dm_control pickles a Physics as its MjData alone: the named accessors are bound again here.
+        self.__dict__.update(state)
+        self._physics.bind(self._task.layout, self._task.n_robots)
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise ClosedEnvironmentError("this environment was closed (close() frees its physics); "
+                                         "build a new one with make_env(...)")
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots in the arena."""
+        return self._task.n_robots
+
+
+class SingleAgentEnvironment(CleaningEnvironment):
+    """One robot with plain specs, for dm_env converters (Shimmy, torchrl): ``make_env(single_agent=True)``.
+
+    Observations are that robot's OrderedDict, rewards a float64 scalar, and actions an int in
+    0..2 (a ``DiscreteArray``) or its two wheel speeds, shape (2,).
+    """
+
+    def reset(self) -> dm_env.TimeStep:
+        """Starts an episode; returns its FIRST TimeStep."""
+        return self._one(super().reset())
+
+    def step(self, action, *, on_tick=None, tick_steps: int = 5) -> dm_env.TimeStep:
+        """Runs the robot's primitive (or wheel period); returns the next TimeStep."""
+        if self._reset_next_step:
+            return self.reset()
+        action = np.asarray(action)
+        size = 1 if self._task.action_mode == "discrete" else 2
+        if action.size != size:
+            wanted = "one int in {0, 1, 2}" if size == 1 else "two wheel speeds [left, right] in rad/s"
+            raise ValueError(f"the single robot's action must be {wanted}, got {action.tolist()!r}")
+        team = action.reshape((1,) if size == 1 else (1, 2))
+        return self._one(super().step(team, on_tick=on_tick, tick_steps=tick_steps))
+
+    def action_spec(self):
+        """Discrete: a DiscreteArray of 3 primitives. Wheels: (2,) rad/s within the e-puck's limit."""
+        team = super().action_spec()
+        if self._task.action_mode == "discrete":
+            return specs.DiscreteArray(3, dtype=np.int64, name=team.name)
+        return specs.BoundedArray((2,), team.dtype, team.minimum, team.maximum, name=team.name)
+
+    def observation_spec(self):
+        """The robot's OrderedDict of specs."""
+        return super().observation_spec()[0]
+
+    def reward_spec(self) -> specs.Array:
+        """A float64 scalar."""
+        return specs.Array((), np.float64, name="reward")
+
+    @staticmethod
+    def _one(timestep: dm_env.TimeStep) -> dm_env.TimeStep:
+        reward = None if timestep.reward is None else np.float64(timestep.reward[0])
+        return timestep._replace(observation=timestep.observation[0], reward=reward)
+
+
+def _validate_start_poses(start_poses, layout, n_robots):
+    if start_poses is None:
+        return None
+    try:
+        poses = [tuple(p) for p in start_poses]
+    except TypeError:
+        raise ValueError(f"start_poses must be a list of (ix, iy, heading_deg), got {start_poses!r}") from None
+    if len(poses) != n_robots:
+        raise ValueError(f"start_poses has {len(poses)} entries but n_robots={n_robots}")
+    seen = set()
+    for pose in poses:
+        if len(pose) != 3:
+            raise ValueError(f"start_poses entry {pose!r} must be (ix, iy, heading_deg)")
+        ix, iy, heading = pose
+        check_number("start_poses", "ix", ix, integer=True)
+        check_number("start_poses", "iy", iy, integer=True)
+        check_number("start_poses", "heading", heading)
+        if not layout.in_grid(int(ix), int(iy)):
+            raise ValueError(f"start_poses tile ({ix}, {iy}) lies outside the "
+                             f"{layout.spec.cols}x{layout.spec.rows} grid")
+        if (ix, iy) in layout.blocked:
+            raise ValueError(f"start_poses tile ({ix}, {iy}) is an obstacle, wall or outside tile")
+        if (ix, iy) in seen:
+            raise ValueError(f"start_poses puts two robots on tile ({ix}, {iy})")
+        if heading % 90 != 0:
+            raise ValueError(f"start_poses heading {heading} must be a multiple of 90 degrees")
+        seen.add((ix, iy))
+    return [(int(ix), int(iy), float(h)) for ix, iy, h in poses]
+
+
+def check_settings(owner: str, *, arena, n_robots, action_mode, observation, max_steps, wheel_period,
+                   patch_radius, perception, compass):
+    """The arena's layout, once every environment setting is valid; else a ValueError naming ``owner.<field>``.
+
+    The one check behind ``make_env`` and ``EnvSettings``; ``action_mode``/``observation`` None are allowed
+    (the defaults).
+    """
+    if not isinstance(arena, ArenaSpec):
+        raise ValueError(f"{owner}.arena must be an ArenaSpec, got {type(arena).__name__}")
+    if action_mode is not None and action_mode not in ACTION_MODES:
+        raise ValueError(f"action_mode={action_mode!r} is not one of {list(ACTION_MODES)}")
+    if observation is not None and observation not in OBSERVATIONS:
+        raise ValueError(f"observation={observation!r} is not one of {list(OBSERVATIONS)}")
+    check_number(owner, "n_robots", n_robots, minimum=1, integer=True)
+    check_number(owner, "max_steps", max_steps, minimum=1, integer=True)
+    check_number(owner, "wheel_period", wheel_period, minimum=0, exclusive_minimum=True, maximum=60)
+    check_number(owner, "patch_radius", patch_radius, minimum=0, integer=True)
+    if perception not in PERCEPTION:
+        raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
+    if not isinstance(compass, (bool, np.bool_)):
+        raise ValueError(f"{owner}.compass must be true or false, got {compass!r}")
+    layout = arena.layout()
+    layout.check_team(n_robots)
+    return layout
+
+
+def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: str = "discrete",
+             observation: str = "local", reward: RewardConfig | None = None, comm=None,
+             max_steps: int = 1000, start_poses=None, seed: int | None = None,
+             motion: MotionConfig | None = None, wheel_period: float = 0.1,
+             patch_radius: int = 2, perception: str = "cross", compass: bool = False, battery=None,
+             lidar=None, marks=None, features=(), single_agent: bool = False) -> CleaningEnvironment:
+    """Builds the cleaning environment.
+
+    Args:
+      arena: the floor (default: the reference 10 x 10 arena).
+      n_robots: e-pucks, placed on distinct free tiles.
+      action_mode: "discrete" (0 FORWARD, 1 TURN_LEFT, 2 TURN_RIGHT per robot) or "wheels"
+        ((n, 2) wheel speeds in rad/s held for ``wheel_period`` seconds; speeds beyond the
+        e-puck's limit are clipped to it, with one warning per env).
+      observation: "local" (tile, position, heading, IR, private-map patch) or "paper" (the
+        reference's normalised grid position).
+      comm: None (no radio) or a ``swarm_clean.task.features.radio.CommConfig``.
+      start_poses: [(ix, iy, heading_deg), ...] or None for random free tiles and headings.
+      seed: seeds every random choice (start poses, sensor noise, radio); ``env.task.reseed``
+        restarts them all.
+      perception: the tiles a robot perceives around its own: "cross" (its tile and the 4
+        adjacent ones) or "tile" (its own tile only).
+      compass: add the ``nearest_target`` observation (``swarm_clean.task.features.compass``): the way to the
+        nearest tile the robot believes dirty or unknown.
+      battery: None or a ``swarm_clean.task.features.battery.BatteryConfig`` (the arena needs a base, 'B');
+        with it and no ``start_poses``, robots start on their bases facing into the room.
+      lidar: None or a ``swarm_clean.task.features.lidar.LidarConfig``: a LiDAR ring per robot that also maps
+        what it sees into the robot's private map.
+      marks: None (no marks) or a ``swarm_clean.task.features.marks.MarkConfig`` (marks on the floor, read on
+        the perceived tiles; see ``swarm_clean.task.features.marks``), or a mapping of its fields.
+      features: extra ``swarm_clean.task.feature.Feature`` instances (your own sensors, channels,
+        reward terms), run after the built-in ones.
+      single_agent: with n_robots=1, a ``SingleAgentEnvironment``: plain dict specs, scalar
+        reward, for dm_control converters (Shimmy, torchrl).
+    """
+    arena = ArenaSpec() if arena is None else arena
+    layout = check_settings("make_env", arena=arena, n_robots=n_robots, action_mode=action_mode,
+                            observation=observation, max_steps=max_steps, wheel_period=wheel_period,
+                            patch_radius=patch_radius, perception=perception, compass=compass)
+    if seed is not None:
+        check_number("make_env", "seed", seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
+    if isinstance(reward, Mapping):
+        reward = RewardConfig.from_dict(reward)
+    if reward is not None and not isinstance(reward, RewardConfig):
+        raise ValueError(f"reward must be a RewardConfig, a mapping of its fields, or None; got {reward!r}")
+    if single_agent not in (True, False):
+        raise ValueError(f"single_agent must be true or false, got {single_agent!r}")
+    if single_agent and n_robots != 1:
+        raise ValueError(f"single_agent=True drives one robot; got n_robots={n_robots} "
+                         "(leave single_agent out for a team)")
+    if battery is not None and start_poses is None and layout.bases:
+        from swarm_clean.task.features.battery import start_poses as base_start_poses
+
+        start_poses = base_start_poses(layout, n_robots)
+    poses = _validate_start_poses(start_poses, layout, n_robots)
+    extra = tuple(features)
+    for feature in extra:
+        if not isinstance(feature, Feature):
+            raise ValueError(f"features must be swarm_clean.task.feature.Feature instances, got {type(feature).__name__}")
+    features = []
+    if lidar is not None:
+        from swarm_clean.task.features.lidar import make_lidar
+
+        features.append(make_lidar(lidar, n_robots, layout))
+    if battery is not None:
+        from swarm_clean.task.features.battery import make_battery
+
+        features.append(make_battery(battery, n_robots, layout))
+    if comm is not None:
+        from swarm_clean.task.features.radio import make_channel
+
+        features.append(make_channel(comm, n_robots, layout))
+    if compass:
+        from swarm_clean.task.features.compass import TargetCompass
+
+        features.append(TargetCompass(layout))
+    if marks is not None:
+        from swarm_clean.task.features.marks import make_marks
+
+        features.append(make_marks(marks, n_robots, layout.shape, perception, patch_radius))
+    physics = CleaningPhysics.from_layout(layout, n_robots)
+    task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
+                        reward=reward or RewardConfig(), motion=motion or MotionConfig(),
+                        wheel_period=wheel_period, patch_radius=patch_radius, perception=perception,
+                        start_poses=poses, features=tuple(features) + extra)
+    task.reseed(seed)
+    kind = SingleAgentEnvironment if single_agent else CleaningEnvironment
+    return kind(physics, task, int(max_steps))
