@@ -30,6 +30,7 @@ import numpy as np
 
 from swarm_clean.analysis.evaluate import load_fitted_team, run_episode
 from swarm_clean.learn.networks import RelationalExtractor
+from swarm_clean.sim.mjcf import robot_color
 from swarm_clean.task.settings import EnvSettings
 
 KEYS = ("attention", "tiles", "local_maps", "cell_offsets", "obstacles", "initial_dirt")
@@ -106,8 +107,6 @@ class LiveAttention:
 
     def cells(self, shape: tuple[int, int]) -> list[tuple[int, int, tuple[float, float, float, float]]]:
         """(ix, iy, rgba) per patch cell on a (cols, rows) floor, each robot's in its colour, alpha by attention."""
-        from swarm_clean.sim.mjcf import robot_color
-
         cols, rows = shape
         tints = []
         for robot, policy in enumerate(self.policies):

@@ -13,8 +13,11 @@ import time
 import mujoco
 import numpy as np
 
+from swarm_clean.maps import rooms
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.task.environment import make_env
+from swarm_clean.task.features.battery import BatteryConfig
+from swarm_clean.task.features.lidar import Lidar, LidarConfig
 
 # (name, robots, arena) as the issue asks: 1 and 2 robots on 10 x 10, 6 robots on 20 x 20.
 CASES = (("1 robot 10x10", 1, ArenaSpec()), ("2 robots 10x10", 2, ArenaSpec()),
@@ -91,10 +94,6 @@ def bench_vacuum(n_robots: int, steps: int, seed: int = 0, repeats: int = 3) -> 
     (CPU time in the LiDAR's scans and mapping over the rest of the env's), which a loaded
     machine disturbs less.
     """
-    from swarm_clean.maps import rooms
-    from swarm_clean.task.features.battery import BatteryConfig
-    from swarm_clean.task.features.lidar import Lidar, LidarConfig
-
     class TimedLidar(Lidar):
         """The LiDAR, adding up the CPU time of its scans and mapping."""
 

@@ -24,8 +24,8 @@ from typing import Any, Callable
 from swarm_clean.learn.config import TrainConfig
 from swarm_clean.policies.base import Policy
 from swarm_clean.policies.baselines import BoustrophedonPolicy, BraitenbergPolicy, GrassfirePolicy, RandomPolicy
-from swarm_clean.policies.homing import BoustrophedonReturnPolicy, GrassfireReturnPolicy
 from swarm_clean.policies.cep import CEPPolicy
+from swarm_clean.policies.homing import BoustrophedonReturnPolicy, GrassfireReturnPolicy
 from swarm_clean.task.cleaning import ACTION_MODES, OBSERVATIONS
 
 BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
