@@ -23,7 +23,7 @@ import numpy as np
 import swarm_clean as sc
 from swarm_clean.maps.arena import parse_grid_arg
 from swarm_clean.task.features.marks import KINDS, MarkConfig
-from swarm_clean.task.features.radio import CommConfig, make_channel
+from swarm_clean.task.features.radio import CommConfig, RadioChannel
 
 
 def time_steps(env, actions: np.ndarray) -> float:
@@ -38,7 +38,7 @@ def time_steps(env, actions: np.ndarray) -> float:
 def time_exchange(config: CommConfig, layout, n_robots: int, calls: int, seed: int = 0) -> float:
     """Mean CPU seconds of one ``exchange`` call on random tiles and partly known maps."""
     rng = np.random.RandomState(seed)
-    channel = make_channel(config, n_robots, layout, np.random.RandomState(seed))
+    channel = RadioChannel(config, n_robots, layout, np.random.RandomState(seed))
     cols, rows = layout.shape
     knowledge = rng.randint(0, 4, size=(n_robots, cols, rows)).astype(np.int8)
     learned_at = np.where(knowledge > 0, rng.randint(0, 100, size=knowledge.shape), -1).astype(np.int32)

@@ -15,6 +15,7 @@ _HOMES = {
     # the world and the task
     "ArenaSpec": "maps.arena", "rooms": "maps", "make_env": "task.environment", "EnvSettings": "task.settings",
     "RewardConfig": "task.rewards", "TileState": "task.tilemaps", "Feature": "task.feature",
+    "ObservationEntry": "task.entries", "FeatureSpec": "task.features.registry",
     "MotionConfig": "sim.motion", "FORWARD": "sim.motion", "TURN_LEFT": "sim.motion", "TURN_RIGHT": "sim.motion",
     # the built-in features' configs
     "CommConfig": "task.features.radio", "MarkConfig": "task.features.marks", "BatteryConfig": "task.features.battery",

@@ -86,7 +86,7 @@ def _out_and_back(config):
     bonuses = []
     for action in (FORWARD, TURN_LEFT, TURN_LEFT, FORWARD):
         timestep = env.step([action])
-        bonuses.append(env.task.last_components["return_bonus"][0])
+        bonuses.append(env.task.rewards.last_components["return_bonus"][0])
     return env, timestep, bonuses
 
 
@@ -107,7 +107,7 @@ def test_the_return_bonus_needs_a_return_with_low_battery_or_the_work_done():
     for _ in range(4):
         env.step([TURN_LEFT])
     assert _level(env)[0] < 0.2
-    assert env.task.reward_totals["return_bonus"][0] == 0.0 and env.task.stats()["battery"]["returned"] == [False]
+    assert env.task.rewards.totals["return_bonus"][0] == 0.0 and env.task.stats()["battery"]["returned"] == [False]
 
 
 def test_work_done_and_docked_is_a_return():
@@ -116,7 +116,7 @@ def test_work_done_and_docked_is_a_return():
     env.step([TURN_LEFT])
     env.step([TURN_LEFT])
     timestep = env.step([FORWARD])
-    assert env.task.last_components["return_bonus"][0] == pytest.approx(10.0)
+    assert env.task.rewards.last_components["return_bonus"][0] == pytest.approx(10.0)
     assert timestep.last() and timestep.discount == 0.0
 
 
@@ -131,18 +131,18 @@ def test_nudge_home_and_linger_when_due():
     env.step([FORWARD])
     env.step([FORWARD])
     env.step([FORWARD])  # all clean: from now on it should head home
-    components = env.task.last_components
+    components = env.task.rewards.last_components
     assert components["linger"][0] == -0.25 and components["base_nudge"][0] == pytest.approx(-1.0)
     env.step([TURN_LEFT])
     env.step([TURN_LEFT])
     env.step([FORWARD])
-    assert env.task.last_components["base_nudge"][0] == pytest.approx(1.0)
+    assert env.task.rewards.last_components["base_nudge"][0] == pytest.approx(1.0)
 
 
 def test_depletion_is_paid_once_and_a_depleted_team_ends_the_episode():
     env, _ = _env(BatteryConfig(capacity=0.001), text="B...\n....", n_robots=2)
     timestep = env.step([FORWARD, FORWARD])
-    assert env.task.last_components["depletion"].tolist() == [-10.0, -10.0]
+    assert env.task.rewards.last_components["depletion"].tolist() == [-10.0, -10.0]
     assert timestep.last() and timestep.discount == 0.0
 
 

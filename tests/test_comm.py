@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.task.features.radio import CommConfig, make_channel
+from swarm_clean.task.features.radio import CommConfig, RadioChannel
 from swarm_clean.task.tilemaps import TileState
 
 UNKNOWN, DIRTY, CLEAN, OBSTACLE = (int(s) for s in (TileState.UNKNOWN, TileState.DIRTY, TileState.CLEAN, TileState.OBSTACLE))
@@ -14,7 +14,7 @@ UNKNOWN, DIRTY, CLEAN, OBSTACLE = (int(s) for s in (TileState.UNKNOWN, TileState
 
 def _channel(config, tiles, shape=(6, 6), seed=0):
     layout = sc.ArenaSpec(rows=shape[1], cols=shape[0], dirt="none", obstacles="none").layout()
-    channel = make_channel(config, len(tiles), layout, np.random.RandomState(seed))
+    channel = RadioChannel(config, len(tiles), layout, np.random.RandomState(seed))
     maps = np.zeros((len(tiles),) + shape, dtype=np.int8)
     learned_at = np.full((len(tiles),) + shape, -1, dtype=np.int32)
     return channel, np.array(tiles), maps, learned_at

@@ -41,7 +41,7 @@ def test_finish_reward_is_paid_to_every_robot_when_the_last_dirt_goes():
     env = sc.make_env(arena, 2, start_poses=[(1, 1, 0), (0, 0, 90)], reward=sc.RewardConfig(finish=10.0), seed=0)
     env.reset()
     timestep = env.step([FORWARD, TURN_LEFT])
-    assert timestep.last() and env.task.last_components["finish"].tolist() == [10.0, 10.0]
+    assert timestep.last() and env.task.rewards.last_components["finish"].tolist() == [10.0, 10.0]
     assert sc.RewardConfig().finish == 0.0  # off in the reference
 
 

@@ -1,5 +1,6 @@
 """The package's layers: a layer imports only the layers below it (import-linter's contracts in pyproject.toml)."""
 
+import ast
 import shutil
 import subprocess
 import sys
@@ -43,3 +44,9 @@ def test_an_import_from_below_breaks_the_contract(tmp_path, module, imported):
 def test_no_module_outgrows_one_screenful_of_purpose():
     sizes = {path.relative_to(ROOT): len(path.read_text().splitlines()) for path in (ROOT / "swarm_clean").rglob("*.py")}
     assert {str(path): n for path, n in sizes.items() if n > 460} == {}
+
+
+def test_the_cleaning_task_stays_a_lifecycle_of_at_most_150_lines():
+    tree = ast.parse((ROOT / "swarm_clean" / "task" / "cleaning.py").read_text())
+    (task,) = [node for node in tree.body if isinstance(node, ast.ClassDef) and node.name == "CleaningTask"]
+    assert task.end_lineno - task.lineno + 1 <= 150

@@ -108,10 +108,10 @@ def test_episode_is_truncated_at_max_steps(open_arena):
 def test_stuck_penalty_from_the_fifth_step_on_one_tile(open_arena):
     env = sc.make_env(open_arena, 1, start_poses=[(2, 2, 0)], seed=0)
     env.reset()
-    stuck = [env.step([TURN_LEFT]) and env.task.last_components["stuck"][0] for _ in range(6)]
+    stuck = [env.step([TURN_LEFT]) and env.task.rewards.last_components["stuck"][0] for _ in range(6)]
     assert stuck == [0, 0, 0, 0, -0.5, -0.5]
     env.step([FORWARD])
-    assert env.task.last_components["stuck"][0] == 0
+    assert env.task.rewards.last_components["stuck"][0] == 0
 
 
 def test_new_tile_bonus_only_on_first_visit(open_arena):
@@ -120,7 +120,7 @@ def test_new_tile_bonus_only_on_first_visit(open_arena):
     bonuses = []
     for action in (FORWARD, TURN_LEFT, TURN_LEFT, FORWARD, FORWARD):
         env.step([action])
-        bonuses.append(env.task.last_components["new_tile"][0])
+        bonuses.append(env.task.rewards.last_components["new_tile"][0])
     assert bonuses == [0.2, 0, 0, 0, 0.2]  # (3,2) new; back on the start tile; (1,2) new
 
 
@@ -239,9 +239,9 @@ def test_proximity_penalty_fires_near_a_wall_when_enabled(open_arena):
     env = sc.make_env(open_arena, 1, start_poses=[(0, 2, 180)], reward=reward, seed=0)
     env.reset()
     env.step([FORWARD])  # drives into the west wall and backs off
-    assert env.task.last_components["proximity"][0] == -0.5
+    assert env.task.rewards.last_components["proximity"][0] == -0.5
     env.step([TURN_LEFT])
-    assert env.task.last_components["proximity"][0] == 0.0
+    assert env.task.rewards.last_components["proximity"][0] == 0.0
 
 
 @pytest.mark.parametrize("kwargs, named", [

@@ -26,7 +26,8 @@ from swarm_clean.policies.base import Policy
 from swarm_clean.policies.baselines import BoustrophedonPolicy, BraitenbergPolicy, GrassfirePolicy, RandomPolicy
 from swarm_clean.policies.cep import CEPPolicy
 from swarm_clean.policies.homing import BoustrophedonReturnPolicy, GrassfireReturnPolicy
-from swarm_clean.task.cleaning import ACTION_MODES, OBSERVATIONS
+from swarm_clean.task.actions import ACTION_MODES
+from swarm_clean.task.observing import OBSERVATIONS
 
 BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
     "random": RandomPolicy,

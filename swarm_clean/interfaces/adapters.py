@@ -1,15 +1,15 @@
 """Adapters: one robot as a Gymnasium env, the team as a PettingZoo ParallelEnv (and AEC env).
 
-Both wrap ``make_env`` unchanged. Observations are flattened to float32 vectors by
-``flatten_observation``: position (m), heading, IR and the local map patch, scaled to about
-[-1, 1], and with a battery or LiDAR on, the battery, the base offset, docked and the beams. The integer tile repeats the position and the private map grows with the arena, so both
-are left out; the patch carries what the robot knows around it. With marks on the floor their
-strength patch (``marks``, in [0, strength]) comes last; who wrote a mark and the tile it names
-(``mark_writers``, ``mark_tiles``) are left out.
+Both wrap ``make_env`` unchanged. Observations are flattened to float32 vectors by the task's
+``flatten_observation`` (``swarm_clean.task.observations``), the vector every learner of the
+package reads: each entry as its owner declared it (``ObservationEntry``), scaled to about
+[-1, 1], a feature's entries after the robot's own; your own Feature's entries included
+(``features=[...]``).
 
 Importing this module registers the Gymnasium ids in ``GYM_IDS`` (``gymnasium.make(
 "swarm_clean/Clean-v0", arena=..., reward=..., render_mode="rgb_array")``); ``arena``, ``reward``
-and ``comm`` may be given as configs or as mappings of their fields. ``render_mode="rgb_array"``
+and the built-in features (``comm``, ``marks`` …) may be given as configs or as mappings of their
+fields, your own features as instances or by class ('module:Class'). ``render_mode="rgb_array"``
 frames come from ``swarm_clean.analysis.render.FloorRenderer`` (top camera, with the overlay), one per env
 step, played at ``RENDER_FPS``; the renderer and its GL context are made at the first ``render()``.
 Copies (``pickle``, ``copy.deepcopy``) continue the current episode; the copy makes its own

@@ -23,12 +23,9 @@ from swarm_clean.learn.curriculum import CurriculumConfig
 from swarm_clean.maps import rooms
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.runs.folder import RunDir
-from swarm_clean.task.features.battery import BatteryConfig
-from swarm_clean.task.features.lidar import LidarConfig
-from swarm_clean.task.features.marks import MarkConfig
-from swarm_clean.task.features.radio import CommConfig
+from swarm_clean.task.features.registry import FEATURES, parse_feature_fields, with_feature_fields
 from swarm_clean.task.rewards import RewardConfig
-from swarm_clean.task.settings import EnvSettings, parse_comm
+from swarm_clean.task.settings import EnvSettings
 
 UPDATE_HELP = "'episode', 'step' or 'every:N' (N env steps, N >= 1)"
 
@@ -206,15 +203,19 @@ def parse_update(value) -> str:
 
 
 @dataclass(frozen=True)
+@with_feature_fields
 class TrainConfig:
     """Everything a training run is made from. The defaults are the reference's run 1.
 
     ``steps`` is the episode length (env steps, one primitive per robot each); ``episodes`` the
     run's total. ``update``: 'episode' (each learner updates once at the episode's end on all its
     transitions), 'step' (after every action) or 'every:N' (every N steps, and at the episode's
-    end on what is left). ``comm``: the radio (a CommConfig, or its mapping in YAML), None for off.
-    ``perception``: "cross" or "tile" (see ``swarm_clean.task.tilemaps``); ``compass``: add the
-    ``nearest_target`` observation (``swarm_clean.task.features.compass``).
+    end on what is left). ``perception``: "cross" or "tile" (see ``swarm_clean.task.tilemaps``).
+    Every built-in feature has a field of its name (``swarm_clean.task.features.registry.FEATURES``):
+    ``comm`` the radio, ``compass``, ``battery`` and ``lidar`` the robot vacuum's, ``marks`` marks
+    on the floor; each its config (its mapping in YAML), null or false for off. ``features``: your
+    own Features by class, each 'module:Class', 'path/file.py:Class' or {class: ..., config: {...}}
+    (``swarm_clean.task.features.registry.FeatureSpec``); every env of the run builds its own.
     ``checkpoint_every``: episodes between checkpoints (one is always written at the end).
     ``n_envs``: arenas each robot's learner acts in at once. Every arena runs its own episode, so
     a round of K arenas is K of the run's ``episodes`` (numbered, seeded and logged one by one,
@@ -223,8 +224,7 @@ class TrainConfig:
     K > 1 each arena plays the steps between two updates in its own worker process
     (``swarm_clean.learn.rollout``; a script that trains so needs the ``if __name__ == "__main__":``
     guard), acting from a generator seeded by (seed, episode); K = 1 steps in this process.
-    ``battery`` / ``lidar``: the robot vacuum's (BatteryConfig / LidarConfig, or their mappings),
-    None for off; ``marks``: marks on the floor (a MarkConfig, or its mapping), None for off; ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
+    ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
     ``curriculum``: a CurriculumConfig (or its mapping): episodes then run on generated rooms of
     the unlocked level instead of ``arena``, which then only gives the tile size
     (``swarm_clean.learn.curriculum``; needs a battery).
@@ -242,17 +242,12 @@ class TrainConfig:
     update: str = "episode"
     observation: str = "local"
     reward: RewardConfig = field(default_factory=RewardConfig)
-    comm: CommConfig | None = None
     perception: str = "cross"
-    compass: bool = False
     epsilon: EpsilonSchedule | None = field(default_factory=EpsilonSchedule)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
     checkpoint_every: int = 10
     n_envs: int = 1
-    battery: BatteryConfig | None = None
-    lidar: LidarConfig | None = None
-    marks: MarkConfig | None = None
     patch_radius: int = 2
     curriculum: CurriculumConfig | None = None
     sharing: str = "independent"
@@ -275,12 +270,7 @@ class TrainConfig:
                 raise ValueError(f"{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
         if self.epsilon is not None and not isinstance(self.epsilon, EpsilonSchedule):
             raise ValueError(f"epsilon must be an EpsilonSchedule or None, got {self.epsilon!r}")
-        if self.comm is not None and not isinstance(self.comm, CommConfig):
-            object.__setattr__(self, "comm", parse_comm(self.comm))
-        if isinstance(self.marks, Mapping):
-            object.__setattr__(self, "marks", MarkConfig.from_dict(self.marks))
-        if self.marks is not None and not isinstance(self.marks, MarkConfig):
-            raise ValueError(f"marks must be a mapping of MarkConfig fields or null, got {self.marks!r}")
+        parse_feature_fields(self, "config")
         if self.curriculum is not None:
             if isinstance(self.curriculum, Mapping):
                 object.__setattr__(self, "curriculum", CurriculumConfig.from_dict(self.curriculum))
@@ -322,10 +312,9 @@ class TrainConfig:
         if self.curriculum is not None:  # the first level's first room; episodes draw their own
             arena = rooms.generate(self.curriculum.levels[0], 0, bases=self.robots, tile_size=self.arena.tile_size)
         return EnvSettings(arena=arena, n_robots=self.robots, action_mode="discrete",
-                           observation=self.observation, reward=self.reward, comm=self.comm,
-                           max_steps=self.steps, perception=self.perception, compass=self.compass,
-                           battery=self.battery, lidar=self.lidar, marks=self.marks,
-                           patch_radius=self.patch_radius)
+                           observation=self.observation, reward=self.reward, max_steps=self.steps,
+                           perception=self.perception, patch_radius=self.patch_radius, features=self.features,
+                           **{name: getattr(self, name) for name in FEATURES})
 
     def make_env(self, seed: int | None = None, **overrides):
         """The multi-robot env this config trains on; ``overrides`` replace EnvSettings fields
@@ -356,11 +345,8 @@ class TrainConfig:
     def from_dict(cls, values: Mapping[str, Any]) -> "TrainConfig":
         """Builds a config from a mapping (e.g. parsed YAML); an unknown key or bad value is a ValueError naming it."""
         return from_mapping(
-            cls, values, "config", arena=ArenaSpec.from_dict, reward=RewardConfig.from_dict, comm=parse_comm,
+            cls, values, "config", arena=ArenaSpec.from_dict, reward=RewardConfig.from_dict,
             ppo=lambda v: from_mapping(PPOConfig, v, "ppo"),
-            battery=lambda v: None if v is None else BatteryConfig.from_dict(v),
-            lidar=lambda v: None if v is None else LidarConfig.from_dict(v),
-            marks=lambda v: None if v is None else MarkConfig.from_dict(v),
             curriculum=lambda v: None if v is None else CurriculumConfig.from_dict(v),
             epsilon=lambda v: None if v is None else from_mapping(EpsilonSchedule, v, "epsilon"))
 

@@ -30,7 +30,7 @@ from swarm_clean.learn.config import TrainConfig
 from swarm_clean.learn.legacy import old_module_names
 from swarm_clean.policies.base import EnvSpec
 from swarm_clean.runs.folder import RunDir
-from swarm_clean.task.observations import FLAT_KEYS, flatten_observation
+from swarm_clean.task.observations import flat_entries, flatten_observation
 
 
 @contextlib.contextmanager
@@ -109,8 +109,7 @@ class PPOPolicy:
         if env_spec.observation != self.observation:
             raise ValueError(f"PPO robot {robot_id} was trained on observation={self.observation!r}, the env "
                              f"gives {env_spec.observation!r}; make the env with observation={self.observation!r}")
-        size = sum(int(np.prod(env_spec.observation_spec[k].shape)) for k in FLAT_KEYS
-                   if k in env_spec.observation_spec)
+        size = sum(int(np.prod(shape)) for _, shape, _ in flat_entries(env_spec.observation_spec))
         expected = self.model.observation_space.shape[0]
         if size != expected:
             raise ValueError(f"PPO robot {robot_id} expects {expected} observation values, the env gives {size} "

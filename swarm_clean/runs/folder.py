@@ -261,12 +261,15 @@ class RunDir:
         if not self.metrics_path.is_file():
             return []
         with self.metrics_path.open(newline="") as f:
-            raw = list(csv.DictReader(f))
+            reader = csv.DictReader(f)
+            raw = list(reader)
+        features = [k for k in reader.fieldnames or () if k not in METRIC_COLUMNS]  # user features' stats
         rows = []
         for line, row in enumerate(raw, start=2):
             try:
                 rows.append({k: ABSENT_VALUES[k] if k in ABSENT_VALUES and row.get(k, "") == "" else
-                             (int(row[k]) if k in _INTEGER_COLUMNS else float(row[k])) for k in METRIC_COLUMNS})
+                             (int(row[k]) if k in _INTEGER_COLUMNS else float(row[k])) for k in METRIC_COLUMNS}
+                            | {k: float(row[k]) for k in features})
             except (KeyError, TypeError, ValueError):
                 if line - 2 == len(raw) - 1:
                     break
@@ -281,7 +284,7 @@ class RunDir:
         rows = [row for row in self.read_metrics() if row["episode"] <= episodes_done]
         tmp = self.metrics_path.with_name(".metrics.csv.tmp")
         with tmp.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=METRIC_COLUMNS)
+            writer = csv.DictWriter(f, fieldnames=metrics_header(self.metrics_path) or METRIC_COLUMNS)
             writer.writeheader()
             writer.writerows(rows)
         os.replace(tmp, self.metrics_path)
@@ -295,20 +298,31 @@ class RunDir:
         _atomic_write_text(self.summary_path, json.dumps(summary, indent=2) + "\n")
 
 
+def metrics_header(path: Path) -> list[str] | None:
+    """The columns of the metrics file ``path``; None while it has none (absent or empty)."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return None
+    with path.open(newline="") as f:
+        return next(csv.reader(f))
+
+
 class MetricsLog:
-    """Appends one row per (episode, robot) to metrics.csv, flushed after each episode."""
+    """Appends one row per (episode, robot) to metrics.csv, flushed after each episode.
+
+    The columns are ``METRIC_COLUMNS``, then those of a run's own features (``report.feature_columns``)
+    as the first episode's rows give them; a new file gets its header with that first episode.
+    """
 
     def __init__(self, path: Path):
-        new = not path.is_file() or path.stat().st_size == 0
+        self._header = metrics_header(path)
         self._file = path.open("a", newline="")
-        self._writer = csv.DictWriter(self._file, fieldnames=METRIC_COLUMNS)
-        if new:
-            self._writer.writeheader()
-            self._file.flush()
 
     def write_episode(self, rows: list[dict]) -> None:
         """Writes one episode's rows and flushes them to disk."""
-        self._writer.writerows(rows)
+        if self._header is None:
+            self._header = list(METRIC_COLUMNS) + [k for k in rows[0] if k not in METRIC_COLUMNS]
+            csv.writer(self._file).writerow(self._header)
+        csv.DictWriter(self._file, fieldnames=self._header).writerows(rows)
         self._file.flush()
         os.fsync(self._file.fileno())
 

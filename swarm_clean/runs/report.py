@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from swarm_clean.runs.folder import ABSENT_VALUES, CURRICULUM_COLUMNS, IMITATION_COLUMNS, RunDir
+from swarm_clean.task.features.registry import FEATURES
 from swarm_clean.task.rewards import COMPONENTS
+from swarm_clean.task.stats import CORE_STATS
 
 
 def episode_rows(episode: int, stats: dict, wall_time: float, imitation: list[dict] | None = None,
@@ -16,7 +18,7 @@ def episode_rows(episode: int, stats: dict, wall_time: float, imitation: list[di
 
     ``imitation``: for an imitation episode, each robot's ``imitation_loss`` and ``expert_agreement``.
     ``curriculum``: with a curriculum, ``curriculum_level`` and, after an evaluation, ``success_rate``
-    and ``unlocked`` (the same for every robot).
+    and ``unlocked`` (the same for every robot). Your own features' stats follow (``feature_columns``).
     """
     rows = []
     for robot, reward in enumerate(stats["reward_per_robot"]):
@@ -29,8 +31,35 @@ def episode_rows(episode: int, stats: dict, wall_time: float, imitation: list[di
         row.update({k: ABSENT_VALUES[k] for k in CURRICULUM_COLUMNS})
         if curriculum is not None:
             row.update({k: curriculum[k] for k in CURRICULUM_COLUMNS if curriculum.get(k) is not None})
+        row.update(feature_columns(stats, robot))
         rows.append(row)
     return rows
+
+
+def feature_columns(stats: dict, robot: int) -> dict:
+    """The metrics columns of your own features' stats in ``stats`` (``task.stats()``), for robot ``robot``'s row.
+
+    One column ``<feature name>.<stat>`` per stat: a number (a bool as 0/1) is the same in every
+    robot's row, a list of one number per robot gives each robot its own. The built-in features'
+    stats stay out of metrics.csv (they are in ``task.stats()``), so its columns are as they were.
+    """
+    n_robots = len(stats["reward_per_robot"])
+    columns = {}
+    for name, values in stats.items():
+        if name in CORE_STATS or name in FEATURES:
+            continue
+        for key, value in values.items():
+            if isinstance(value, (list, tuple)) and len(value) == n_robots:
+                value = value[robot]
+            if isinstance(value, (bool, np.bool_)):
+                value = int(value)
+            elif isinstance(value, (float, np.floating)):
+                value = round(float(value), 6)
+            elif not isinstance(value, (int, np.integer)):
+                raise ValueError(f"feature {name!r}: stat {key!r} = {value!r} cannot be a metrics column; make "
+                                 f"it a number or a list of one number per robot ({n_robots})")
+            columns[f"{name}.{key}"] = value
+    return columns
 
 
 def summarize(rows: list[dict], n_robots: int, *, wall_time: float, timings: dict | None = None) -> dict:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import dm_env
 import numpy as np
@@ -13,8 +13,11 @@ from swarm_clean.core.plain import check_number
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.sim.motion import MotionConfig
 from swarm_clean.sim.physics import CleaningPhysics
-from swarm_clean.task.cleaning import ACTION_MODES, OBSERVATIONS, CleaningTask
-from swarm_clean.task.feature import Feature
+from swarm_clean.task.actions import ACTION_MODES
+from swarm_clean.task.cleaning import CleaningTask
+from swarm_clean.task.feature import FeatureSetup
+from swarm_clean.task.features.registry import build_features
+from swarm_clean.task.observing import OBSERVATIONS
 from swarm_clean.task.rewards import RewardConfig
 from swarm_clean.task.tilemaps import PERCEPTION
 
@@ -175,11 +178,12 @@ def _validate_start_poses(start_poses, layout, n_robots):
 
 
 def check_settings(owner: str, *, arena, n_robots, action_mode, observation, max_steps, wheel_period,
-                   patch_radius, perception, compass):
-    """The arena's layout, once every environment setting is valid; else a ValueError naming ``owner.<field>``.
+                   patch_radius, perception):
+    """The arena's layout, once every environment setting but the features' is valid; else a ValueError
+    naming ``owner.<field>``.
 
-    The one check behind ``make_env`` and ``EnvSettings``; ``action_mode``/``observation`` None are allowed
-    (the defaults).
+    The one check behind ``make_env`` and ``EnvSettings`` (the features' settings are each feature's
+    ``Feature.setting``); ``action_mode``/``observation`` None are allowed (the defaults).
     """
     if not isinstance(arena, ArenaSpec):
         raise ValueError(f"{owner}.arena must be an ArenaSpec, got {type(arena).__name__}")
@@ -193,19 +197,16 @@ def check_settings(owner: str, *, arena, n_robots, action_mode, observation, max
     check_number(owner, "patch_radius", patch_radius, minimum=0, integer=True)
     if perception not in PERCEPTION:
         raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
-    if not isinstance(compass, (bool, np.bool_)):
-        raise ValueError(f"{owner}.compass must be true or false, got {compass!r}")
     layout = arena.layout()
     layout.check_team(n_robots)
     return layout
 
 
 def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: str = "discrete",
-             observation: str = "local", reward: RewardConfig | None = None, comm=None,
-             max_steps: int = 1000, start_poses=None, seed: int | None = None,
-             motion: MotionConfig | None = None, wheel_period: float = 0.1,
-             patch_radius: int = 2, perception: str = "cross", compass: bool = False, battery=None,
-             lidar=None, marks=None, features=(), single_agent: bool = False) -> CleaningEnvironment:
+             observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
+             start_poses=None, seed: int | None = None, motion: MotionConfig | None = None,
+             wheel_period: float = 0.1, patch_radius: int = 2, perception: str = "cross", features=(),
+             single_agent: bool = False, **built_in) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -216,29 +217,30 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         e-puck's limit are clipped to it, with one warning per env).
       observation: "local" (tile, position, heading, IR, private-map patch) or "paper" (the
         reference's normalised grid position).
-      comm: None (no radio) or a ``swarm_clean.task.features.radio.CommConfig``.
-      start_poses: [(ix, iy, heading_deg), ...] or None for random free tiles and headings.
-      seed: seeds every random choice (start poses, sensor noise, radio); ``env.task.reseed``
-        restarts them all.
+      start_poses: [(ix, iy, heading_deg), ...] or None for random free tiles and headings (or where
+        a feature puts them: a battery starts the robots on their bases, facing into the room).
+      seed: seeds every random choice (start poses, sensor noise, each feature's stream);
+        ``env.task.reseed`` restarts them all.
       perception: the tiles a robot perceives around its own: "cross" (its tile and the 4
         adjacent ones) or "tile" (its own tile only).
-      compass: add the ``nearest_target`` observation (``swarm_clean.task.features.compass``): the way to the
-        nearest tile the robot believes dirty or unknown.
-      battery: None or a ``swarm_clean.task.features.battery.BatteryConfig`` (the arena needs a base, 'B');
-        with it and no ``start_poses``, robots start on their bases facing into the room.
-      lidar: None or a ``swarm_clean.task.features.lidar.LidarConfig``: a LiDAR ring per robot that also maps
-        what it sees into the robot's private map.
-      marks: None (no marks) or a ``swarm_clean.task.features.marks.MarkConfig`` (marks on the floor, read on
-        the perceived tiles; see ``swarm_clean.task.features.marks``), or a mapping of its fields.
-      features: extra ``swarm_clean.task.feature.Feature`` instances (your own sensors, channels,
-        reward terms), run after the built-in ones.
+      features: your own ``swarm_clean.task.feature.Feature`` instances (sensors, channels,
+        reward terms), or their classes named as for ``FeatureSpec`` ('module:Class',
+        'path/file.py:Class', {class: ..., config: {...}}), run after the built-in ones.
       single_agent: with n_robots=1, a ``SingleAgentEnvironment``: plain dict specs, scalar
         reward, for dm_control converters (Shimmy, torchrl).
+      **built_in: one keyword per built-in feature (``swarm_clean.task.features.registry.FEATURES``),
+        its config or a mapping of its fields, None (or false) for off:
+        ``comm`` the radio (``features.radio.CommConfig``); ``marks`` marks on the floor, read on the
+        perceived tiles (``features.marks.MarkConfig``); ``battery`` the robot vacuum's battery and
+        base (``features.battery.BatteryConfig``; the arena needs a base, 'B'); ``lidar`` a LiDAR
+        ring per robot that also maps what it sees into the robot's private map
+        (``features.lidar.LidarConfig``); ``compass`` true adds the ``nearest_target`` observation,
+        the way to the nearest tile the robot believes dirty or unknown (``features.compass``).
     """
     arena = ArenaSpec() if arena is None else arena
     layout = check_settings("make_env", arena=arena, n_robots=n_robots, action_mode=action_mode,
                             observation=observation, max_steps=max_steps, wheel_period=wheel_period,
-                            patch_radius=patch_radius, perception=perception, compass=compass)
+                            patch_radius=patch_radius, perception=perception)
     if seed is not None:
         check_number("make_env", "seed", seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
     if isinstance(reward, Mapping):
@@ -250,41 +252,15 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     if single_agent and n_robots != 1:
         raise ValueError(f"single_agent=True drives one robot; got n_robots={n_robots} "
                          "(leave single_agent out for a team)")
-    if battery is not None and start_poses is None and layout.bases:
-        from swarm_clean.task.features.battery import start_poses as base_start_poses
-
-        start_poses = base_start_poses(layout, n_robots)
-    poses = _validate_start_poses(start_poses, layout, n_robots)
-    extra = tuple(features)
-    for feature in extra:
-        if not isinstance(feature, Feature):
-            raise ValueError(f"features must be swarm_clean.task.feature.Feature instances, got {type(feature).__name__}")
-    features = []
-    if lidar is not None:
-        from swarm_clean.task.features.lidar import make_lidar
-
-        features.append(make_lidar(lidar, n_robots, layout))
-    if battery is not None:
-        from swarm_clean.task.features.battery import make_battery
-
-        features.append(make_battery(battery, n_robots, layout))
-    if comm is not None:
-        from swarm_clean.task.features.radio import make_channel
-
-        features.append(make_channel(comm, n_robots, layout))
-    if compass:
-        from swarm_clean.task.features.compass import TargetCompass
-
-        features.append(TargetCompass(layout))
-    if marks is not None:
-        from swarm_clean.task.features.marks import make_marks
-
-        features.append(make_marks(marks, n_robots, layout.shape, perception, patch_radius))
+    setup = FeatureSetup(n_robots, layout, perception, patch_radius)
+    built = build_features(built_in, features, setup, "make_env")
+    if start_poses is None:
+        start_poses = next((poses for f in built if (poses := f.start_poses()) is not None), None)
     physics = CleaningPhysics.from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),
                         wheel_period=wheel_period, patch_radius=patch_radius, perception=perception,
-                        start_poses=poses, features=tuple(features) + extra)
+                        start_poses=_validate_start_poses(start_poses, layout, n_robots), features=tuple(built))
     task.reseed(seed)
     kind = SingleAgentEnvironment if single_agent else CleaningEnvironment
     return kind(physics, task, int(max_steps))

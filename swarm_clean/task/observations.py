@@ -1,11 +1,14 @@
-"""What a learner reads: a robot's observation dict flattened to a scaled float32 vector, its spaces, and the global state.
+"""What a learner reads: a robot's observation dict as a scaled float32 vector, its spaces, and the global state.
 
-Observations are flattened by ``flatten_observation``: position (m), heading, IR and the local map
-patch, scaled to about [-1, 1], and with a battery or LiDAR on, the battery, the base offset,
-docked and the beams. The integer tile repeats the position and the private map grows with the
-arena, so both are left out; the patch carries what the robot knows around it. With marks on the
-floor their strength patch (``marks``, in [0, strength]) comes last; who wrote a mark and the tile
-it names (``mark_writers``, ``mark_tiles``) are left out.
+``flatten_observation`` concatenates the observation's entries in the observation's own order
+(the observation mode's, then each feature's in the task's order), each flattened and multiplied
+by the scale its owner declared (``ObservationEntry``, see ``swarm_clean.task.entries``): the
+local mode's position (m), heading, IR and local map patch; the paper mode's grid position; then
+the compass, the battery (battery, base offset, docked), the LiDAR beams, the marks' strength
+patch and any entry of your own Feature. Entries declared ``flat=False`` stay out: the integer
+tile repeats the position, the private map grows with the arena (the patch carries what the
+robot knows around it), and who wrote a mark and the tile it names. A key nobody declared is a
+ValueError, never silently dropped.
 """
 
 from __future__ import annotations
@@ -14,28 +17,27 @@ import numpy as np
 from gymnasium import spaces
 
 from swarm_clean.core import epuck
+from swarm_clean.task.entries import entry
+from swarm_clean.task.observing import OBSERVATIONS  # noqa: F401  (declares the modes' entries)
 from swarm_clean.task.tilemaps import TileState
-
-FLAT_KEYS = ("grid_position", "position", "heading", "proximity", "local_map", "nearest_target",
-             "battery", "base", "docked", "lidar", "marks")
-# LiDAR and base distances are metres within a room of a few metres: halved, they stay near [0, 1].
-# local_map: 1/3 puts the first four TileStates in [0, 1] as trained policies saw them; FREE (4) reads 4/3.
-_SCALE = {"proximity": 1.0 / epuck.IR_MAX_RAW, "local_map": 1.0 / 3.0, "base": 0.5, "lidar": 0.5}
 
 
 def flatten_observation(observation: dict) -> np.ndarray:
     """One robot's observation dict as a float32 vector (IR and map values scaled to [0, 1])."""
-    parts = [np.asarray(observation[k], dtype=np.float32).ravel() * _SCALE.get(k, 1.0)
-             for k in FLAT_KEYS if k in observation]
+    parts = []
+    for key, value in observation.items():
+        declared = entry(key)
+        if declared.flat:
+            parts.append(np.asarray(value, dtype=np.float32).ravel() * declared.scale)
     return np.concatenate(parts)
 
 
 def flat_entries(observation_spec) -> list[tuple[str, tuple[int, ...], int]]:
     """(key, shape, offset) of each entry of ``flatten_observation``'s vector, in order, for one robot's spec dict."""
     layout, offset = [], 0
-    for key in FLAT_KEYS:
-        if key in observation_spec:
-            shape = tuple(int(n) for n in observation_spec[key].shape)
+    for key, spec in observation_spec.items():
+        if entry(key).flat:
+            shape = tuple(int(n) for n in spec.shape)
             layout.append((key, shape, offset))
             offset += int(np.prod(shape))
     return layout
@@ -43,16 +45,14 @@ def flat_entries(observation_spec) -> list[tuple[str, tuple[int, ...], int]]:
 
 def flat_observation_space(env) -> spaces.Box:
     """The Box space of ``flatten_observation`` vectors for one robot of ``env``."""
-    spec = env.observation_spec()[0]
     low, high = [], []
-    for key in FLAT_KEYS:
-        if key not in spec:
+    for key, spec in env.observation_spec()[0].items():
+        declared = entry(key)
+        if not declared.flat:
             continue
-        s = spec[key]
-        scale = _SCALE.get(key, 1.0)
-        size = int(np.prod(s.shape))
-        low.append(np.full(size, np.min(s.minimum) * scale, dtype=np.float32))
-        high.append(np.full(size, np.max(s.maximum) * scale, dtype=np.float32))
+        size = int(np.prod(spec.shape))
+        low.append(np.full(size, np.min(spec.minimum) * declared.scale, dtype=np.float32))
+        high.append(np.full(size, np.max(spec.maximum) * declared.scale, dtype=np.float32))
     return spaces.Box(np.concatenate(low), np.concatenate(high), dtype=np.float32)
 
 

@@ -2,14 +2,17 @@
 
 Adding a reward term means adding a field to ``RewardConfig`` and one entry to ``TERMS``; the task
 sums whatever ``score`` returns and reports every component by name. Optional features (the radio,
-marks, a battery) add their own named components through their ``reward`` hook.
+marks, a battery) add their own named components through their ``reward`` hook. ``RewardLedger``
+keeps one episode's components and sums.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
 
 from swarm_clean.core.plain import check_number, from_mapping, to_dict
 
@@ -121,3 +124,45 @@ COMPONENTS = tuple(TERMS)
 def score(config: RewardConfig, events: StepEvents) -> dict[str, list[float]]:
     """Every reward component of one step by name, each one float per robot."""
     return {name: term(config, events) for name, term in TERMS.items()}
+
+
+class RewardLedger:
+    """One episode's rewards by name: the last step's components and their episode sums, per robot.
+
+    ``components`` are the core table's (``COMPONENTS``), then each scoring feature's, in order.
+    """
+
+    def __init__(self, config: RewardConfig, features: Sequence, n_robots: int):
+        self.config = config
+        self._features = [f for f in features if f.components]
+        self.components = COMPONENTS + tuple(name for f in self._features for name in f.components)
+        self.n_robots = n_robots
+        self.reset()
+
+    def __setstate__(self, state: dict) -> None:
+        # A copy (pickle, deepcopy) gets its own arrays; totals must be views of its _totals again.
+        self.__dict__.update(state)
+        self.totals = dict(zip(self.components, self._totals))
+
+    def reset(self) -> None:
+        """A new episode: every sum back to zero."""
+        n = self.n_robots
+        self._totals = np.zeros((len(self.components), n))  # episode sums, one row per component
+        self.totals = dict(zip(self.components, self._totals))  # rows of _totals, so they follow
+        self.last_components = {name: np.zeros(n) for name in self.components}
+        self.reward = np.zeros(n)  # (n_robots,) the last step's rewards
+
+    def score(self, task, events: StepEvents) -> None:
+        """Scores one step: the core terms over ``events``, then each feature's ``reward(task, events)``."""
+        rows = list(score(self.config, events).values())
+        for feature in self._features:
+            extra = feature.reward(task, events)
+            rows.extend(extra[name] for name in feature.components)
+        values = np.array(rows, dtype=float)  # (components, robots)
+        self._totals += values
+        self.last_components = dict(zip(self.components, values))
+        self.reward = values.sum(axis=0)
+
+    def per_robot(self) -> np.ndarray:
+        """(n_robots,) each robot's episode reward so far."""
+        return self._totals.sum(axis=0)

@@ -44,3 +44,6 @@ class EpisodeStats:
         }
         out.update({name: dict(values) for name, values in self.features.items()})
         return out
+
+
+CORE_STATS = tuple(f.name for f in dataclasses.fields(EpisodeStats) if f.name != "features")  # as_dict's own keys

@@ -39,7 +39,8 @@ from dm_env import specs
 from swarm_clean.core.plain import check_number, from_mapping, to_dict
 from swarm_clean.maps.arena import ArenaLayout
 from swarm_clean.maps.floorplan import path_lengths
-from swarm_clean.task.feature import Feature
+from swarm_clean.task.entries import ObservationEntry
+from swarm_clean.task.feature import Feature, FeatureSetup
 
 
 @dataclass(frozen=True)
@@ -104,8 +105,10 @@ class Battery(Feature):
     """Every robot's battery, its base, and the vacuum's reward terms and ending."""
 
     name = "battery"
+    config = BatteryConfig
+    # base distances are metres within a room of a few metres: halved, they stay near [0, 1]
+    entries = (ObservationEntry("battery"), ObservationEntry("base", scale=0.5), ObservationEntry("docked"))
     components = ("return_bonus", "base_nudge", "linger", "depletion")
-    stream = 2
 
     def __init__(self, config: BatteryConfig, n_robots: int, layout: ArenaLayout):
         if not layout.bases:
@@ -121,6 +124,15 @@ class Battery(Feature):
         far = int(max(d.max() for d in self._distance_maps)) + 1
         for d in self._distance_maps:
             d[d < 0] = far  # off the floor (a robot pushed onto an obstacle's tile): as far as can be
+
+    @classmethod
+    def build(cls, setting: BatteryConfig, setup: FeatureSetup) -> "Battery":
+        """The battery ``make_env(battery=...)`` installs."""
+        return cls(setting, setup.n_robots, setup.layout)
+
+    def start_poses(self) -> list[tuple[int, int, float]]:
+        """Where the robots start unless ``make_env`` is given ``start_poses``: on their bases, facing into the room."""
+        return start_poses(self.layout, self.n_robots)
 
     # --- task feature hooks --------------------------------------------------------------------
     def episode_start(self, task, physics) -> None:
@@ -234,12 +246,3 @@ def _cleaned_fraction(task) -> float:
     maps = task.maps
     return 1.0 - maps.dirty_remaining / maps.dirty_initial if maps.dirty_initial else 1.0
 
-
-def make_battery(config: BatteryConfig | Mapping[str, Any], n_robots: int, layout: ArenaLayout) -> Battery:
-    """The battery ``make_env(battery=...)`` installs; ``config`` may be a BatteryConfig or its mapping."""
-    if isinstance(config, Mapping):
-        config = BatteryConfig.from_dict(config)
-    if not isinstance(config, BatteryConfig):
-        raise ValueError(f"battery must be a BatteryConfig, a mapping of its fields, or None; "
-                         f"got {type(config).__name__}")
-    return Battery(config, n_robots, layout)

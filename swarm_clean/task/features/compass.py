@@ -21,7 +21,8 @@ import math
 import numpy as np
 from dm_env import specs
 
-from swarm_clean.task.feature import Feature
+from swarm_clean.task.entries import ObservationEntry
+from swarm_clean.task.feature import Feature, FeatureSetup
 from swarm_clean.task.tilemaps import TileState
 
 
@@ -29,6 +30,8 @@ class TargetCompass(Feature):
     """Adds ``nearest_target`` (forward, left, distance, found) to every robot's observation."""
 
     name = "compass"
+    config = bool  # make_env(compass=True)
+    entries = (ObservationEntry("nearest_target"),)
 
     def __init__(self, layout):
         cols, rows = layout.shape
@@ -37,6 +40,11 @@ class TargetCompass(Feature):
         self._tile_size = layout.spec.tile_size
         self._length_scale = max(layout.size)
         self._distance_scale = float(cols + rows)
+
+    @classmethod
+    def build(cls, setting: bool, setup: FeatureSetup) -> "TargetCompass":
+        """The compass ``make_env(compass=True)`` installs."""
+        return cls(setup.layout)
 
     def observation_spec(self, task) -> dict:
         """One (4,) float entry; offsets lie in [-1, 1], distance and found in [0, 1]."""

@@ -32,7 +32,8 @@ from dm_env import specs
 from swarm_clean.core import epuck
 from swarm_clean.core.plain import check_number, from_mapping, to_dict
 from swarm_clean.maps.arena import ArenaLayout
-from swarm_clean.task.feature import Feature
+from swarm_clean.task.entries import ObservationEntry
+from swarm_clean.task.feature import Feature, FeatureSetup
 from swarm_clean.task.tilemaps import TileState
 
 HEIGHT = 0.033  # m, the IR ring's height: under the obstacles' 0.04 m tops
@@ -72,7 +73,8 @@ class Lidar(Feature):
     """Every robot's LiDAR readings, and the tiles they map."""
 
     name = "lidar"
-    stream = 3
+    config = LidarConfig
+    entries = (ObservationEntry("lidar", scale=0.5),)  # metres within a room of a few metres: halved, near [0, 1]
 
     def __init__(self, config: LidarConfig, n_robots: int, layout: ArenaLayout,
                  random: np.random.RandomState | None = None):
@@ -90,6 +92,11 @@ class Lidar(Feature):
         self.distances = np.full((n_robots, config.beams), float(config.range))
         self.hit_static = np.zeros((n_robots, config.beams), dtype=bool)
         self.normals = np.zeros((n_robots, config.beams, 2))
+
+    @classmethod
+    def build(cls, setting: LidarConfig, setup: FeatureSetup) -> "Lidar":
+        """The LiDAR ``make_env(lidar=...)`` installs."""
+        return cls(setting, setup.n_robots, setup.layout)
 
     # --- task feature hooks --------------------------------------------------------------------
     def episode_start(self, task, physics) -> None:
@@ -206,11 +213,3 @@ class Lidar(Feature):
         for changed in (free_cells, hit_cells):
             learned_at[changed] = task.step_index
             mapped[changed] = True
-
-def make_lidar(config: LidarConfig | Mapping[str, Any], n_robots: int, layout: ArenaLayout) -> Lidar:
-    """The LiDAR ``make_env(lidar=...)`` installs; ``config`` may be a LidarConfig or its mapping."""
-    if isinstance(config, Mapping):
-        config = LidarConfig.from_dict(config)
-    if not isinstance(config, LidarConfig):
-        raise ValueError(f"lidar must be a LidarConfig, a mapping of its fields, or None; got {type(config).__name__}")
-    return Lidar(config, n_robots, layout)

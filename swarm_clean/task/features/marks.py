@@ -40,7 +40,8 @@ import numpy as np
 from dm_env import specs
 
 from swarm_clean.core.plain import check_number, from_mapping, to_dict
-from swarm_clean.task.feature import Feature
+from swarm_clean.task.entries import ObservationEntry
+from swarm_clean.task.feature import Feature, FeatureSetup
 from swarm_clean.task.tilemaps import PERCEPTION, TileState
 
 KINDS = ("visited", "target", "dirt_seen")
@@ -88,7 +89,10 @@ class Marks(Feature):
     """
 
     name = "marks"
-    stream = 4  # marks draw no random numbers; the number keeps the feature streams distinct (battery 2, lidar 3)
+    config = MarkConfig
+    # who wrote a mark and the tile it names are left out of a learner's vector
+    entries = (ObservationEntry("marks"), ObservationEntry("mark_writers", flat=False),
+               ObservationEntry("mark_tiles", flat=False))
 
     def __init__(self, config: MarkConfig, n_robots: int, shape: tuple[int, int], perception: str = "cross",
                  patch_radius: int = 2):
@@ -106,6 +110,11 @@ class Marks(Feature):
         ix, iy = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
         self._coords = np.stack([ix, iy], axis=-1)
         self.reset()
+
+    @classmethod
+    def build(cls, setting: MarkConfig, setup: FeatureSetup) -> "Marks":
+        """The marks ``make_env(marks=...)`` installs, read on the robots' perception footprint."""
+        return cls(setting, setup.n_robots, setup.layout.shape, setup.perception, setup.patch_radius)
 
     # --- task feature hooks --------------------------------------------------------------------
     def episode_start(self, task, physics) -> None:
@@ -258,12 +267,3 @@ class Marks(Feature):
             out.append((int(ix), int(iy)))
         return out
 
-
-def make_marks(config: MarkConfig | Mapping[str, Any], n_robots: int, shape: tuple[int, int],
-               perception: str = "cross", patch_radius: int = 2) -> Marks:
-    """The feature ``make_env(marks=...)`` installs; ``config`` may be a MarkConfig or its mapping."""
-    if isinstance(config, Mapping):
-        config = MarkConfig.from_dict(config)
-    if not isinstance(config, MarkConfig):
-        raise ValueError(f"marks must be a MarkConfig, a mapping of its fields, or None; got {type(config).__name__}")
-    return Marks(config, n_robots, shape, perception, patch_radius)

@@ -42,7 +42,7 @@ import numpy as np
 
 from swarm_clean.core.plain import from_mapping, to_dict
 from swarm_clean.maps.arena import ArenaLayout
-from swarm_clean.task.feature import Feature
+from swarm_clean.task.feature import Feature, FeatureSetup
 from swarm_clean.task.tilemaps import merge_maps
 
 MODES = ("ideal", "random_error", "rt_aloha")
@@ -120,7 +120,7 @@ class RadioChannel(Feature):
     """
 
     name = "comm"
-    stream = 1  # the radio's random stream is SeedSequence([seed, 1]) of the env's seed
+    config = CommConfig
 
     def __init__(self, config: CommConfig, n_robots: int, layout: ArenaLayout,
                  random: np.random.RandomState | None = None):
@@ -130,6 +130,11 @@ class RadioChannel(Feature):
         self.random = random if random is not None else np.random.RandomState()
         self._not_self = ~np.eye(n_robots, dtype=bool)
         self.reset()
+
+    @classmethod
+    def build(cls, setting: CommConfig, setup: FeatureSetup) -> "RadioChannel":
+        """The channel ``make_env(comm=...)`` installs."""
+        return cls(setting, setup.n_robots, setup.layout)
 
     # --- task feature hooks --------------------------------------------------------------------
     def episode_start(self, task, physics) -> None:
@@ -229,12 +234,3 @@ class RadioChannel(Feature):
             oldest = (self._slot - self.config.max_age) / self.config.slots_per_step
         merge_maps(knowledge, learned_at, received, oldest)
 
-
-def make_channel(config: CommConfig | Mapping[str, Any], n_robots: int, layout: ArenaLayout,
-                 random: np.random.RandomState | None = None) -> RadioChannel:
-    """The channel ``make_env(comm=...)`` installs; ``config`` may be a CommConfig or its mapping."""
-    if isinstance(config, Mapping):
-        config = CommConfig.from_dict(config)
-    if not isinstance(config, CommConfig):
-        raise ValueError(f"comm must be a CommConfig, a mapping of its fields, or None; got {type(config).__name__}")
-    return RadioChannel(config, n_robots, layout, random)
