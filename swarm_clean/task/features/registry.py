@@ -131,7 +131,9 @@ class FeatureSpec:
 
 
 def parse_specs(values: Any, owner: str) -> tuple[FeatureSpec, ...]:
-    """``values`` (a list of specs in any form ``FeatureSpec.from_value`` reads) as FeatureSpecs."""
+    """``values`` (a list of specs in any form ``FeatureSpec.from_value`` reads; None: none) as FeatureSpecs."""
+    if values is None:
+        return ()
     if isinstance(values, (str, Mapping)) or not isinstance(values, Iterable):
         raise ValueError(f"{owner}.features must be a list, each entry {SPEC_FORM}; got {values!r}")
     return tuple(FeatureSpec.from_value(value, f"{owner}.features") for value in values)
