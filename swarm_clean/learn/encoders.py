@@ -1,6 +1,6 @@
 """The multi-encoder features extractor (the seed's chapter 4): one encoder per kind of observation.
 
-The adapters flatten a robot's observation into one vector (``swarm_clean.task.observations.FLAT_KEYS`` order); this
+The adapters flatten a robot's observation into one vector (``swarm_clean.task.observations.flatten_observation``); this
 SB3 features extractor cuts it back into its parts and encodes each with a network that fits it:
 
 - ``local_map`` (the (2r+1) x (2r+1) private-map patch): a 2-D CNN (two 3 x 3 convolutions, 16
