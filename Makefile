@@ -1,7 +1,7 @@
 # The two set-up commands of the README: `make demo` (the main job) and `make test`.
 VENV ?= .venv
 STAMP := $(VENV)/.installed
-TEST_STAMP := $(VENV)/.installed-test  # the tests also need the extras the client and Ray tests use
+TEST_STAMP := $(VENV)/.installed-test  # the tests also need the extras the client and Ray tests and the docs use
 
 .PHONY: demo test bench
 
@@ -13,11 +13,12 @@ demo: $(STAMP)
 	$(VENV)/bin/swarm-clean demo
 
 $(TEST_STAMP): pyproject.toml .ci/install
-	VENV=$(VENV) SWARM_CLEAN_EXTRAS="test,ray,clients" bash .ci/install
+	VENV=$(VENV) SWARM_CLEAN_EXTRAS="test,ray,clients,docs" bash .ci/install
 	touch $(STAMP) $(TEST_STAMP)
 
 test: $(TEST_STAMP)
 	$(VENV)/bin/python -m pytest -q
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet --site-dir site  # the docs site: a broken link or page fails
 
 bench: $(STAMP)
 	$(VENV)/bin/swarm-clean bench

@@ -2,8 +2,9 @@
 
 dm_env's conformance suite, Gymnasium's checker, rendering and registry, PettingZoo's API, render,
 seed, state and max_cycles tests, SuperSuit's shared-policy recipe with Stable-Baselines3, Shimmy
-and torchrl's dm_control converters, Tianshou's PettingZoo wrapper and collector, and every snippet of the README's "Using it from other
-libraries". The libraries come with the ``clients`` extra (``pip install -e ".[clients]"``).
+and torchrl's dm_control converters, Tianshou's PettingZoo wrapper and collector, and every snippet of the
+docs page "Other libraries" (docs/interfaces.md) and of the README. The libraries come with the ``clients``
+extra (``pip install -e ".[clients]"``).
 """
 
 import contextlib
@@ -30,7 +31,8 @@ from swarm_clean.task.environment import ClosedEnvironmentError
 pytestmark = pytest.mark.clients
 
 SMALL = sc.ArenaSpec(rows=5, cols=5)
-README = Path(__file__).resolve().parent.parent / "README.md"
+REPO = Path(__file__).resolve().parent.parent
+INTERFACES_PAGE, README = REPO / "docs" / "interfaces.md", REPO / "README.md"
 
 
 def client(module: str):
@@ -304,28 +306,31 @@ def test_tianshou_collects_seeded_episodes_through_its_pettingzoo_wrapper():
     assert _tianshou_returns(seed=7) != first  # other start poses
 
 
-# --- the README ------------------------------------------------------------------------------
-def _readme_snippets() -> list[str]:
-    text = README.read_text()
-    section = text.split("## Using it from other libraries", 1)[1].split("\n## ", 1)[0]
-    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+# --- the docs page and the README ---------------------------------------------------------------
+def _python_snippets(page: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
 
 
-def test_the_readme_section_has_the_promised_snippets():
-    snippets = _readme_snippets()
+def _snippets() -> list[tuple[str, str]]:
+    """(where, code) of every Python snippet on the "Other libraries" page, then of the README."""
+    return [(f"{page.name} snippet {k}", code) for page in (INTERFACES_PAGE, README)
+            for k, code in enumerate(_python_snippets(page))]
+
+
+def test_the_interfaces_page_has_the_promised_snippets():
+    snippets = _python_snippets(INTERFACES_PAGE)
     for needle in ("RecordVideo", "sc.parallel_env", "concat_vec_envs_v1", "DmControlCompatibilityV0",
                    "DMControlWrapper", "MultiAgentOffPolicyAlgorithm"):
         assert any(needle in s for s in snippets), needle
 
 
-@pytest.mark.parametrize("index", range(len(_readme_snippets())))
-def test_readme_snippet_runs_as_written(index, tmp_path, monkeypatch):
+@pytest.mark.parametrize("where, snippet", _snippets(), ids=[where for where, _ in _snippets()])
+def test_snippet_runs_as_written(where, snippet, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the video snippet writes into ./videos
-    snippet = _readme_snippets()[index]
     for module in sorted(set(re.findall(r"^\s*(?:from|import)\s+(\w+)", snippet, flags=re.M))):
         client(module)  # the libraries the snippet imports (the clients extra)
     namespace = {}
-    exec(compile(snippet, f"README.md snippet {index}", "exec"), namespace)
+    exec(compile(snippet, where, "exec"), namespace)
     if "RecordVideo" in snippet:
         assert (tmp_path / "videos" / "rl-video-episode-0.mp4").stat().st_size > 0
     if "concat_vec_envs_v1" in snippet:
