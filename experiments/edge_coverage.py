@@ -1,6 +1,6 @@
 """Where a trained team leaves the dirt: the floor's edge ring against its inner tiles.
 
-Why runs 5 and 8 stop finishing their floors (experiments/README.md, "Runs 5 and 8"): the script
+Why runs 5 and 8 stop finishing their floors (experiments/reports/runs5_8_until_clean.md): the script
 plays each run's trained team (sampled actions, as the evaluations do) on unseen seeds and counts,
 for the tiles one tile from a wall (the edge ring) and the rest, how many free tiles some robot
 entered and how many dirty tiles are left.

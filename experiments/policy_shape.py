@@ -5,8 +5,7 @@ trained episode). The script plays a trained team as the evaluations do (sampled
 mixture, unseen seeds 5000, 5001, ...) and, at every robot-step, reads pi itself (eps set to 0):
 its mean probability of FORWARD, its mean entropy, and the share of states in which pi's most
 likely action is a turn. A pi that drives FORWARD in every state (entropy ~0, no greedy turn) does
-not use its sensors: all its turning comes from epsilon (experiments/README.md, "Runs 5 and 8 at
-full scale").
+not use its sensors: all its turning comes from epsilon (experiments/reports/runs5_8_until_clean.md).
 
     python experiments/policy_shape.py experiments/results/full/run5_1robot_until_clean/seed_5 \\
         experiments/results/full/run2_1robot_1000x600/seed_2 --steps 1000 --episodes 3
