@@ -75,7 +75,8 @@ def build_features(values: Mapping[str, Any], extra: Iterable, setup: FeatureSet
     features = []
     for name, kind in FEATURES.items():
         setting = kind.setting(values.get(name, off(kind)), owner)
-        if setting is not None and setting is not False:
+        on = bool(setting) if kind.config is bool else setting is not None
+        if on:
             features.append(kind.build(setting, setup))
     for feature in extra:
         if isinstance(feature, (FeatureSpec, str, Mapping)):
@@ -104,8 +105,11 @@ class FeatureSpec:
         return load_feature_class(self.class_path)
 
     def setting(self) -> Any:
-        """``config`` parsed by the class (``Feature.setting``)."""
-        return self.feature_class.setting(self.config, f"features[{self.class_path!r}]")
+        """``config`` parsed by the class (``Feature.setting``); no config: its config's defaults (or on)."""
+        kind = self.feature_class
+        if self.config is None and kind.config is bool:
+            return True
+        return kind.setting({} if self.config is None else self.config, f"features[{self.class_path!r}]")
 
     def build(self, setup: FeatureSetup) -> Feature:
         """A fresh feature for one env."""
