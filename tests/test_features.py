@@ -14,6 +14,7 @@ from dm_env import specs
 import swarm_clean as sc
 from swarm_clean import FORWARD, TURN_LEFT
 from swarm_clean.runs.folder import METRIC_COLUMNS
+from swarm_clean.task.feature import stream_key
 from swarm_clean.task.observations import flat_entries, flat_observation_space, flatten_observation
 
 
@@ -192,3 +193,17 @@ def test_swarm_clean_train_runs_a_user_feature_into_metrics_csv(tmp_path):
     assert [(r["episode"], r["robot"]) for r in rows] == [("1", "0"), ("1", "1"), ("2", "0"), ("2", "1")]
     assert all(int(r["dirt_left.looks"]) == 9 and float(r["dirt_left.scale"]) == 2.0 for r in rows)  # reset + 8 steps
     assert sc.TrainConfig.from_run(out).features == (sc.FeatureSpec(f"{Path(__file__)}:DirtLeft", {"scale": 2.0}),)
+
+
+def test_the_built_ins_flatten_in_the_order_trained_policies_saw():
+    arena = sc.ArenaSpec.from_map("#######\n#B....#\n#.....#\n#######")
+    env = sc.make_env(arena, 1, compass=True, battery=sc.BatteryConfig(), lidar=sc.LidarConfig(beams=4),
+                      comm=sc.CommConfig(), marks=sc.MarkConfig(kind="target"), seed=0)
+    assert [key for key, _, _ in flat_entries(env.observation_spec()[0])] == [
+        "position", "heading", "proximity", "local_map", "nearest_target", "battery", "base", "docked", "lidar", "marks"]
+    assert [f.name for f in env.task.features] == ["compass", "battery", "lidar", "comm", "marks"]
+
+
+def test_streams_keep_the_built_ins_numbers_and_other_names_a_stable_hash():
+    assert [stream_key(name) for name in ("comm", "battery", "lidar", "marks")] == [1, 2, 3, 4]
+    assert stream_key("dirt_left") == 13214189798163162051  # SHA-256's first 8 bytes, the same on every machine
