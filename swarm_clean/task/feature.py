@@ -18,6 +18,8 @@ feature it was built with at a few fixed points, in the order the features were 
   core rule (no dirt left: a vacuum must still return to its base), None has no opinion. The
   episode ends when any feature says True, or when none says False and no dirt is left.
 - ``stats()``: its episode statistics, shown as ``stats()[name]``.
+- ``global_state(task)``: its part of the global state a centralised critic reads (the floor's
+  marks), after the tiles and poses (``swarm_clean.task.observations.global_state``).
 - ``reseed(seed)``: restart its random stream from ``seed`` (``None``: fresh entropy).
 
 A feature class describes itself, so nothing else is edited to add one:
@@ -173,6 +175,11 @@ class Feature:
     def stats(self) -> dict[str, Any]:
         """This feature's statistics for the episode so far (plain data)."""
         return {}
+
+    def global_state(self, task: TaskView) -> np.ndarray | None:
+        """Its part of the global state: a flat array of values in [0, 1], the same size from the env's
+        construction on; None: none."""
+        return None
 
     def reseed(self, seed: int | np.random.SeedSequence | None) -> None:
         """Restarts the feature's random stream (features without randomness ignore it)."""

@@ -66,10 +66,10 @@ def robot_action_space(env) -> spaces.Space:
 
 def state_space(env) -> spaces.Box:
     """The Box of ``global_state`` vectors: cols*rows tile values in [0, 1], then 4 pose values per
-    robot, then (with marks) cols*rows mark strengths in [0, 1]."""
+    robot, then the features' parts in [0, 1] (with marks: cols*rows mark strengths)."""
     n_tiles = int(np.prod(env.task.layout.shape))
-    marks = np.zeros(n_tiles if env.task.feature("marks") is not None else 0)
-    low = np.concatenate([np.zeros(n_tiles), np.full(4 * env.n_robots, -1.0), marks]).astype(np.float32)
+    features = np.zeros(sum(part.size for part in _feature_states(env.task)))
+    low = np.concatenate([np.zeros(n_tiles), np.full(4 * env.n_robots, -1.0), features]).astype(np.float32)
     return spaces.Box(low, np.ones_like(low), dtype=np.float32)
 
 
@@ -78,8 +78,8 @@ def global_state(env) -> np.ndarray:
 
     First the tile states ``task.tile_states()`` flattened [ix, iy] (index ix * rows + iy) as
     TileState / 3: 1/3 dirty, 2/3 clean, 1 obstacle; then per robot x / (width / 2),
-    y / (height / 2), sin(yaw), cos(yaw); then, with marks on the floor, every tile's mark strength
-    / ``MarkConfig.strength`` (``Marks.grid()``), flattened the same way.
+    y / (height / 2), sin(yaw), cos(yaw); then each feature's ``Feature.global_state``: with marks
+    on the floor, every tile's mark strength / ``MarkConfig.strength``, flattened the same way.
     """
     task = env.task
     poses = env.physics.robot_poses()
@@ -87,8 +87,10 @@ def global_state(env) -> np.ndarray:
     pose_part = np.column_stack([poses[:, 0] / half[0], poses[:, 1] / half[1], np.sin(poses[:, 2]),
                                  np.cos(poses[:, 2])])
     tiles = task.tile_states().ravel() / float(TileState.OBSTACLE)
-    parts = [tiles, pose_part.ravel()]
-    marks = task.feature("marks")
-    if marks is not None:
-        parts.append(marks.grid()["strength"].ravel() / marks.config.strength)
+    parts = [tiles, pose_part.ravel(), *_feature_states(task)]
     return np.clip(np.concatenate(parts), -1.0, 1.0).astype(np.float32)
+
+
+def _feature_states(task) -> list[np.ndarray]:
+    parts = (feature.global_state(task) for feature in task.features)
+    return [part for part in parts if part is not None]

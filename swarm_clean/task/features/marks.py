@@ -161,6 +161,10 @@ class Marks(Feature):
             out["mark_tiles"] = tiles
         return out
 
+    def global_state(self, task) -> np.ndarray:
+        """Every tile's mark strength / ``MarkConfig.strength``, flattened [ix, iy] as the tiles are."""
+        return self.strength.ravel() / self.config.strength
+
     def stats(self) -> dict:
         """deposits (marks laid), reads (perceived tiles holding a mark, summed over robots and
         steps), tiles_marked (tiles holding a mark now) and tiles_ever_marked."""
