@@ -1,4 +1,6 @@
-"""The communication paper's comparison (Chen & Hung, REFERENCE.md §3) on the e-puck testbed.
+"""The communication paper's comparison on the e-puck testbed.
+
+Chen & Hung, "Wireless Robotic Communication for Collaborative Multi-Agent Systems" (ICC 2019).
 
 Every robot runs the map-based grassfire planner (``load_policy("grassfire")``: BFS to the
 nearest tile its private map shows dirty, else the nearest unknown one), so the only thing that

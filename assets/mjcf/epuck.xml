@@ -4,7 +4,7 @@
   Body cylinder r = 0.037 m, h = 0.045 m; wheels r = 0.0205 m at y = +-0.026 m (axle 0.052 m);
   total mass 0.15 kg with the centre of mass 0.015 m up; two frictionless casters carry the body.
   ps0..ps7 are rangefinders along each site's +z axis at 0.033 m height; raw IR units are computed
-  from their distances in swarm_clean/epuck.py (the real lookup table with its relative noise).
+  from their distances in swarm_clean/core/epuck.py (the real lookup table with its relative noise).
   Collision bits: 1 = ground (wheels, casters <-> floor), 2 = bodies (robot <-> robot, walls, obstacles).
 -->
 <mujoco model="epuck">
