@@ -19,8 +19,9 @@ import argparse
 import os
 import time
 
-from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.acting import TeamActor
 from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.learner import create_learners
 from swarm_clean.learn.rollout import ArenaWorkers
 from swarm_clean.maps.arena import ArenaSpec
 
@@ -53,7 +54,7 @@ def main() -> int:
     args = parser.parse_args()
     config = TrainConfig(robots=args.robots, arena=ArenaSpec(rows=20, cols=20) if args.robots > 2 else ArenaSpec(),
                          steps=args.steps, epsilon=None)
-    actor = lean_ppo.TeamActor([learner.model.policy for learner in ippo.create_learners(config)])
+    actor = TeamActor([learner.model.policy for learner in create_learners(config)])
     base = run(config, actor, 1, False, None, args.envs * args.rounds)
     base_rate = base["env_steps"] / base["wall_s"]
     print(f"robots {args.robots}, {args.steps}-step episodes: K=1 in-process {base_rate:.0f} env steps/wall s, "

@@ -66,27 +66,27 @@ def bare_episodes(config, episodes: list[int]) -> dict:
 
 
 def record_actions() -> dict:
-    """Makes ``ippo.Arenas`` (K = 1 training) record every episode's actions, for the rest of this
+    """Makes ``LockstepArenas`` (K = 1 training) record every episode's actions, for the rest of this
     process (a ``--one`` child); returns {episode: [actions, ...]}. The copy per step lands in
     training's simulation time (about a microsecond of a ~2 ms step)."""
     import numpy as np
 
-    from swarm_clean.learn import ippo
+    from swarm_clean.learn.loop import LockstepArenas
 
     played: dict[int, list] = {}
-    build, step = ippo.Arenas.build, ippo.Arenas.step
+    start, step = LockstepArenas.start, LockstepArenas.step
 
-    def recording_build(self, make_env, episodes):
+    def recording_start(self, episodes, overrides):
         self.episode_numbers = list(episodes)
         played.update({episode: [] for episode in episodes})
-        build(self, make_env, episodes)
+        start(self, episodes, overrides)
 
     def recording_step(self, arenas, actions):
         for arena, action in zip(arenas, actions):
             played[self.episode_numbers[arena]].append(np.array(action))
         return step(self, arenas, actions)
 
-    ippo.Arenas.build, ippo.Arenas.step = recording_build, recording_step
+    LockstepArenas.start, LockstepArenas.step = recording_start, recording_step
     return played
 
 
@@ -131,8 +131,8 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     """Trains one team size in this process, then runs its episodes bare; returns throughput, time shares and RSS."""
     import dataclasses
 
-    from swarm_clean.learn import ippo
     from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.learn.train import train
     from swarm_clean.maps.arena import ArenaSpec
 
     side = side or (20 if robots > 2 else 10)
@@ -151,7 +151,7 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
     played = record_actions() if n_envs == 1 else None
     with tempfile.TemporaryDirectory() as out:
         cpu, wall = time.process_time(), time.perf_counter()
-        summary = ippo.train(config, out, progress=False)
+        summary = train(config, out, progress=False)
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     stop.set()
     cpu += summary["time_s"].get("workers", 0.0)  # the arena workers' CPU time (K > 1)

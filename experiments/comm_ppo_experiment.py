@@ -110,10 +110,10 @@ def condition_config(robots: int, label: str, episode_scale: float, steps: int):
 def run_one(config, folder: Path, eval_episodes: int) -> dict:
     """Trains ``config`` into ``folder``, evaluates the team and the baselines; returns the evaluation."""
     from swarm_clean.analysis.evaluate import evaluate
-    from swarm_clean.learn import ippo
+    from swarm_clean.learn.train import train
 
     start = time.process_time()
-    summary = ippo.train(config, folder, overwrite=True, progress=False)
+    summary = train(config, folder, overwrite=True, progress=False)
     summary["cpu_s"] = round(time.process_time() - start, 1)
     (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     start = time.process_time()

@@ -153,7 +153,7 @@ def run_condition(condition: Condition, out: str, plan: dict, seed: int) -> dict
     """Trains one (condition, seed) into ``out`` (continuing a folder that has checkpoints), then tests it zero-shot."""
     import torch
 
-    from swarm_clean.learn import ippo
+    from swarm_clean.learn.train import train
     from swarm_clean.runs.folder import RunDir
 
     folder = Path(out)
@@ -165,7 +165,7 @@ def run_condition(condition: Condition, out: str, plan: dict, seed: int) -> dict
     start = time.process_time()
     latest = run.latest_checkpoint()
     if latest is None or RunDir.checkpoint_episodes(latest) < config.episodes:
-        ippo.train(config, out, resume=latest is not None, progress=False)
+        train(config, out, resume=latest is not None, progress=False)
     trained = time.process_time()
     rows = run.read_metrics()
     curve = [sum(r["tiles_cleaned"] for r in rows if r["episode"] == e) for e in range(1, config.episodes + 1)]

@@ -66,8 +66,8 @@ def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: boo
     """
     import dataclasses
 
-    from swarm_clean.learn import ippo
     from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.learn.train import train
     from swarm_clean.runs.folder import RunDir
 
     config = TrainConfig.from_yaml(config_path)
@@ -82,7 +82,7 @@ def run_one(config_path: str, out_dir: str, scale: float, seed: int, resume: boo
     # A folder that stopped before its first checkpoint holds a config and metrics but nothing to
     # load: resuming it starts again from episode 1 (and rewrites its metrics); a new folder starts.
     resume = resume and RunDir(out_dir).holds_run()
-    summary = ippo.train(config, out_dir, resume=resume, progress=False)
+    summary = train(config, out_dir, resume=resume, progress=False)
     summary.update(seed=seed, config=Path(config_path).stem)
     return summary
 
@@ -149,7 +149,7 @@ def run_local(jobs: list[tuple], n_jobs: int, resume: bool):
     """Yields summaries as runs finish, ``n_jobs`` processes at a time.
 
     Ctrl-C or SIGTERM of the sweep stops it cleanly: the runs in flight save the checkpoint of
-    their last finished episode, or keep their newest one when stopped inside an update (``ippo.train``), no further run starts, and the sweep exits 130.
+    their last finished episode, or keep their newest one when stopped inside an update (``swarm_clean.learn.train``), no further run starts, and the sweep exits 130.
     """
     context = multiprocessing.get_context("spawn")
     stop = context.Event()
@@ -164,7 +164,7 @@ def run_local(jobs: list[tuple], n_jobs: int, resume: bool):
         stop.set()
         for process in list(pool._processes.values()):  # the runs in flight: save and stop
             if process.is_alive():
-                process.terminate()  # SIGTERM: ippo.train saves its last finished episode
+                process.terminate()  # SIGTERM: train saves its last finished episode
         pool.shutdown(wait=True, cancel_futures=True)
         raise
     finally:

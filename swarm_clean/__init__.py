@@ -24,7 +24,7 @@ _HOMES = {
     "Policy": "policies.base", "EnvSpec": "policies.base", "load_policy": "analysis.registry",
     "load_team": "analysis.registry", "register_policy": "analysis.registry",
     # training, evaluation and statistics
-    "TrainConfig": "learn.config", "PPOConfig": "learn.config", "train": "learn.ippo", "run_episode": "analysis.evaluate",
+    "TrainConfig": "learn.config", "PPOConfig": "learn.config", "train": "learn.train", "run_episode": "analysis.evaluate",
     "spread": "analysis",
     # adapters to other libraries
     "gym_env": "interfaces.adapters", "parallel_env": "interfaces.adapters", "env": "interfaces.adapters",

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.learn import ippo, rollout
+from swarm_clean.learn import rollout
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
@@ -45,7 +45,7 @@ def alive(pid: int) -> bool:
 
 
 class Recorded:
-    """The ArenaWorkers ippo.train made, and whether the next ones use processes."""
+    """The ArenaWorkers that training made, and whether the next ones use processes."""
 
     def __init__(self):
         self.made, self.processes = [], True
@@ -53,7 +53,7 @@ class Recorded:
 
 @pytest.fixture
 def recorded(monkeypatch):
-    """Records every ArenaWorkers that ippo.train makes; ``processes`` set False plays the segments here."""
+    """Records every ArenaWorkers that ``train`` makes; ``processes`` set False plays the segments here."""
     record = Recorded()
 
     class RecordingWorkers(rollout.ArenaWorkers):
@@ -61,5 +61,5 @@ def recorded(monkeypatch):
             super().__init__(*args, **{"processes": record.processes, **kwargs})
             record.made.append(self)
 
-    monkeypatch.setattr(ippo, "ArenaWorkers", RecordingWorkers)
+    monkeypatch.setattr("swarm_clean.learn.train.ArenaWorkers", RecordingWorkers)
     return record

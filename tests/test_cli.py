@@ -133,12 +133,11 @@ def test_bench_json_into_a_new_folder_and_a_bad_path_fails_first(tmp_path, monke
 @pytest.mark.parametrize("out", ["/proc/x.mp4", "{tmp}", "{tmp}/x.gif/"])
 def test_unwritable_video_paths_fail_before_training_or_rendering(tmp_path, capsys, monkeypatch, out):
     from swarm_clean.interfaces.cli import main
-    from swarm_clean.learn import ippo
 
     out = out.format(tmp=tmp_path)
     if out.endswith("/"):
         (tmp_path / "x.gif").mkdir()
-    monkeypatch.setattr(ippo, "train", lambda *a, **k: pytest.fail("trained before checking --video"))
+    monkeypatch.setattr("swarm_clean.learn.train.train", lambda *a, **k: pytest.fail("trained before checking --video"))
     assert main(["train", "--robots", "1", "--steps", "2", "--episodes", "1", "--out", str(tmp_path / "run"),
                  "--video", out]) == 2
     assert "--video" in capsys.readouterr().err
@@ -149,15 +148,15 @@ def test_unwritable_video_paths_fail_before_training_or_rendering(tmp_path, caps
 
 def test_runs_check_says_what_is_wrong_with_a_run_folder(tmp_path, capsys):
     from swarm_clean.interfaces.cli import main
-    from swarm_clean.learn import ippo
     from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.learn.train import train
     from swarm_clean.maps.arena import ArenaSpec
     from swarm_clean.runs.folder import RunDir
 
     config = TrainConfig(name="tiny", robots=1, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=4, episodes=3, checkpoint_every=1, ppo=PPOConfig(n_epochs=1, batch_size=4))
     out = tmp_path / "run"
-    ippo.train(config, out, progress=False)
+    train(config, out, progress=False)
     assert main(["runs", "check", str(out)]) == 0
     assert f"{out}: ok" in capsys.readouterr().out
     run = RunDir(out)

@@ -54,8 +54,8 @@ def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, experi
 
     import numpy as np
 
-    from swarm_clean.learn import ippo
     from swarm_clean.learn.config import TrainConfig
+    from swarm_clean.learn.train import train
     from swarm_clean.maps.arena import ArenaSpec
     from swarm_clean.task.features.marks import MarkConfig
 
@@ -66,7 +66,7 @@ def test_full_mode_compares_the_conditions_of_run_all_folders(experiment, experi
     marks = dataclasses.replace(none, name="tiny_marks", marks=MarkConfig(kind="visited", decay=0.1))
     for config in (none, marks):
         for seed in (1, 2):
-            ippo.train(dataclasses.replace(config, seed=seed), out / config.name / f"seed_{seed}", progress=False)
+            train(dataclasses.replace(config, seed=seed), out / config.name / f"seed_{seed}", progress=False)
     run_all.report(out, evaluate=True)
     monkeypatch.setattr(experiment, "FULL_CONDITIONS", {"tiny_none": (2, "none"), "tiny_marks": (2, "marks visited")})
     monkeypatch.setattr(experiment, "FULL_SUITE", tmp_path / "no_suite")

@@ -8,7 +8,7 @@ import pytest
 import swarm_clean as sc
 from swarm_clean.learn.config import TrainConfig
 from swarm_clean.learn.curriculum import Curriculum, CurriculumConfig, succeeded
-from swarm_clean.learn.ippo import train
+from swarm_clean.learn.train import train
 from swarm_clean.maps import rooms
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from swarm_clean.learn import ippo
 from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.train import train
 from swarm_clean.maps.arena import ArenaSpec
 
 
@@ -21,7 +21,7 @@ def test_the_edge_ring_is_the_outermost_rows_and_columns(edge_coverage):
 def test_coverage_splits_a_trained_teams_dirt_between_ring_and_inner(tmp_path, edge_coverage, capsys):
     config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=4, cols=4, dirt="all", obstacles="none"),
                          steps=10, episodes=1)
-    ippo.train(config, tmp_path / "run", progress=False)
+    train(config, tmp_path / "run", progress=False)
     result = edge_coverage.coverage(str(tmp_path / "run"), episodes=2, steps=7)
     assert result["checkpoint"] == "episode_000001" and len(result["per_episode"]) == 2
     for row in result["per_episode"]:

@@ -7,7 +7,8 @@ import torch
 import swarm_clean as sc
 from swarm_clean.learn import encoders
 from swarm_clean.learn.config import TrainConfig
-from swarm_clean.learn.ippo import create_learners, train
+from swarm_clean.learn.learner import create_learners
+from swarm_clean.learn.train import train
 from swarm_clean.maps import rooms
 from swarm_clean.task.observations import flat_observation_space, flatten_observation
 

@@ -159,13 +159,13 @@ def test_compare_needs_two_policies(capsys):
 @pytest.fixture(scope="module")
 def ppo_run(tmp_path_factory):
     """A one-episode, 2-robot run on a 3 x 3 floor (seconds): enough to load its checkpoints."""
-    from swarm_clean.learn import ippo
     from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.learn.train import train
 
     config = TrainConfig(name="tiny", robots=2, arena=sc.ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=6, episodes=1, update="episode", ppo=PPOConfig(n_epochs=1, batch_size=4))
     out = tmp_path_factory.mktemp("ppo") / "run"
-    ippo.train(config, out, progress=False)
+    train(config, out, progress=False)
     return out
 
 
@@ -189,13 +189,13 @@ def test_ppo_robots_join_mixed_teams_and_lend_one_robot_to_all(ppo_run):
 
 def test_baselines_beside_a_ppo_run_play_the_env_it_trained_in_compass_and_perception_included(tmp_path):
     from swarm_clean.analysis.evaluate import compare, shared_settings
-    from swarm_clean.learn import ippo
     from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.learn.train import train
 
     config = TrainConfig(name="compass", robots=1, arena=sc.ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=6, episodes=1, update="episode", ppo=PPOConfig(n_epochs=1, batch_size=4),
                          compass=True, perception="tile", patch_radius=1)
-    ippo.train(config, tmp_path / "run", progress=False)
+    train(config, tmp_path / "run", progress=False)
     spec = f"ppo:{tmp_path / 'run'}"
     settings = shared_settings([spec, "random"])
     assert (settings.compass, settings.perception, settings.patch_radius) == (True, "tile", 1)

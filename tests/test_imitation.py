@@ -6,8 +6,10 @@ import torch
 
 from swarm_clean.analysis.evaluate import run_episode
 from swarm_clean.learn import config as config_module
-from swarm_clean.learn import imitation, ippo
+from swarm_clean.learn import imitation
 from swarm_clean.learn.config import ImitationConfig, PPOConfig, TrainConfig
+from swarm_clean.learn.learner import create_learners
+from swarm_clean.learn.train import train
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.policies.baselines import GrassfirePolicy
 
@@ -63,7 +65,7 @@ def test_cloning_drives_the_actors_agreement_with_a_fixed_expert_above_90_percen
     config = small_floor()
     torch.manual_seed(0)
     np.random.seed(0)
-    policy = ippo.create_learners(config)[0].model.policy
+    policy = create_learners(config)[0].model.policy
     memory = imitation.ExpertMemory(ImitationConfig().memory)
     critic = [p.detach().clone() for p in policy.value_net.parameters()]
     agreements = []
@@ -109,7 +111,7 @@ def test_training_with_imitation_logs_the_actors_rising_agreement_in_metrics(tmp
     from swarm_clean.runs.folder import RunDir
 
     config = small_floor(episodes=22, imitation=ImitationConfig(expert="grassfire", episodes=20))
-    ippo.train(config, tmp_path / "run", progress=False)
+    train(config, tmp_path / "run", progress=False)
     rows = RunDir(tmp_path / "run").read_metrics()
     assert [r["imitation"] for r in rows] == [1] * 20 + [0, 0]
     agreement = [r["expert_agreement"] for r in rows[:20]]
@@ -127,10 +129,10 @@ def test_a_run_with_imitation_resumes_exactly(sharing, tmp_path):
                          sharing=sharing, checkpoint_every=1)
     chosen = [e for e in range(1, 7) if schedule.is_imitation_episode(e, config.seed)]
     assert any(e > 3 for e in chosen) and len(chosen) < 6  # imitation after the split, and PPO too
-    ippo.train(config, tmp_path / "whole", progress=False)
-    ippo.train(small_floor(robots=2, arena=ArenaSpec(rows=4, cols=4), steps=12, episodes=3, imitation=schedule,
-                           sharing=sharing, checkpoint_every=1), tmp_path / "split", progress=False)
-    ippo.train(config, tmp_path / "split", resume=True, progress=False)
+    train(config, tmp_path / "whole", progress=False)
+    train(small_floor(robots=2, arena=ArenaSpec(rows=4, cols=4), steps=12, episodes=3, imitation=schedule,
+                      sharing=sharing, checkpoint_every=1), tmp_path / "split", progress=False)
+    train(config, tmp_path / "split", resume=True, progress=False)
     whole, split = RunDir(tmp_path / "whole").read_metrics(), RunDir(tmp_path / "split").read_metrics()
     assert [r["imitation"] for r in whole if r["robot"] == 0] == [int(e in chosen) for e in range(1, 7)]
     assert comparable(split) == comparable(whole)

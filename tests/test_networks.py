@@ -9,9 +9,12 @@ from swarm_clean.analysis import attention_maps
 from swarm_clean.analysis.evaluate import evaluate
 from swarm_clean.core import epuck
 from swarm_clean.interfaces import cli
-from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.acting import TeamActor
 from swarm_clean.learn.config import PPOConfig, RelationalConfig, TrainConfig
+from swarm_clean.learn.learner import RobotLearner, create_learners
+from swarm_clean.learn.loop import LockstepArenas, Timings, play_round
 from swarm_clean.learn.networks import ObservationSplit, PatchCNNExtractor, RelationalExtractor
+from swarm_clean.learn.train import train
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.task.environment import make_env
 from swarm_clean.task.observations import flat_entries, flat_observation_space, flatten_observation
@@ -101,17 +104,17 @@ def test_relational_attention_is_a_distribution_over_the_cells_and_the_robot():
 def test_each_policy_type_trains_and_saves_and_loads_with_identical_actions(policy, tmp_path):
     config = small_config(policy)
     torch.manual_seed(0)
-    learners = ippo.create_learners(config)
+    learners = create_learners(config)
     network = learners[0].model.policy
     before = [p.detach().clone() for p in network.parameters()]
-    arenas = ippo.Arenas()
-    actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
+    actor = TeamActor([learner.model.policy for learner in learners])
+    arenas = LockstepArenas(config, actor)
     for episode in (1, 2):
-        arenas.build(lambda e: config.make_env(seed=e), [episode])
-        ippo.run_episodes(arenas, learners, actor, config.update_interval, ippo.Timings())
+        arenas.start([episode], [{}])
+        play_round(arenas, learners, actor, config.update_interval, Timings())
     assert any(not torch.equal(a, b) for a, b in zip(before, network.parameters()))  # it learned
     learners[0].save(tmp_path / "robot.zip")
-    loaded = ippo.RobotLearner.load(tmp_path / "robot.zip")
+    loaded = RobotLearner.load(tmp_path / "robot.zip")
     expected = {"mlp": "FlattenExtractor", "cnn": "PatchCNNExtractor", "relational": "RelationalExtractor"}[policy]
     assert type(loaded.model.policy.features_extractor).__name__ == expected
     batch = observations(config.make_env(seed=9))
@@ -124,7 +127,7 @@ def test_each_policy_type_trains_and_saves_and_loads_with_identical_actions(poli
 
 @pytest.mark.parametrize("policy", POLICY_TYPES)
 def test_a_policy_trained_on_6x6_with_2_robots_runs_unchanged_on_12x12_with_4(policy, tmp_path):
-    ippo.train(small_config(policy), tmp_path / "run", progress=False)
+    train(small_config(policy), tmp_path / "run", progress=False)
     torch.manual_seed(0)  # the robots sample their actions
     big = evaluate(f"ppo:{tmp_path / 'run'}@0", arena=ArenaSpec(rows=12, cols=12), n_robots=4, max_steps=15,
                    episodes=1)
@@ -157,7 +160,7 @@ def test_policy_settings_round_trip_through_plain_data():
 @pytest.fixture(scope="module")
 def relational_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("relational") / "run"
-    ippo.train(small_config("relational", episodes=1), out, progress=False)
+    train(small_config("relational", episodes=1), out, progress=False)
     return out
 
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_clean.learn import ippo
 from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.learn.train import train
 from swarm_clean.learn.trained import flatten_observation, load_run
 from swarm_clean.maps.arena import ArenaSpec
 
@@ -21,7 +21,7 @@ def trained(tmp_path_factory):
     config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=4, cols=4, dirt="all", obstacles="none"),
                          steps=12, episodes=2, ppo=PPOConfig(n_epochs=2, batch_size=8))
     out = tmp_path_factory.mktemp("shape") / "run"
-    ippo.train(config, out, progress=False)
+    train(config, out, progress=False)
     return out
 
 

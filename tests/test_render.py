@@ -262,12 +262,12 @@ def test_broken_egl_is_a_one_line_message_suggesting_osmesa(tmp_path):
 
 def test_the_video_of_a_ppo_team_shows_the_episode_evaluate_reports(tmp_path):
     from swarm_clean.analysis.evaluate import evaluate
-    from swarm_clean.learn import ippo
     from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.learn.train import train
 
     config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=6, episodes=1, ppo=PPOConfig(n_epochs=1, batch_size=4))
-    ippo.train(config, tmp_path / "run", progress=False)
+    train(config, tmp_path / "run", progress=False)
     spec = f"ppo:{tmp_path / 'run'}"
     reported = evaluate(spec, episodes=1, seed=4).episodes[0]
     filmed = render.record(config.make_env(seed=4), load_team(spec, 2), tmp_path / "ppo.mp4", seed=4,

@@ -14,8 +14,12 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_clean.learn import ippo, lean_ppo, rollout
+from swarm_clean.learn import rollout
+from swarm_clean.learn.acting import TeamActor
 from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.learn.learner import RobotLearner, create_learners
+from swarm_clean.learn.loop import Timings, play_round
+from swarm_clean.learn.train import train
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.runs.folder import RunDir
 from tests.conftest import alive
@@ -37,7 +41,7 @@ def _metrics(run_dir):
 
 def _weights(run_dir, robots):
     run = RunDir(run_dir)
-    return [ippo.RobotLearner.load(run.robot_checkpoint(i)).model.policy.state_dict() for i in range(robots)]
+    return [RobotLearner.load(run.robot_checkpoint(i)).model.policy.state_dict() for i in range(robots)]
 
 
 CASES = {
@@ -56,12 +60,12 @@ CASES = {
 @pytest.mark.parametrize("case", list(CASES))
 def test_worker_processes_train_exactly_as_the_same_segments_played_here(case, recorded, tmp_path):
     config = CASES[case]
-    ippo.train(config, tmp_path / "workers", progress=False)
+    train(config, tmp_path / "workers", progress=False)
     workers = recorded.made[-1]
     assert workers.processes and len(workers.pids) == config.n_envs
     assert not any(alive(pid) for pid in workers.pids)
     recorded.processes = False
-    ippo.train(config, tmp_path / "here", progress=False)
+    train(config, tmp_path / "here", progress=False)
     assert not recorded.made[-1].processes
     here = _metrics(tmp_path / "here")
     assert [r["episode"] for r in here if r["robot"] == 0] == list(range(1, config.episodes + 1))
@@ -72,7 +76,7 @@ def test_worker_processes_train_exactly_as_the_same_segments_played_here(case, r
 
 def test_a_curriculum_with_two_arenas_plays_the_rooms_of_the_unlocked_level(tmp_path):
     config = CASES["curriculum, battery, lidar"]
-    summary = ippo.train(config, tmp_path / "run", progress=False)
+    summary = train(config, tmp_path / "run", progress=False)
     assert summary["curriculum"]["unlock_episodes"] == {0: 0, 1: 2}
     rows = [r for r in RunDir(tmp_path / "run").read_metrics() if r["robot"] == 0]
     assert [r["curriculum_level"] for r in rows] == [0, 0, 1, 1]
@@ -82,9 +86,9 @@ def test_imitation_rounds_with_two_arenas_run_here_and_the_run_resumes_exactly(t
     config = tiny_config(imitation={"episodes": 2, "mix": 0.5}, episodes=8, checkpoint_every=2)
     chosen = [e for e in range(1, 9, 2) if config.imitation.is_imitation_episode(e, config.seed)]
     assert 1 in chosen and len(chosen) < 4  # imitation rounds and PPO rounds
-    ippo.train(config, tmp_path / "whole", progress=False)
-    ippo.train(dataclasses.replace(config, episodes=4), tmp_path / "split", progress=False)
-    ippo.train(config, tmp_path / "split", resume=True, progress=False)
+    train(config, tmp_path / "whole", progress=False)
+    train(dataclasses.replace(config, episodes=4), tmp_path / "split", progress=False)
+    train(config, tmp_path / "split", resume=True, progress=False)
     whole = _metrics(tmp_path / "whole")
     assert [r["imitation"] for r in whole if r["robot"] == 0] == [int(e - (e - 1) % 2 in chosen) for e in range(1, 9)]
     assert _metrics(tmp_path / "split") == whole
@@ -92,20 +96,20 @@ def test_imitation_rounds_with_two_arenas_run_here_and_the_run_resumes_exactly(t
 
 def test_on_step_sees_every_env_step_of_a_round_in_order():
     config = tiny_config(steps=7, update="every:3")
-    learners = ippo.create_learners(config)
-    actor = lean_ppo.TeamActor([learner.model.policy for learner in learners])
+    learners = create_learners(config)
+    actor = TeamActor([learner.model.policy for learner in learners])
     seen = []
     with rollout.ArenaWorkers(config, 2, actor, processes=False) as workers:
         workers.start([1, 2], [{}, {}])
-        stats = ippo.run_episodes(workers, learners, actor, config.update_interval, ippo.Timings(), on_step=seen.append)
+        stats = play_round(workers, learners, actor, config.update_interval, Timings(), on_step=seen.append)
     assert seen == list(range(1, max(s["steps"] for s in stats) + 1))
 
 
 def test_a_segment_stores_what_storing_its_transitions_one_by_one_stores():
     torch.manual_seed(0)
     config = tiny_config()
-    one_by_one, at_once = ippo.create_learners(dataclasses.replace(config, robots=1))[0], None
-    at_once = ippo.RobotLearner(one_by_one.model)  # the same network: only the stored transitions differ
+    one_by_one, at_once = create_learners(dataclasses.replace(config, robots=1))[0], None
+    at_once = RobotLearner(one_by_one.model)  # the same network: only the stored transitions differ
     rng = np.random.default_rng(0)
     observations = rng.random((5, 3), dtype=np.float32)
     actions, values, log_probs = rng.integers(3, size=5), rng.random(5, dtype=np.float32), rng.random(5)
@@ -121,7 +125,7 @@ def test_a_segment_stores_what_storing_its_transitions_one_by_one_stores():
 
 def test_a_worker_that_fails_or_dies_is_reported_and_no_worker_is_left():
     config = tiny_config()
-    actor = lean_ppo.TeamActor([learner.model.policy for learner in ippo.create_learners(config)])
+    actor = TeamActor([learner.model.policy for learner in create_learners(config)])
     with rollout.ArenaWorkers(config, 2, actor) as workers:
         workers.start([1, 2], [{}, {"max_steps": 0}])
         with pytest.raises(RuntimeError, match="arena worker 1 failed: ValueError: settings.max_steps must be >= 1"):
@@ -153,7 +157,7 @@ def _group(pgid: int) -> list[int]:
 def test_sigterm_to_the_whole_group_mid_round_keeps_the_finished_round_and_leaves_no_process(tmp_path):
     out = tmp_path / "run"
     script = textwrap.dedent(f"""
-        from swarm_clean.learn import ippo
+        from swarm_clean.learn.train import train
         from swarm_clean.maps.arena import ArenaSpec
         from swarm_clean.learn.config import PPOConfig, TrainConfig
 
@@ -161,7 +165,7 @@ def test_sigterm_to_the_whole_group_mid_round_keeps_the_finished_round_and_leave
             config = TrainConfig(name="long", robots=2, arena=ArenaSpec(rows=8, cols=8), steps=600, episodes=4,
                                  update="every:200", n_envs=2, checkpoint_every=2, epsilon=None,
                                  ppo=PPOConfig(n_epochs=1, batch_size=256))
-            ippo.train(config, {str(out)!r}, progress=False)
+            train(config, {str(out)!r}, progress=False)
         """)
     log = tmp_path / "stderr.txt"
     with log.open("w") as stderr:

@@ -205,7 +205,7 @@ def test_plots_are_written(tmp_path):
 
 
 def test_marks_and_a_larger_critic_round_trip_and_reach_the_env_and_the_learner(tmp_path):
-    from swarm_clean.learn.ippo import RobotLearner
+    from swarm_clean.learn.learner import RobotLearner
     from swarm_clean.task.observations import flat_observation_space, robot_action_space
 
     config = TrainConfig(name="marks", robots=2, arena=ArenaSpec(rows=5, cols=5), steps=20, episodes=2,

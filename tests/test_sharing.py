@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.acting import TeamActor
+from swarm_clean.learn.checkpoints import load_checkpoint
 from swarm_clean.learn.config import PPOConfig, RelationalConfig, TrainConfig
+from swarm_clean.learn.learner import create_learners
+from swarm_clean.learn.train import train
 from swarm_clean.learn.trained import load_run
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.runs.folder import RunDir
@@ -36,14 +39,14 @@ def team_observations(config, steps=6):
 @pytest.mark.parametrize("policy", POLICY_TYPES)
 def test_shared_and_independent_learners_act_alike_for_the_same_weights(policy):
     torch.manual_seed(0)
-    independent = ippo.create_learners(config_for(policy, "independent"))
-    shared = ippo.create_learners(config_for(policy, "shared"))
+    independent = create_learners(config_for(policy, "independent"))
+    shared = create_learners(config_for(policy, "shared"))
     assert len({id(learner) for learner in shared}) == 1 and len({id(learner) for learner in independent}) == 3
     weights = shared[0].model.policy.state_dict()
     for learner in independent:
         learner.model.policy.load_state_dict(weights)
-    independent_actor = lean_ppo.TeamActor([learner.model.policy for learner in independent])
-    shared_actor = lean_ppo.TeamActor([learner.model.policy for learner in shared])
+    independent_actor = TeamActor([learner.model.policy for learner in independent])
+    shared_actor = TeamActor([learner.model.policy for learner in shared])
     for observations in team_observations(config_for(policy, "shared")):
         np.testing.assert_allclose(shared_actor.probabilities(observations),
                                    independent_actor.probabilities(observations), rtol=1e-5, atol=1e-6)
@@ -58,10 +61,10 @@ def test_shared_and_independent_learners_act_alike_for_the_same_weights(policy):
 @pytest.mark.parametrize("policy", POLICY_TYPES)
 def test_a_shared_network_learns_from_every_robots_transitions_and_saves_once_per_robot(policy, tmp_path):
     config = config_for(policy, "shared")
-    summary = ippo.train(config, tmp_path / "run", progress=False)
+    summary = train(config, tmp_path / "run", progress=False)
     run = RunDir(tmp_path / "run")
     checkpoint = run.latest_checkpoint()
-    learners, _ = ippo.load_checkpoint(run, checkpoint, 3, shared=True)
+    learners, _ = load_checkpoint(run, checkpoint, 3, shared=True)
     assert len({id(learner) for learner in learners}) == 1
     # 2 episodes x up to 8 steps x 3 robots: all of them went into the one network's updates
     assert learners[0].model.num_timesteps == 3 * summary["env_steps"]
@@ -75,9 +78,9 @@ def test_a_shared_network_learns_from_every_robots_transitions_and_saves_once_pe
 
 def test_a_shared_run_resumes_exactly(tmp_path):
     config = config_for("relational", "shared", episodes=3)
-    ippo.train(config, tmp_path / "whole", progress=False)
-    ippo.train(config_for("relational", "shared", episodes=2), tmp_path / "split", progress=False)
-    ippo.train(config, tmp_path / "split", resume=True, progress=False)
+    train(config, tmp_path / "whole", progress=False)
+    train(config_for("relational", "shared", episodes=2), tmp_path / "split", progress=False)
+    train(config, tmp_path / "split", resume=True, progress=False)
     def comparable(rows):
         return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
 

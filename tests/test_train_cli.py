@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from swarm_clean.interfaces.cli import main
-from swarm_clean.learn import ippo
 from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.train import train
 from swarm_clean.runs.folder import RunDir
 
 TINY = ["--arena", "3x3", "--dirt", "all", "--obstacles", "none", "--steps", "5", "--quiet"]
@@ -101,7 +101,7 @@ def test_ctrl_c_exits_cleanly_and_says_how_to_resume(tmp_path, capsys, monkeypat
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ippo, "train", interrupted)
+    monkeypatch.setattr("swarm_clean.learn.train.train", interrupted)
     assert main(["train", *TINY, "--out", str(tmp_path / "run")]) == 130
     assert "--resume" in capsys.readouterr().err
 
@@ -198,7 +198,7 @@ def test_report_evaluates_each_seed_and_takes_the_baselines_from_a_sibling_seed(
     config = TrainConfig(name="tiny", robots=2, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
                          steps=12, episodes=2, checkpoint_every=2)
     for seed in (1, 2):
-        ippo.train(dataclasses.replace(config, seed=seed), tmp_path / "tiny" / f"seed_{seed}", progress=False)
+        train(dataclasses.replace(config, seed=seed), tmp_path / "tiny" / f"seed_{seed}", progress=False)
     ran = []
     real_evaluate = evaluate.evaluate
     monkeypatch.setattr(evaluate, "evaluate", lambda spec, **kw: ran.append(spec) or real_evaluate(spec, **kw))

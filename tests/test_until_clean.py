@@ -4,8 +4,8 @@ import csv
 
 import pytest
 
-from swarm_clean.learn import ippo
 from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.learn.train import train
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.task.rewards import RewardConfig
 
@@ -26,7 +26,7 @@ def sweep(tmp_path_factory):
     """Two seeds of a tiny until-clean config, and one seed of it without the wall penalty."""
     root = tmp_path_factory.mktemp("until_clean")
     for folder, config in (("tiny/seed_1", _config(1)), ("tiny/seed_2", _config(2)), ("free/seed_1", _config(1, 0.0))):
-        ippo.train(config, root / folder, progress=False)
+        train(config, root / folder, progress=False)
     return root
 
 

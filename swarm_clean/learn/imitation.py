@@ -9,6 +9,7 @@ policy's own optimiser, minibatches drawn from numpy's global generator (seeded 
 SB3's). Only the actor's path (features extractor, actor layers, action head) gets gradients.
 Each network keeps an ``ExpertMemory`` of the latest pairs it was shown and trains on all of it
 after each imitation episode: cloning only the last short episode overfits it and forgets the rest.
+``imitation_round`` is the trainer's round of imitation episodes, one per arena.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import numpy as np
 import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.learner import RobotLearner, distinct
 from swarm_clean.policies.base import EnvSpec
 from swarm_clean.policies.baselines import BoustrophedonPolicy, GrassfirePolicy
 from swarm_clean.policies.homing import BoustrophedonReturnPolicy, GrassfireReturnPolicy
@@ -120,3 +123,29 @@ def clone(policy: ActorCriticPolicy, memory: ExpertMemory, observations: np.ndar
             losses.append(loss.item())
     policy.set_training_mode(False)
     return {"expert_agreement": before, "imitation_loss": float(np.mean(losses))}
+
+
+def imitation_round(envs: list, learners: list[RobotLearner], memories: list[ExpertMemory],
+                    config: TrainConfig) -> tuple[list[dict], list[dict[str, float]]]:
+    """An imitation round: the expert drives an episode in each of ``envs``, then each network clones it.
+
+    Each distinct learner (``memories`` in the same order) is trained on its robots' pairs from
+    every env. Returns each env's ``task.stats()`` and, per robot, its network's ``clone`` figures.
+    """
+    settings = config.imitation
+    pairs = [([], []) for _ in learners]
+    round_stats = []
+    for env in envs:
+        stats, observations, actions = expert_episode(env, make_experts(settings.expert, config.robots))
+        round_stats.append(stats)
+        for robot in range(config.robots):
+            pairs[robot][0].append(observations[robot])
+            pairs[robot][1].append(actions[robot])
+    results = {}
+    for learner, memory in zip(distinct(learners), memories):
+        robots = [robot for robot, owner in enumerate(learners) if owner is learner]
+        observations = np.concatenate([o for robot in robots for o in pairs[robot][0]])
+        actions = np.concatenate([a for robot in robots for a in pairs[robot][1]])
+        results[id(learner)] = clone(learner.model.policy, memory, observations, actions, epochs=settings.epochs,
+                                     batch_size=config.ppo.batch_size, max_grad_norm=config.ppo.max_grad_norm)
+    return round_stats, [results[id(learner)] for learner in learners]

@@ -14,7 +14,7 @@ import sys
 
 # old flat module -> its home now (only the modules whose classes a checkpoint pickles)
 OLD_MODULES = {
-    "swarm_clean.ippo": "swarm_clean.learn.ippo",
+    "swarm_clean.ippo": "swarm_clean.learn.mixture",
     "swarm_clean.networks": "swarm_clean.learn.networks",
     "swarm_clean.encoders": "swarm_clean.learn.encoders",
 }

@@ -8,7 +8,7 @@ parallelism is coarser: each arena plays a *segment* of its episode alone -- the
 round trip and a weight transfer per step) -- acting from its own copy of the team's actor
 weights, sent with every segment, and drawing its actions from its own generator, seeded from
 (the run's seed, the episode number), never from timing. The main process gathers every
-arena's segment, feeds the learners and updates them (``ippo.run_episodes``), then sends the
+arena's segment, feeds the learners and updates them (``loop.play_round``), then sends the
 new weights out with the next segments.
 
 ``ArenaWorkers(..., processes=False)`` plays the same segments one after another in this
@@ -24,12 +24,14 @@ import pickle
 import signal
 import time
 import traceback
+from collections.abc import Callable
 from multiprocessing.util import Finalize
 from typing import NamedTuple
 
 import numpy as np
 import torch
 
+from swarm_clean.learn.acting import TeamActor
 from swarm_clean.task.observations import flatten_observation
 
 _ACTING_STREAM = 1  # the acting generator's key beside (seed, episode); the env seed uses (seed, episode)
@@ -78,9 +80,9 @@ def _global_generator(state: dict):
 
 
 class ArenaRollout:
-    """One arena playing its episodes segment by segment with ``actor`` (a ``lean_ppo.TeamActor``)."""
+    """One arena playing its episodes segment by segment with ``actor``."""
 
-    def __init__(self, config, actor):
+    def __init__(self, config, actor: TeamActor):
         self.config = config
         self.actor = actor
         self.env = None
@@ -155,9 +157,7 @@ def _serve(connection, config, team: bytes) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     torch.set_num_threads(1)
-    from swarm_clean.learn import lean_ppo
-
-    actor = lean_ppo.TeamActor(pickle.loads(team))
+    actor = TeamActor(pickle.loads(team))
     arena = ArenaRollout(config, actor)
     connection.send("ready")
     while True:
@@ -193,7 +193,7 @@ def _context():
     """
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["swarm_clean.learn.ippo"])
+        context.set_forkserver_preload(["swarm_clean.learn.train"])
         return context
     return multiprocessing.get_context("spawn")
 
@@ -210,13 +210,14 @@ class ArenaWorkers:
 
     ``start(episodes, overrides)`` opens a round (one episode per arena, the first arenas when
     there are fewer episodes than K); ``play(arenas, n_steps)`` has those arenas play their next
-    segment at once, each with ``actor``'s current weights, and returns the segments in order.
+    segment at once, each with ``actor``'s current weights, and returns the segments in order
+    (the ``loop.Arenas`` interface).
     ``processes=False`` plays them one after another in this process instead (the same results).
     ``close()`` stops the workers; one still playing (an exception or Ctrl-C cut the round) is
     killed, which loses nothing: a round is only ever kept whole.
     """
 
-    def __init__(self, config, n_arenas: int, actor, *, processes: bool = True):
+    def __init__(self, config, n_arenas: int, actor: TeamActor, *, processes: bool = True):
         self.n_arenas = n_arenas
         self.actor = actor
         self.processes = processes
@@ -262,15 +263,26 @@ class ArenaWorkers:
         self._starts = {arena: (episode, dict(more)) for arena, (episode, more) in enumerate(zip(episodes, overrides))}
         self.round_size = len(episodes)
 
-    def play(self, arenas: list[int], n_steps: int | None) -> list[Segment]:
-        """The next segment of each of ``arenas``: up to ``n_steps`` env steps each (None: to the episode's end)."""
-        if not self.processes:
-            segments = []
-            for arena in arenas:
-                if arena in self._starts:
-                    self._local[arena].start(*self._starts.pop(arena))
-                segments.append(self._local[arena].play(n_steps))
-            return segments
+    def play(self, arenas: list[int], n_steps: int | None, on_step: Callable[[], None] | None = None) -> list[Segment]:
+        """The next segment of each of ``arenas``: up to ``n_steps`` env steps each (None: to the episode's end).
+
+        ``on_step()`` is called once per env step of the longest segment, once all are back.
+        """
+        segments = self._play_here(arenas, n_steps) if not self.processes else self._play_in_workers(arenas, n_steps)
+        if on_step is not None:
+            for _ in range(max(len(segment.actions) for segment in segments)):
+                on_step()
+        return segments
+
+    def _play_here(self, arenas: list[int], n_steps: int | None) -> list[Segment]:
+        segments = []
+        for arena in arenas:
+            if arena in self._starts:
+                self._local[arena].start(*self._starts.pop(arena))
+            segments.append(self._local[arena].play(n_steps))
+        return segments
+
+    def _play_in_workers(self, arenas: list[int], n_steps: int | None) -> list[Segment]:
         weights = team_weights(self.actor)
         for arena in arenas:
             try:

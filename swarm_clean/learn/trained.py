@@ -13,7 +13,7 @@ episode's seed and the robot id; robots that share one network get one instance 
 (``for_robot``), so every episode replays exactly. Sampling,
 it acts from the policy PPO optimised: with epsilon exploration on, that is the mixture
 (1 - eps) * pi + eps * uniform at the epsilon of the run's last trained episode (see
-swarm_clean.learn.ippo); ``deterministic`` takes pi's most likely action (the mixture's too).
+swarm_clean.learn.mixture); ``deterministic`` takes pi's most likely action (the mixture's too).
 """
 
 from __future__ import annotations

@@ -59,7 +59,7 @@ def run(args) -> int:
     from swarm_clean.analysis.evaluate import compare, format_table, plot_progress, results_json, run_episode
     from swarm_clean.analysis.registry import load_team
     from swarm_clean.learn.config import PPOConfig, TrainConfig
-    from swarm_clean.learn.ippo import train
+    from swarm_clean.learn.train import train
     from swarm_clean.task.environment import make_env
 
     out = Path(args.out).resolve()

@@ -10,7 +10,7 @@ from swarm_clean.runs.folder import LOCK_FILE, RunDir
 
 def check_run(path) -> tuple[list[str], list[str]]:
     """(problems, notes) of the run folder ``path``: config, metrics rows against checkpoints, every checkpoint."""
-    from swarm_clean.learn.ippo import load_checkpoint
+    from swarm_clean.learn.checkpoints import load_checkpoint
 
     run = RunDir(path)
     if not run.path.is_dir():

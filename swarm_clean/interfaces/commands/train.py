@@ -1,4 +1,4 @@
-"""swarm-clean train: independent PPO per robot (swarm_clean.learn.ippo), from a YAML config and flags."""
+"""swarm-clean train: independent PPO per robot (swarm_clean.learn.train), from a YAML config and flags."""
 
 from __future__ import annotations
 
@@ -74,12 +74,12 @@ def run(args) -> int:
         return 0
     if args.video:
         check_output(args.video, "--video", VIDEO_SUFFIXES)
-    from swarm_clean.learn import ippo  # torch and SB3 load only when training
+    from swarm_clean.learn.train import train  # torch and SB3 load only when training
 
     print(f"training {config.robots} robot(s) on {config.arena.cols}x{config.arena.rows}, {config.steps} steps x "
           f"{config.episodes} episodes, update {config.update} -> {out}", file=sys.stderr)
     try:
-        summary = ippo.train(config, out, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet)
+        summary = train(config, out, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet)
     except KeyboardInterrupt:
         print(f"interrupted: the finished episodes are saved in {out}; continue with "
               f"swarm-clean train --out {out} --resume", file=sys.stderr)

@@ -1,22 +1,22 @@
-"""Independent PPO learners: the SB3 parts they rely on, the training loop, resume, and real learning."""
+"""Training: the run folder, resume, interrupts and signals, several arenas, and real learning."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 import torch
-from gymnasium import spaces
 
-from swarm_clean.learn import ippo, lean_ppo
+from swarm_clean.learn.checkpoints import EpisodeEnd
 from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.learn.learner import RobotLearner
+from swarm_clean.learn.loop import play_round
+from swarm_clean.learn.train import train
 from swarm_clean.learn.trained import PPOPolicy, load_run
+from swarm_clean.learn.update import ppo_update
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.policies.base import EnvSpec
 from swarm_clean.runs.folder import RunDir
 from tests.conftest import alive
-
-OBS_SPACE = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
-ACT_SPACE = spaces.Discrete(3)
 
 
 def tiny_config(**changes):
@@ -26,90 +26,8 @@ def tiny_config(**changes):
     values.update(changes)
     return TrainConfig(**values)
 
-
-def learner(seed=0, **ppo):
-    torch.manual_seed(seed)
-    return ippo.RobotLearner.create(OBS_SPACE, ACT_SPACE, PPOConfig(**ppo))
-
-
-def gather(learner, n, rng, reward=1.0):
-    actor = lean_ppo.TeamActor([learner.model.policy])
-    for t in range(n):
-        observation = rng.uniform(-1, 1, (1, 1, 4)).astype(np.float32)
-        actions, values, log_probs = actor.act(observation)
-        learner.store(0, observation[0, 0], int(actions[0, 0]), float(values[0, 0]), float(log_probs[0, 0]),
-                      episode_start=(t == 0))
-        learner.reward(0, reward)
-
-
-def value(learner, observation):
-    with torch.no_grad():
-        return float(learner.model.policy.predict_values(torch.as_tensor(observation[None])))
-
-
-def test_truncated_rollouts_bootstrap_from_the_last_value_and_terminal_ones_do_not():
-    robot = learner()
-    rng = np.random.default_rng(0)
-    gather(robot, 5, rng, reward=2.0)
-    last = np.full(4, 0.5, dtype=np.float32)
-    truncated = robot.batch([value(robot, last)], terminated=[False])
-    terminated = robot.batch([value(robot, last)], terminated=[True])
-    gamma = robot.model.gamma
-    assert float(truncated.returns[-1]) == pytest.approx(2.0 + gamma * value(robot, last), rel=1e-5)
-    assert float(terminated.returns[-1]) == pytest.approx(2.0, rel=1e-5)
-    assert len(truncated.actions) == 5  # exactly the transitions gathered
-
-
-def test_an_update_trains_the_critic():
-    robot = learner(n_epochs=20, batch_size=16)
-    rng = np.random.default_rng(1)
-    gather(robot, 64, rng, reward=1.0)
-    last = np.zeros(4, dtype=np.float32)
-    batch = robot.batch([0.0], terminated=[True])
-    observations, targets = batch.observations, batch.returns
-    critic_before = [p.detach().clone() for p in robot.model.policy.mlp_extractor.value_net.parameters()]
-
-    def value_loss():
-        with torch.no_grad():
-            return float(((robot.model.policy.predict_values(observations).flatten() - targets) ** 2).mean())
-
-    before = value_loss()
-    robot.update([0.0], terminated=[True])
-    assert value_loss() < 0.9 * before  # the reference's critic never moved (REFERENCE.md §1)
-    assert any(not torch.equal(a, b) for a, b in zip(critic_before, robot.model.policy.mlp_extractor.value_net.parameters()))
-    assert robot.pending() == 0
-
-
-def test_epsilon_mixture_is_the_distribution_acted_from_and_updated_on():
-    robot = learner()
-    observation = torch.zeros(1, 4)
-    policy = robot.model.policy
-    pure = policy.get_distribution(observation).distribution.probs
-    robot.epsilon = 0.6
-    mixed = policy.get_distribution(observation).distribution.probs
-    assert torch.allclose(mixed, 0.4 * pure + 0.2)
-    # evaluate_actions (PPO's ratio) uses the same mixture as acting, so the first-epoch ratio is 1.
-    actions = torch.arange(3)
-    _, log_prob, _ = policy.evaluate_actions(observation.repeat(3, 1), actions)
-    assert torch.allclose(log_prob.exp(), mixed[0])
-
-
-def test_save_and_load_keep_the_policy_and_the_optimiser(tmp_path):
-    robot = learner()
-    rng = np.random.default_rng(2)
-    gather(robot, 16, rng)
-    robot.update([0.0], terminated=[False])
-    robot.save(tmp_path / "robot.zip")
-    loaded = ippo.RobotLearner.load(tmp_path / "robot.zip")
-    observation = np.full(4, 0.3, dtype=np.float32)
-    assert value(loaded, observation) == pytest.approx(value(robot, observation))
-    state, loaded_state = robot.model.policy.optimizer.state_dict(), loaded.model.policy.optimizer.state_dict()
-    assert torch.equal(state["state"][0]["exp_avg"], loaded_state["state"][0]["exp_avg"])
-    assert loaded.epsilon == 0.0
-
-
 def test_train_writes_the_run_folder(tmp_path):
-    summary = ippo.train(tiny_config(episodes=3), tmp_path / "run", progress=False)
+    summary = train(tiny_config(episodes=3), tmp_path / "run", progress=False)
     run = RunDir(tmp_path / "run")
     rows = run.read_metrics()
     assert [(r["episode"], r["robot"]) for r in rows] == [(e, i) for e in (1, 2, 3) for i in (0, 1)]
@@ -122,7 +40,7 @@ def test_train_writes_the_run_folder(tmp_path):
     assert summary["episodes"] == 3 and len(summary["robots"]) == 2 and not summary["interrupted"]
     assert summary["env_steps"] == sum(r["steps"] for r in rows if r["robot"] == 0)
     with pytest.raises(ValueError, match="already holds a run"):
-        ippo.train(tiny_config(episodes=3), tmp_path / "run", progress=False)
+        train(tiny_config(episodes=3), tmp_path / "run", progress=False)
 
 
 def _comparable(rows):
@@ -130,67 +48,67 @@ def _comparable(rows):
 
 
 def test_same_seed_same_run_and_resume_neither_repeats_nor_skips(tmp_path):
-    ippo.train(tiny_config(), tmp_path / "straight", progress=False)
-    ippo.train(tiny_config(episodes=2), tmp_path / "resumed", progress=False)
-    ippo.train(tiny_config(), tmp_path / "resumed", resume=True, progress=False)
+    train(tiny_config(), tmp_path / "straight", progress=False)
+    train(tiny_config(episodes=2), tmp_path / "resumed", progress=False)
+    train(tiny_config(), tmp_path / "resumed", resume=True, progress=False)
     straight = RunDir(tmp_path / "straight").read_metrics()
     resumed = RunDir(tmp_path / "resumed").read_metrics()
     assert [r["episode"] for r in resumed] == [1, 1, 2, 2, 3, 3, 4, 4]
     assert _comparable(resumed) == _comparable(straight)
-    ippo.train(tiny_config(seed=1), tmp_path / "other", progress=False)
+    train(tiny_config(seed=1), tmp_path / "other", progress=False)
     assert _comparable(RunDir(tmp_path / "other").read_metrics()) != _comparable(straight)
 
 
 @pytest.mark.parametrize("n_envs", [1, 2])
 def test_resume_after_a_crash_reruns_episodes_past_the_last_checkpoint(tmp_path, n_envs):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=3, checkpoint_every=2, n_envs=n_envs), out, progress=False)
+    train(tiny_config(episodes=3, checkpoint_every=2, n_envs=n_envs), out, progress=False)
     run = RunDir(out)
     # A crash after episode 3's metrics were flushed but before its checkpoint was renamed into place:
     (run.checkpoints_dir / "episode_000003").rename(run.checkpoints_dir / ".episode_000003.tmp")
-    ippo.train(tiny_config(episodes=4, checkpoint_every=2, n_envs=n_envs), out, resume=True, progress=False)
+    train(tiny_config(episodes=4, checkpoint_every=2, n_envs=n_envs), out, resume=True, progress=False)
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2, 3, 4]
 
 
 def test_resume_refuses_changed_settings_and_a_folder_without_a_run(tmp_path):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=1), out, progress=False)
+    train(tiny_config(episodes=1), out, progress=False)
     with pytest.raises(ValueError, match="steps"):
-        ippo.train(tiny_config(episodes=2, steps=9), out, resume=True, progress=False)
+        train(tiny_config(episodes=2, steps=9), out, resume=True, progress=False)
     with pytest.raises(ValueError, match="no training run"):
-        ippo.train(tiny_config(), tmp_path / "empty", resume=True, progress=False)
+        train(tiny_config(), tmp_path / "empty", resume=True, progress=False)
 
 
 def test_resume_before_the_first_checkpoint_starts_again(tmp_path):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=2), out, progress=False)
+    train(tiny_config(episodes=2), out, progress=False)
     run = RunDir(out)
     for checkpoint in run.checkpoints():  # as if it had crashed before checkpointing
         checkpoint.rename(checkpoint.with_name("." + checkpoint.name + ".tmp"))
-    ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)
+    train(tiny_config(episodes=2), out, resume=True, progress=False)
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2]
 
 
 @pytest.mark.parametrize("n_envs, interrupted_round", [(1, 3), (2, 2)])  # either way during episode 3
 def test_interrupt_saves_finished_episodes_and_resume_completes(tmp_path, monkeypatch, n_envs, interrupted_round):
     out = tmp_path / "run"
-    real_run_episodes = ippo.run_episodes
+    real_play_round = play_round
     calls = []
 
     def interrupted_during_episode_3(*args, **kwargs):
         calls.append(1)
         if len(calls) == interrupted_round:
             raise KeyboardInterrupt
-        return real_run_episodes(*args, **kwargs)
+        return real_play_round(*args, **kwargs)
 
-    monkeypatch.setattr(ippo, "run_episodes", interrupted_during_episode_3)
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupted_during_episode_3)
     with pytest.raises(KeyboardInterrupt):
-        ippo.train(tiny_config(checkpoint_every=10, n_envs=n_envs), out, progress=False)
+        train(tiny_config(checkpoint_every=10, n_envs=n_envs), out, progress=False)
     run = RunDir(out)
     assert run.latest_checkpoint().name == "episode_000002"
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2]
-    monkeypatch.setattr(ippo, "run_episodes", real_run_episodes)
-    summary = ippo.train(tiny_config(checkpoint_every=10, n_envs=n_envs), out, resume=True, progress=False)
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", real_play_round)
+    summary = train(tiny_config(checkpoint_every=10, n_envs=n_envs), out, resume=True, progress=False)
     assert summary["episodes"] == 4
 
 
@@ -198,7 +116,7 @@ def test_a_second_sigterm_while_the_interrupt_saves_does_not_lose_the_checkpoint
     import os
     import signal
 
-    real_run_episodes, real_save = ippo.run_episodes, ippo.EpisodeEnd.save
+    real_play_round, real_save = play_round, EpisodeEnd.save
     calls = []
 
     def interrupted_mid_episode_3(arenas, learners, actor, update_interval, timings, on_step=None):
@@ -208,21 +126,21 @@ def test_a_second_sigterm_while_the_interrupt_saves_does_not_lose_the_checkpoint
             if len(calls) == 3 and step == 4:
                 os.kill(os.getpid(), signal.SIGTERM)
 
-        return real_run_episodes(arenas, learners, actor, update_interval, timings, on_step=interrupt)
+        return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt)
 
     def save_under_a_second_sigterm(self, run, learners):
         os.kill(os.getpid(), signal.SIGTERM)  # as a second `kill` of an impatient user would
         return real_save(self, run, learners)
 
-    monkeypatch.setattr(ippo, "run_episodes", interrupted_mid_episode_3)
-    monkeypatch.setattr(ippo.EpisodeEnd, "save", save_under_a_second_sigterm)
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupted_mid_episode_3)
+    monkeypatch.setattr(EpisodeEnd, "save", save_under_a_second_sigterm)
     with pytest.raises(KeyboardInterrupt):
-        ippo.train(tiny_config(update="episode", checkpoint_every=10), tmp_path / "run", progress=False)
+        train(tiny_config(update="episode", checkpoint_every=10), tmp_path / "run", progress=False)
     assert RunDir(tmp_path / "run").latest_checkpoint().name == "episode_000002"
 
 
 def test_trained_robots_load_as_policies(tmp_path):
-    ippo.train(tiny_config(episodes=1), tmp_path / "run", progress=False)
+    train(tiny_config(episodes=1), tmp_path / "run", progress=False)
     run = load_run(tmp_path / "run", deterministic=True)
     assert run.config.robots == 2 and len(run.policies) == 2
     assert all(p.epsilon == pytest.approx(run.config.epsilon.value(1)) for p in run.policies)
@@ -270,7 +188,7 @@ def test_one_robot_learns_to_clean_better_than_random(tmp_path):
     # on the edge of the bar (it passed or failed with the sampling stream); with 1e-3 it passes on seeds 0-2.
     config = TrainConfig(name="learn", arena=ArenaSpec(rows=5, cols=5, dirt="all", obstacles="none"), steps=50,
                          episodes=100, epsilon=None, checkpoint_every=100, ppo=PPOConfig(learning_rate=1e-3))
-    ippo.train(config, tmp_path / "run", progress=False)
+    train(config, tmp_path / "run", progress=False)
     robot = load_run(tmp_path / "run").policies[0]
     unseen = range(1000, 1012)  # training episodes use config.episode_seed(e), never these
     torch.manual_seed(0)
@@ -286,7 +204,7 @@ def _metrics_without_wall_time(run_dir):
 
 def _weights(run_dir):
     run = RunDir(run_dir)
-    return [ippo.RobotLearner.load(run.robot_checkpoint(i)).model.policy.state_dict() for i in range(2)]
+    return [RobotLearner.load(run.robot_checkpoint(i)).model.policy.state_dict() for i in range(2)]
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
@@ -298,8 +216,8 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
     import signal
 
     config = tiny_config(update="every:2", checkpoint_every=10, n_envs=n_envs)  # updates inside every episode
-    ippo.train(config, tmp_path / "whole", progress=False)
-    real_run_episodes = ippo.run_episodes
+    train(config, tmp_path / "whole", progress=False)
+    real_play_round = play_round
     calls = []
 
     def interrupted_in_third_episode(arenas, learners, actor, update_interval, timings, on_step=None):
@@ -311,16 +229,16 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
                     os.kill(os.getpid(), signal.SIGTERM)
                 raise KeyboardInterrupt
 
-        return real_run_episodes(arenas, learners, actor, update_interval, timings, on_step=interrupt)
+        return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt)
 
-    monkeypatch.setattr(ippo, "run_episodes", interrupted_in_third_episode)
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupted_in_third_episode)
     with pytest.raises(KeyboardInterrupt):
-        ippo.train(config, tmp_path / "cut", progress=False)
+        train(config, tmp_path / "cut", progress=False)
     assert RunDir(tmp_path / "cut").latest_checkpoint().name == "episode_000002"
     assert len(recorded.made) == (n_envs > 1) * 2  # K = 2 played in workers, none left after the interrupt
     assert not any(alive(pid) for w in recorded.made for pid in w.pids)
-    monkeypatch.setattr(ippo, "run_episodes", real_run_episodes)
-    ippo.train(config, tmp_path / "cut", resume=True, progress=False)
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", real_play_round)
+    train(config, tmp_path / "cut", resume=True, progress=False)
     assert _metrics_without_wall_time(tmp_path / "cut") == _metrics_without_wall_time(tmp_path / "whole")
     for cut, whole in zip(_weights(tmp_path / "cut"), _weights(tmp_path / "whole")):
         assert all(torch.equal(cut[k], whole[k]) for k in whole)
@@ -330,18 +248,18 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, monkeypatch):
     import os
     import signal
 
-    real_run_episodes = ippo.run_episodes
+    real_play_round = play_round
     calls = []
 
     def terminated_second_episode(*args, **kwargs):
         calls.append(1)
         if len(calls) == 2:
             os.kill(os.getpid(), signal.SIGTERM)
-        return real_run_episodes(*args, **kwargs)
+        return real_play_round(*args, **kwargs)
 
-    monkeypatch.setattr(ippo, "run_episodes", terminated_second_episode)
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", terminated_second_episode)
     with pytest.raises(KeyboardInterrupt):
-        ippo.train(tiny_config(checkpoint_every=10), tmp_path / "run", progress=False)
+        train(tiny_config(checkpoint_every=10), tmp_path / "run", progress=False)
     assert RunDir(tmp_path / "run").latest_checkpoint().name == "episode_000001"
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored after training
 
@@ -349,7 +267,7 @@ def test_sigterm_is_handled_like_ctrl_c(tmp_path, monkeypatch):
 @pytest.mark.parametrize("damage", ["truncated zip", "garbage state"])
 def test_resume_skips_a_damaged_latest_checkpoint_and_changes_nothing_when_none_loads(tmp_path, damage):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=3), out, progress=False)
+    train(tiny_config(episodes=3), out, progress=False)
     run = RunDir(out)
     older, latest = run.checkpoints()
     if damage == "truncated zip":
@@ -358,25 +276,25 @@ def test_resume_skips_a_damaged_latest_checkpoint_and_changes_nothing_when_none_
     else:
         (latest / "state.pt").write_bytes(b"not a torch file")
     with pytest.warns(UserWarning, match=f"skipping checkpoint {latest.name}"):
-        ippo.train(tiny_config(episodes=4), out, resume=True, progress=False)
+        train(tiny_config(episodes=4), out, resume=True, progress=False)
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2, 3, 4]
     # Every checkpoint damaged: the resume fails and the folder stays as it was.
     for checkpoint in run.checkpoints():
         (checkpoint / "state.pt").write_bytes(b"")
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     with pytest.warns(UserWarning), pytest.raises(ValueError, match="no checkpoint loads"):
-        ippo.train(tiny_config(episodes=6), out, resume=True, progress=False)
+        train(tiny_config(episodes=6), out, resume=True, progress=False)
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
 def test_a_folder_with_another_runs_files_is_refused_unless_overwritten(tmp_path):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=2), out, progress=False)
+    train(tiny_config(episodes=2), out, progress=False)
     (out / "config.yaml").unlink()  # leftovers: checkpoints and metrics, no config
     with pytest.raises(ValueError, match="holds files of another run .*--overwrite"):
-        ippo.train(tiny_config(episodes=1, seed=5), out, progress=False)
+        train(tiny_config(episodes=1, seed=5), out, progress=False)
     assert RunDir(out).latest_checkpoint().name == "episode_000002"  # nothing deleted
-    ippo.train(tiny_config(episodes=1, seed=5), out, overwrite=True, progress=False)
+    train(tiny_config(episodes=1, seed=5), out, overwrite=True, progress=False)
     run = RunDir(out)
     assert [c.name for c in run.checkpoints()] == ["episode_000001"] and TrainConfig.from_run(run).seed == 5
     assert [r["episode"] for r in run.read_metrics()] == [1, 1]
@@ -388,32 +306,32 @@ def test_a_start_that_fails_leaves_nothing_behind(tmp_path, monkeypatch):
     def broken(config):
         raise ValueError("the env cannot be built")
 
-    monkeypatch.setattr(ippo, "create_learners", broken)
+    monkeypatch.setattr("swarm_clean.learn.checkpoints.create_learners", broken)
     with pytest.raises(ValueError, match="cannot be built"):
-        ippo.train(tiny_config(), out, progress=False)
+        train(tiny_config(), out, progress=False)
     assert not out.exists()
     monkeypatch.undo()
-    ippo.train(tiny_config(episodes=1), out, progress=False)  # the retry is not blocked
+    train(tiny_config(episodes=1), out, progress=False)  # the retry is not blocked
     assert RunDir(out).holds_run()
 
 
 def test_resume_drops_a_torn_last_metrics_row(tmp_path):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=10, checkpoint_every=5), out, progress=False)
+    train(tiny_config(episodes=10, checkpoint_every=5), out, progress=False)
     metrics = RunDir(out).metrics_path
     metrics.write_text(metrics.read_text() + "1")  # the power went as episode 11's first row began
-    ippo.train(tiny_config(episodes=11, checkpoint_every=5), out, resume=True, progress=False)
+    train(tiny_config(episodes=11, checkpoint_every=5), out, resume=True, progress=False)
     assert [r["episode"] for r in RunDir(out).read_metrics() if r["robot"] == 0] == list(range(1, 12))
-    ippo.train(tiny_config(episodes=12, checkpoint_every=5), out, resume=True, progress=False)  # later ones too
+    train(tiny_config(episodes=12, checkpoint_every=5), out, resume=True, progress=False)  # later ones too
     assert len(RunDir(out).read_metrics()) == 2 * 12
 
 
 def test_resume_refuses_fewer_episodes_than_done_and_keeps_the_config(tmp_path):
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=3), out, progress=False)
+    train(tiny_config(episodes=3), out, progress=False)
     config_text = (out / "config.yaml").read_text()
     with pytest.raises(ValueError, match="fewer than the 3 episodes"):
-        ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)
+        train(tiny_config(episodes=2), out, resume=True, progress=False)
     assert (out / "config.yaml").read_text() == config_text
 
 
@@ -423,7 +341,7 @@ def test_a_second_process_cannot_train_a_locked_run_folder(tmp_path):
     import textwrap
 
     out = tmp_path / "run"
-    ippo.train(tiny_config(episodes=1), out, progress=False)
+    train(tiny_config(episodes=1), out, progress=False)
     holder = textwrap.dedent(f"""
         import sys, time
         from swarm_clean.runs.folder import RunDir
@@ -436,21 +354,21 @@ def test_a_second_process_cannot_train_a_locked_run_folder(tmp_path):
     try:
         assert process.stdout.readline().strip() == "locked"
         with pytest.raises(ValueError, match=f"in use by pid {process.pid}"):
-            ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)
+            train(tiny_config(episodes=2), out, resume=True, progress=False)
     finally:
         process.communicate("")
-    ippo.train(tiny_config(episodes=2), out, resume=True, progress=False)  # free again once it is gone
+    train(tiny_config(episodes=2), out, resume=True, progress=False)  # free again once it is gone
 
 
 def _robot_weights(run_dir, robot):
-    return ippo.RobotLearner.load(RunDir(run_dir).robot_checkpoint(robot)).model.policy.state_dict()
+    return RobotLearner.load(RunDir(run_dir).robot_checkpoint(robot)).model.policy.state_dict()
 
 
 def test_two_arenas_train_checkpoint_and_resume_bit_for_bit(tmp_path, recorded):
     config = tiny_config(n_envs=2, checkpoint_every=2)
-    ippo.train(config, tmp_path / "straight", progress=False)
-    ippo.train(dataclasses.replace(config, episodes=2), tmp_path / "resumed", progress=False)
-    ippo.train(config, tmp_path / "resumed", resume=True, progress=False)
+    train(config, tmp_path / "straight", progress=False)
+    train(dataclasses.replace(config, episodes=2), tmp_path / "resumed", progress=False)
+    train(config, tmp_path / "resumed", resume=True, progress=False)
     # Each run played in two worker processes, all gone once it returned.
     assert [(w.processes, len(w.pids)) for w in recorded.made] == [(True, 2)] * 3
     assert not any(alive(pid) for w in recorded.made for pid in w.pids)
@@ -463,20 +381,20 @@ def test_two_arenas_train_checkpoint_and_resume_bit_for_bit(tmp_path, recorded):
         assert all(torch.equal(a[k], b[k]) for k in a)
     # Each arena runs its own seeded episode: the two of a round differ, and differ from n_envs=1's order of play.
     assert _comparable(straight)[:2] != _comparable(straight)[2:4]
-    ippo.train(dataclasses.replace(config, n_envs=1), tmp_path / "one", progress=False)
+    train(dataclasses.replace(config, n_envs=1), tmp_path / "one", progress=False)
     assert _comparable(RunDir(tmp_path / "one").read_metrics()) != _comparable(straight)
 
 
 def test_an_episodic_update_with_two_arenas_learns_from_both_episodes(tmp_path, monkeypatch):
     sizes = []
-    real_update = lean_ppo.update
+    real_update = ppo_update
 
     def recording_update(model, batch):
         sizes.append(len(batch.actions))
         return real_update(model, batch)
 
-    monkeypatch.setattr(lean_ppo, "update", recording_update)
-    ippo.train(tiny_config(n_envs=2, update="episode"), tmp_path / "run", progress=False)
+    monkeypatch.setattr("swarm_clean.learn.learner.ppo_update", recording_update)
+    train(tiny_config(n_envs=2, update="episode"), tmp_path / "run", progress=False)
     rows = RunDir(tmp_path / "run").read_metrics()
     steps = [r["steps"] for r in rows if r["robot"] == 0]
     # Two rounds of two episodes; each robot's learner updates once per round on both episodes' steps.

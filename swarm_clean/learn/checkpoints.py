@@ -1,0 +1,161 @@
+"""Checkpoints of a run and the stops that write them: what a resumed run continues from, exactly.
+
+A checkpoint (``swarm_clean.runs.folder`` lays it out) holds every robot's SB3 zip (policy,
+critic, optimiser) and ``state.pt``: the episodes done, env steps, wall time, timings, the
+curriculum's and the imitation memories' states, and both global random generators' states, so a
+resumed run replays no finished episode and skips none, bit for bit. ``EpisodeEnd`` keeps the run
+as the last finished episode left it, for the checkpoint a Ctrl-C or SIGTERM writes (the episode
+in flight is never part of one); while it is written a second signal is ignored.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import signal
+import threading
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from swarm_clean.learn.config import TrainConfig
+from swarm_clean.learn.learner import RobotLearner, create_learners
+from swarm_clean.runs.folder import RunDir
+
+
+def _rng_state() -> dict:
+    """The global generators' states: torch's (initial weights, SB3's sampling) and numpy's (acting, minibatches)."""
+    return {"torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state()}
+
+
+def save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> Path:
+    """Writes the checkpoint of ``state``'s episode: the learners, the run state and the random generators' states."""
+    def write(folder: Path) -> None:
+        for i, learner in enumerate(learners):
+            learner.save(folder / f"robot_{i}.zip")
+        torch.save({**state, **_rng_state()}, folder / "state.pt")
+
+    return run.write_checkpoint(state["episodes_done"], write)
+
+
+class EpisodeEnd:
+    """The run as the last finished episode left it: what a checkpoint written on Ctrl-C must hold.
+
+    The random generators' states and the run state are copied; the learners' zips only when
+    they may change inside an episode (step / every:N updates). With episodic updates the live
+    learners are still those of the episode's end unless an update has begun since (seen in
+    ``num_timesteps``); then no exact checkpoint can be written and the last one stands.
+    """
+
+    def __init__(self, learners: list[RobotLearner], state: dict, *, copy_weights: bool):
+        self.state = {**state, "timings": dict(state["timings"]), **_rng_state()}
+        self.timesteps = [learner.model.num_timesteps for learner in learners]
+        self.zips = None
+        if copy_weights:
+            self.zips = []
+            for learner in learners:
+                buffer = io.BytesIO()
+                learner.save(buffer)
+                self.zips.append(buffer.getvalue())
+
+    def save(self, run: RunDir, learners: list[RobotLearner]) -> Path | None:
+        """Writes this episode end as a checkpoint (unless it is one already); None when it cannot be exact."""
+        episodes_done = self.state["episodes_done"]
+        if not episodes_done or run.latest_checkpoint() == run.checkpoint_path(episodes_done):
+            return None
+        if self.zips is None and [learner.model.num_timesteps for learner in learners] != self.timesteps:
+            return None
+
+        def write(folder: Path) -> None:
+            for i, learner in enumerate(learners):
+                path = folder / f"robot_{i}.zip"
+                if self.zips is None:
+                    learner.save(path)
+                else:
+                    path.write_bytes(self.zips[i])
+            torch.save(self.state, folder / "state.pt")
+
+        return run.write_checkpoint(episodes_done, write)
+
+
+@contextlib.contextmanager
+def _signal_handlers(signums, handler):
+    """``handler`` for the signals ``signums`` while the block runs (in the main thread; elsewhere
+    Python cannot set handlers, and the block runs as it is), the previous handlers after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {signum: signal.signal(signum, handler) for signum in signums}
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt (as Ctrl-C does) while training."""
+    return _signal_handlers((signal.SIGTERM,), _raise_interrupt)
+
+
+def signals_deferred():
+    """Ctrl-C and SIGTERM do nothing while the block runs, so a second signal cannot cut short the
+    checkpoint that the first one asked for; the run stops right after it.
+
+    The handlers are swapped rather than the signals masked: a process-directed signal reaches
+    whichever thread does not mask it (torch's, TensorBoard's), and Python then runs the handler
+    in the main thread all the same.
+    """
+    return _signal_handlers((signal.SIGINT, signal.SIGTERM), lambda signum, frame: None)
+
+
+def load_checkpoint(run: RunDir, checkpoint: Path, n_robots: int, *,
+                    shared: bool = False) -> tuple[list[RobotLearner], dict]:
+    """The learners (one entry per robot; ``shared``: robot 0's for all) and run state in ``checkpoint``.
+
+    A ValueError says what is wrong with the checkpoint.
+    """
+    problem = run.checkpoint_problem(checkpoint, n_robots)
+    if problem is None:
+        try:
+            state = torch.load(checkpoint / "state.pt", weights_only=False)
+            if shared:
+                return [RobotLearner.load(run.robot_checkpoint(0, checkpoint))] * n_robots, state
+            return [RobotLearner.load(run.robot_checkpoint(i, checkpoint)) for i in range(n_robots)], state
+        except Exception as error:  # SB3 and torch raise many types for a damaged or foreign file
+            problem = f"it does not load ({type(error).__name__}: {error})"
+    raise ValueError(f"checkpoint {checkpoint.name}: {problem}")
+
+
+def starting_point(config: TrainConfig, run: RunDir, resume: bool) -> tuple[list[RobotLearner], dict]:
+    """Learners and run state (episodes done, env steps, wall time, timings) to continue from.
+
+    Resuming uses the newest checkpoint that loads, with a warning for each one skipped; a run
+    that stopped before its first checkpoint starts again from episode 1. Reads only: nothing in
+    the run folder changes here.
+    """
+    checkpoints = run.checkpoints() if resume else []
+    for checkpoint in reversed(checkpoints):
+        try:
+            learners, state = load_checkpoint(run, checkpoint, config.robots, shared=config.sharing == "shared")
+        except ValueError as error:
+            warnings.warn(f"{run.path}: skipping {error}", stacklevel=4)
+            continue
+        torch.set_rng_state(state["torch_rng"])
+        np.random.set_state(state["numpy_rng"])
+        return learners, state
+    if checkpoints:
+        raise ValueError(f"{run.path}: no checkpoint loads ({', '.join(c.name for c in checkpoints)}); "
+                         "start the run again with --overwrite")
+    # SB3 draws initial weights and action samples from torch's global generator, and minibatch
+    # order from numpy's: seeding both makes a run repeatable.
+    torch.manual_seed(config.seed)
+    np.random.seed(config.seed)
+    state = dict(episodes_done=0, env_steps=0, wall_time=0.0, timings={})
+    return create_learners(config), state

@@ -1,0 +1,217 @@
+"""One robot's learner (or the team's, shared): an SB3 PPO model plus the transitions gathered since its last update.
+
+Each robot has its own actor, critic and optimiser and learns from its own observations and its
+own reward; nothing is shared unless ``sharing: shared`` gives every robot one learner. The
+model is stable-baselines3's ``PPO`` on a ``MixturePolicy``, so save/load stay SB3's; acting
+(``swarm_clean.learn.acting``) and updating (``swarm_clean.learn.update``) skip its per-call
+overhead.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger, make_output_format
+
+from swarm_clean.learn import networks
+from swarm_clean.learn.config import PPOConfig, TrainConfig
+from swarm_clean.learn.legacy import old_module_names
+from swarm_clean.learn.loss import Batch
+from swarm_clean.learn.mixture import MixturePolicy
+from swarm_clean.learn.update import gae, ppo_update
+from swarm_clean.task.observations import flat_entries, flat_observation_space, robot_action_space
+
+
+class SpacesEnv(gymnasium.Env):
+    """Holds one robot's spaces: SB3's PPO needs an env to be built, never to run (step/reset are not defined)."""
+
+    def __init__(self, observation_space: gymnasium.Space, action_space: gymnasium.Space):
+        self.observation_space = observation_space
+        self.action_space = action_space
+
+
+def _silent_logger() -> Logger:
+    return Logger(folder=None, output_formats=[])
+
+
+class _Transitions:
+    """One trajectory's transitions since its learner's last update."""
+
+    def __init__(self):
+        self.observations, self.actions, self.rewards = [], [], []
+        self.episode_starts, self.values, self.log_probs = [], [], []
+
+
+class RobotLearner:
+    """One robot's PPO (or the team's, shared): an SB3 model plus the transitions gathered since its last update.
+
+    Transitions are kept per trajectory: one robot's in one arena, numbered robot * n_arenas +
+    arena by ``swarm_clean.learn.loop`` (an independent learner holds its own robot's, a shared
+    one every robot's).
+
+    Acting is done for the whole team by ``acting.TeamActor``; the learner stores what it
+    produced (``store``, ``reward``, ``store_segment``) and updates with ``update.ppo_update``,
+    SB3's ``PPO.train()`` maths on the model's own parameters and optimiser.
+    """
+
+    def __init__(self, model: PPO):
+        if not isinstance(model.action_space, gymnasium.spaces.Discrete):
+            raise ValueError(f"RobotLearner needs a Discrete action space, got {model.action_space}")
+        self.model = model
+        model.set_logger(_silent_logger())
+        model.policy.set_training_mode(False)
+        self._clear()
+
+    @classmethod
+    def create(cls, observation_space: gymnasium.Space, action_space: gymnasium.Space,
+               ppo: PPOConfig, layout=None) -> "RobotLearner":
+        """A fresh learner (weights drawn from torch's global generator).
+
+        ``layout``: the observation layout (``swarm_clean.task.observations.flat_entries`` of the env's spec), which
+        every ``ppo.policy`` but "mlp" splits the flat observation with.
+        """
+        policy_kwargs = networks.policy_kwargs(ppo, layout)
+        with warnings.catch_warnings():
+            # n_steps only sizes SB3's own buffer, which is never used.
+            warnings.filterwarnings("ignore", message=".*mini-batch size.*")
+            model = PPO(MixturePolicy, SpacesEnv(observation_space, action_space), n_steps=ppo.batch_size,
+                        learning_rate=ppo.learning_rate, gamma=ppo.gamma, clip_range=ppo.clip_range,
+                        ent_coef=ppo.ent_coef, n_epochs=ppo.n_epochs, batch_size=ppo.batch_size,
+                        gae_lambda=ppo.gae_lambda, vf_coef=ppo.vf_coef, max_grad_norm=ppo.max_grad_norm,
+                        normalize_advantage=ppo.normalize_advantage, target_kl=ppo.target_kl,
+                        policy_kwargs=policy_kwargs, device="cpu", verbose=0)
+        return cls(model)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RobotLearner":
+        """A learner from an SB3 zip written by ``save`` (weights and optimiser state)."""
+        with old_module_names():
+            return cls(PPO.load(path, device="cpu"))
+
+    def save(self, path: str | Path) -> None:
+        """Writes the SB3 zip (policy, critic, optimiser)."""
+        self.model.save(path)
+
+    @property
+    def epsilon(self) -> float:
+        """The exploration mixture weight used when acting and updating."""
+        return self.model.policy.epsilon
+
+    @epsilon.setter
+    def epsilon(self, value: float) -> None:
+        self.model.policy.epsilon = float(value)
+
+    def set_tensorboard(self, folder: str | Path) -> None:
+        """Logs SB3's training figures and the episode figures to TensorBoard in ``folder``."""
+        self.model.set_logger(Logger(str(folder), [make_output_format("tensorboard", str(folder))]))
+
+    def close(self) -> None:
+        self.model.logger.close()
+
+    def _clear(self) -> None:
+        self._trajectories: dict[int, _Transitions] = {}
+
+    def store(self, trajectory: int, observation: np.ndarray, action: int, value: float, log_prob: float,
+              episode_start: bool) -> None:
+        """Stores the start of a transition in ``trajectory``: what the robot saw, did, and its critic and policy said.
+
+        ``reward`` completes it.
+        """
+        transitions = self._trajectory(trajectory)
+        transitions.observations.append(observation)
+        transitions.actions.append(action)
+        transitions.values.append(value)
+        transitions.log_probs.append(log_prob)
+        transitions.episode_starts.append(episode_start)
+
+    def reward(self, trajectory: int, reward: float) -> None:
+        """Completes the last transition in ``trajectory`` with the reward it earned."""
+        self._trajectories[trajectory].rewards.append(float(reward))
+
+    def store_segment(self, trajectory: int, observations: np.ndarray, actions: np.ndarray, values: np.ndarray,
+                      log_probs: np.ndarray, rewards: np.ndarray, episode_start: bool) -> None:
+        """Stores T complete transitions in ``trajectory`` at once (``store`` then ``reward`` for each; arrays over T).
+
+        ``episode_start``: the first of them opens an episode.
+        """
+        transitions = self._trajectory(trajectory)
+        transitions.observations.extend(observations)
+        transitions.actions.extend(int(action) for action in actions)
+        transitions.values.extend(values.tolist())
+        transitions.log_probs.extend(log_probs.tolist())
+        transitions.rewards.extend(float(reward) for reward in rewards)
+        transitions.episode_starts.extend([bool(episode_start)] + [False] * (len(actions) - 1))
+
+    def _trajectory(self, trajectory: int) -> _Transitions:
+        """The transitions of ``trajectory``, opened at its first one."""
+        transitions = self._trajectories.get(trajectory)
+        if transitions is None:
+            transitions = self._trajectories[trajectory] = _Transitions()
+        return transitions
+
+    def pending(self) -> int:
+        """Transitions gathered since the last update, all trajectories together."""
+        return sum(len(t.rewards) for t in self._trajectories.values())
+
+    def batch(self, last_values, terminated) -> Batch:
+        """The gathered transitions with GAE advantages and returns, trajectory after trajectory (SB3's n_envs order).
+
+        Trajectory ``k``'s last transition bootstraps from ``last_values[k]``, the critic's value of the
+        observation after it, unless ``terminated[k]`` (the floor is clean): truncated episodes
+        and chunk ends are not terminal.
+        """
+        model = self.model
+        observations, actions, values, log_probs, advantages, returns = [], [], [], [], [], []
+        for trajectory, t in sorted(self._trajectories.items()):
+            trajectory_advantages, trajectory_returns = gae(
+                np.array(t.rewards, dtype=np.float32), np.array(t.values, dtype=np.float32),
+                np.array(t.episode_starts, dtype=np.float32), last_values[trajectory], bool(terminated[trajectory]),
+                model.gamma, model.gae_lambda)
+            observations += t.observations
+            actions += t.actions
+            values += t.values
+            log_probs += t.log_probs
+            advantages.append(trajectory_advantages)
+            returns.append(trajectory_returns)
+        return Batch.from_arrays(np.stack(observations), actions, values, log_probs, np.concatenate(advantages),
+                                 np.concatenate(returns))
+
+    def update(self, last_values, terminated) -> None:
+        """One PPO update (n_epochs of clipped-surrogate minibatch steps) on the gathered transitions; see ``batch``."""
+        if not self.pending():
+            return
+        batch = self.batch(last_values, terminated)
+        self.model.num_timesteps += len(batch.actions)
+        ppo_update(self.model, batch)
+        self._clear()
+
+    def log_episode(self, episode: int, row: dict) -> None:
+        """Writes an episode's figures (and the last update's) to this learner's logger."""
+        logger = self.model.logger
+        for key in ("total_reward", "tiles_cleaned", "collisions", "steps"):
+            logger.record(f"episode/{key}", row[key])
+        logger.record("episode/epsilon", self.epsilon)
+        logger.dump(step=episode)
+
+
+def distinct(learners: list[RobotLearner]) -> list[RobotLearner]:
+    """Each learner once, in robot order (a shared learner appears for every robot)."""
+    return list({id(learner): learner for learner in learners}.values())
+
+
+def create_learners(config: TrainConfig) -> list[RobotLearner]:
+    """The robots' learners, one entry per robot, for the spaces of the env ``config`` describes.
+
+    ``sharing: independent``: a fresh learner per robot; ``shared``: one learner, the same
+    object for every robot.
+    """
+    env = config.make_env(seed=0)
+    observation_space, action_space = flat_observation_space(env), robot_action_space(env)
+    layout = flat_entries(env.observation_spec()[0])
+    if config.sharing == "shared":
+        return [RobotLearner.create(observation_space, action_space, config.ppo, layout)] * config.robots
+    return [RobotLearner.create(observation_space, action_space, config.ppo, layout) for _ in range(config.robots)]
