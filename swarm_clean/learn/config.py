@@ -130,7 +130,7 @@ class EpsilonSchedule:
     """The reference's extra epsilon-greedy exploration: epsilon = max(end, start * decay**episode).
 
     Applied as a mixture inside each robot's policy, (1 - epsilon) * pi + epsilon * uniform, both
-    when acting and in PPO's probability ratio, so the update stays on-policy (see swarm_clean.learn.ippo).
+    when acting and in PPO's probability ratio, so the update stays on-policy (see swarm_clean.learn.mixture).
     """
 
     start: float = 0.9
