@@ -28,6 +28,7 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from swarm_clean.learn import encoders
 from swarm_clean.task.tilemaps import TileState
 
 PATCH_KEY = "local_map"
@@ -174,8 +175,6 @@ def policy_kwargs(ppo, layout: Layout | None) -> dict:
 
     ``layout``: the observation layout (``flat_entries``), needed by "cnn" and "relational".
     """
-    from swarm_clean.learn import encoders
-
     kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.critic_layers)), activation_fn=nn.ReLU)
     if ppo.policy == "mlp":
         return kwargs
