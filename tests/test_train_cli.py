@@ -1,5 +1,7 @@
 """swarm-clean train: flags over configs, dry runs, errors on bad input, resume and Ctrl-C."""
 
+import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -97,13 +99,46 @@ def test_a_run_trained_with_marks_is_evaluated_on_a_marked_floor(tmp_path, capsy
     assert "marks visited" in capsys.readouterr().out
 
 
-def test_ctrl_c_exits_cleanly_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
-    def interrupted(*args, **kwargs):
-        raise KeyboardInterrupt
+def _advised_command(stderr: str) -> list[str]:
+    """The arguments of the swarm-clean command an interrupted run's message tells the user to run."""
+    line = stderr.strip().splitlines()[-1]
+    command = re.search(r"(?:start it again with|start it with|continue with) (swarm-clean .*?)(?: \(|$)", line)
+    assert command, line
+    return shlex.split(command.group(1))[1:]
 
-    monkeypatch.setattr("swarm_clean.learn.train.train", interrupted)
-    assert main(["train", *TINY, "--out", str(tmp_path / "run")]) == 130
-    assert "--resume" in capsys.readouterr().err
+
+def _metrics_without_time(out: Path) -> list[dict]:
+    return [{k: v for k, v in row.items() if k != "wall_time"} for row in RunDir(out).read_metrics()]
+
+
+@pytest.mark.parametrize("moment", ["before the run began", "before the first episode ended", "in episode 2"])
+def test_ctrl_c_at_any_moment_says_what_was_kept_and_its_advice_finishes_the_run(tmp_path, capsys, monkeypatch,
+                                                                                 moment):
+    args = ["train", *TINY, "--episodes", "3", "--seed", "3"]
+    assert main([*args, "--out", str(tmp_path / "reference")]) == 0
+    out = tmp_path / "run"
+    if moment == "before the run began":
+        def interrupt(*_, **__):
+            raise KeyboardInterrupt
+        monkeypatch.setattr("swarm_clean.learn.train.train", interrupt)
+    else:
+        from swarm_clean.learn import train as train_module
+
+        play, rounds = train_module.play_round, []
+
+        def interrupt(*a, **k):
+            rounds.append(1)
+            if len(rounds) == (1 if moment == "before the first episode ended" else 2):
+                raise KeyboardInterrupt
+            return play(*a, **k)
+        monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupt)
+    capsys.readouterr()
+    assert main([*args, "--out", str(out)]) == 130
+    message = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"interrupted {moment}" in message if moment != "in episode 2" else "episodes 1-1 are saved" in message
+    monkeypatch.undo()
+    assert main(_advised_command(message)) == 0
+    assert _metrics_without_time(out) == _metrics_without_time(tmp_path / "reference")
 
 
 @pytest.fixture

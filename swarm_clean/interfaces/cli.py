@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return 2
         command = f"swarm-clean {args.command}"
+        args.command_line = list(sys.argv[1:] if argv is None else argv)  # to print the command again
         return int(args.run(args) or 0)
     except ValueError as error:
         print(f"{command}: error: {error}", file=sys.stderr)

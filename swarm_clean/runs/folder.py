@@ -263,7 +263,7 @@ class RunDir:
         with self.metrics_path.open(newline="") as f:
             reader = csv.DictReader(f)
             raw = list(reader)
-        features = [k for k in reader.fieldnames or () if k not in METRIC_COLUMNS]  # user features' stats
+            features = [k for k in reader.fieldnames or () if k not in METRIC_COLUMNS]  # user features' stats
         rows = []
         for line, row in enumerate(raw, start=2):
             try:

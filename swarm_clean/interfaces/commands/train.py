@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -17,6 +18,7 @@ from swarm_clean.interfaces.commands._args import (
     seed_argument,
 )
 from swarm_clean.learn.config import UPDATE_HELP, TrainConfig, parse_update
+from swarm_clean.runs.folder import RunDir
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -81,8 +83,7 @@ def run(args) -> int:
     try:
         summary = train(config, out, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet)
     except KeyboardInterrupt:
-        print(f"interrupted: the finished episodes are saved in {out}; continue with "
-              f"swarm-clean train --out {out} --resume", file=sys.stderr)
+        print(interrupted_advice(out, args.command_line), file=sys.stderr)
         return 130
     team = summary["team"]
     print(f"done: {summary['episodes']} episodes, {summary['env_steps']} env steps in {summary['wall_time_s']} s "
@@ -91,6 +92,23 @@ def run(args) -> int:
     if args.video:
         film_evaluation_episode(out, Path(args.video), args.video_seed)
     return 0
+
+
+def interrupted_advice(out: Path, command_line: list[str]) -> str:
+    """What an interrupted ``swarm-clean train`` kept in ``out``, and the command that goes on from there.
+
+    ``command_line``: the arguments the run was started with, to start it again when nothing was kept.
+    """
+    run = RunDir(out)
+    if not run.holds_run():
+        return (f"interrupted before the run began: nothing was saved in {out}; start it again with "
+                f"{shlex.join(['swarm-clean', *command_line])}")
+    checkpoint = run.latest_checkpoint()
+    if checkpoint is None:
+        return (f"interrupted before the first episode ended: {out} holds the run's config and no episode; "
+                f"start it with swarm-clean train --out {out} --resume (it begins at episode 1)")
+    return (f"interrupted: episodes 1-{RunDir.checkpoint_episodes(checkpoint)} are saved in {out}; continue with "
+            f"swarm-clean train --out {out} --resume")
 
 
 def film_evaluation_episode(run_dir: Path, video: Path, seed: int) -> None:
