@@ -134,6 +134,16 @@ def test_gif_by_extension(tmp_path):
     assert images.shape[1:3] == (60, 80) and 2 <= len(images) <= recording.frames
 
 
+@pytest.mark.parametrize("name", ["long.mp4", "long.gif"])
+def test_a_video_past_the_frame_cap_is_refused_and_leaves_no_partial_file(tmp_path, monkeypatch, name):
+    monkeypatch.setattr(render, "MAX_FRAMES", 5)
+    env = make_env(ArenaSpec(rows=3, cols=3), 1, seed=0, max_steps=4)
+    with pytest.raises(ValueError, match="would pass 5 frames, so none was written"):
+        render.record(env, [Scripted([FORWARD] * 4)], tmp_path / name, max_steps=4, size=(64, 48), fps=10,
+                      progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_episodes_follow_one_another_in_one_video(tmp_path):
     env = make_env(ArenaSpec(), 1, seed=0)
     one = render.record(env, [Scripted([FORWARD])], tmp_path / "one.mp4", max_steps=1, size=(64, 48), fps=10)

@@ -293,8 +293,8 @@ class _FrameGrabber:
     def write(self, image: np.ndarray) -> None:
         """Appends one frame to the video; a ValueError past MAX_FRAMES."""
         if self.frames >= MAX_FRAMES:
-            raise ValueError(f"the video would pass {MAX_FRAMES} frames; raise --speed or lower --max-steps "
-                             "or --episodes")
+            raise ValueError(f"the video would pass {MAX_FRAMES} frames, so none was written; raise --speed or "
+                             "lower --max-steps or --episodes")
         self.video.append_data(image)
         self.frames += 1
 
@@ -340,15 +340,20 @@ def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = Non
     max_steps = min(int(max_steps), env.max_steps)
     tick_steps = _tick_steps(interval, env.physics.timestep(), env.task.motion.control_period)
     results = []
-    with FloorRenderer(env, size, camera, max_steps=max_steps, tints=tints) as renderer, _open_video(path, fps) as video, \
-            tqdm(total=max_steps * episodes, unit="step", desc=path.name, disable=not progress, leave=False) as bar:
-        grabber = _FrameGrabber(renderer, video, interval, bar)
-        for k in range(episodes):
-            grabber.start_episode(steps_before=max_steps * k)
-            results.append(run_episode(env, policies, seed=None if seed is None else seed + k, max_steps=max_steps,
-                                       on_tick=grabber, tick_steps=tick_steps))
-            grabber.write(renderer.frame())  # the final state, with the last step's overlay
-            bar.update(max_steps * (k + 1) - bar.n)
+    try:
+        with FloorRenderer(env, size, camera, max_steps=max_steps, tints=tints) as renderer, \
+                _open_video(path, fps) as video, \
+                tqdm(total=max_steps * episodes, unit="step", desc=path.name, disable=not progress, leave=False) as bar:
+            grabber = _FrameGrabber(renderer, video, interval, bar)
+            for k in range(episodes):
+                grabber.start_episode(steps_before=max_steps * k)
+                results.append(run_episode(env, policies, seed=None if seed is None else seed + k,
+                                           max_steps=max_steps, on_tick=grabber, tick_steps=tick_steps))
+                grabber.write(renderer.frame())  # the final state, with the last step's overlay
+                bar.update(max_steps * (k + 1) - bar.n)
+    except BaseException:  # the frame cap, a failed frame or Ctrl-C: no partial video is left behind
+        path.unlink(missing_ok=True)
+        raise
     return Recording(path=path, frames=grabber.frames, fps=fps, episodes=results)
 
 
