@@ -94,6 +94,25 @@ def test_reward_spec_describes_one_reward_per_robot():
     env.reward_spec().validate(env.step(np.zeros(3, dtype=int)).reward)
 
 
+def test_per_robot_specs_follow_dm_controls_multi_agent_convention_with_the_same_rollout():
+    env = sc.make_env(SMALL, 3, seed=4, per_robot_specs=True)
+    team = sc.make_env(SMALL, 3, seed=4)
+    assert len(env.action_spec()) == 3 and env.action_spec()[0].num_values == 3
+    assert [spec.shape for spec in env.reward_spec()] == [()] * 3
+    env.reset(), team.reset()
+    for k in range(6):
+        actions = [(k + i) % 3 for i in range(3)]
+        timestep, team_timestep = env.step(actions), team.step(np.array(actions))
+        assert isinstance(timestep.reward, list)
+        for spec, reward in zip(env.reward_spec(), timestep.reward):
+            spec.validate(reward)
+        np.testing.assert_array_equal(timestep.reward, team_timestep.reward)
+    with pytest.raises(ValueError, match="one action per robot"):
+        env.step([0, 0])
+    with pytest.raises(ValueError, match="give one of them"):
+        sc.make_env(SMALL, 1, single_agent=True, per_robot_specs=True)
+
+
 def test_reseed_gives_the_streams_of_make_env_with_that_seed_radio_included():
     fresh = _team_rollout(sc.make_env(SMALL, 3, comm=RADIO, seed=5))
     other = sc.make_env(SMALL, 3, comm=RADIO, seed=1)

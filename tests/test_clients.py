@@ -259,6 +259,35 @@ def test_shimmy_converts_the_single_agent_env_and_seeds_it(action_mode):
 
 
 @pytest.mark.parametrize("action_mode", ["discrete", "wheels"])
+def test_shimmy_multi_agent_wrapper_takes_the_per_robot_env_and_seeds_it(action_mode):
+    shimmy = client("shimmy")
+
+    def make():
+        radio = sc.CommConfig(mode="rt_aloha", range=3.0, p=0.5)
+        return shimmy.DmControlMultiAgentCompatibilityV0(sc.make_env(SMALL, 3, action_mode=action_mode, comm=radio,
+                                                                     max_steps=25, per_robot_specs=True))
+
+    env = make()
+    assert env.possible_agents == ["player_0", "player_1", "player_2"]
+    assert env.action_space("player_1") == (gym.spaces.Discrete(3) if action_mode == "discrete" else
+                                            gym.spaces.Box(-6.28, 6.28, (2,), np.float64))
+    parallel_api_test(env, num_cycles=30)
+    parallel_seed_test(make, num_cycles=30)
+
+    def rollout(seed):
+        env = make()
+        observations, _ = env.reset(seed=seed)
+        for agent in env.agents:
+            env.action_space(agent).seed(seed)
+        steps = [observations]
+        while env.agents:
+            steps.append(env.step({agent: env.action_space(agent).sample() for agent in env.agents})[:2])
+        return repr(steps)
+
+    assert rollout(5) == rollout(5) != rollout(6)
+
+
+@pytest.mark.parametrize("action_mode", ["discrete", "wheels"])
 def test_torchrl_converts_the_single_agent_env_and_seeds_it(action_mode):
     torch = client("torch")
     client("torchrl")
@@ -320,7 +349,7 @@ def _snippets() -> list[tuple[str, str]]:
 def test_the_interfaces_page_has_the_promised_snippets():
     snippets = _python_snippets(INTERFACES_PAGE)
     for needle in ("RecordVideo", "sc.parallel_env", "concat_vec_envs_v1", "DmControlCompatibilityV0",
-                   "DMControlWrapper", "MultiAgentOffPolicyAlgorithm"):
+                   "DmControlMultiAgentCompatibilityV0", "DMControlWrapper", "MultiAgentOffPolicyAlgorithm"):
         assert any(needle in s for s in snippets), needle
 
 

@@ -86,3 +86,20 @@ def test_a_shared_run_resumes_exactly(tmp_path):
 
     split, whole = RunDir(tmp_path / "split").read_metrics(), RunDir(tmp_path / "whole").read_metrics()
     assert comparable(split) == comparable(whole)
+
+
+@pytest.mark.parametrize("policy", ["mlp", "relational"])
+def test_a_shared_run_drives_a_team_of_any_size_and_an_independent_one_asks_for_a_robot(policy, tmp_path, capsys):
+    from swarm_clean.analysis.registry import load_team
+    from swarm_clean.interfaces.cli import main
+
+    for sharing in ("shared", "independent"):
+        train(config_for(policy, sharing, robots=2, episodes=1), tmp_path / sharing, progress=False)
+    team = load_team(f"ppo:{tmp_path / 'shared'}", 5)
+    assert len(team) == 5 and len({id(p) for p in team}) == 5  # each robot samples on its own
+    capsys.readouterr()
+    assert main(["evaluate", "--policy", f"ppo:{tmp_path / 'shared'}", "--robots", "4", "--arena", "6x6",
+                 "--episodes", "1", "--max-steps", "5"]) == 0
+    assert "4 robot" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="has no robot 2; use ppo:.*@K"):
+        load_team(f"ppo:{tmp_path / 'independent'}", 3)

@@ -4,7 +4,8 @@ A spec is one of
 - a built-in name: ``random``, ``braitenberg``, ``grassfire``, ``boustrophedon``, ``grassfire+return``,
   ``boustrophedon+return``, ``cep``;
 - ``module:Class`` (an importable module) or ``path/to/file.py:Class`` (any file);
-- ``ppo:RUN_DIR`` (robot i gets the run's robot i), or ``ppo:RUN_DIR@K`` (every robot gets robot K);
+- ``ppo:RUN_DIR`` (robot i gets the run's robot i; a ``sharing: shared`` run's one network drives a team of any
+  size), or ``ppo:RUN_DIR@K`` (every robot gets robot K);
 - a team: ``0=ppo:runs/x,1=grassfire`` or ``0-3=grassfire,4=random``, every robot assigned once.
 
 ``Class`` is called with no arguments, once per robot, and must give an object with ``reset``
@@ -282,9 +283,10 @@ def _ppo_factory(spec: str, deterministic: bool) -> Factory:
     except Exception as error:  # a damaged checkpoint zip, a run from another version
         raise ValueError(f"policy {spec!r}: loading the run failed: {type(error).__name__}: {error}") from None
     n_trained = len(run.policies)
+    shared = run.config.sharing == "shared"  # one network for the team: it drives a team of any size
 
     def make(robot: int) -> Policy:
-        source = robot if fixed_robot is None else fixed_robot
+        source = fixed_robot if fixed_robot is not None else 0 if shared else robot
         if source >= n_trained:
             raise ValueError(f"policy {spec!r}: the run trained {n_trained} robot(s), so it has no robot {source}; "
                              f"use ppo:{run_dir}@K to give every robot the run's robot K")

@@ -128,10 +128,7 @@ class SingleAgentEnvironment(CleaningEnvironment):
 
     def action_spec(self):
         """Discrete: a DiscreteArray of 3 primitives. Wheels: (2,) rad/s within the e-puck's limit."""
-        team = super().action_spec()
-        if self._task.action_mode == "discrete":
-            return specs.DiscreteArray(3, dtype=np.int64, name=team.name)
-        return specs.BoundedArray((2,), team.dtype, team.minimum, team.maximum, name=team.name)
+        return _robot_action_spec(super().action_spec(), self._task.action_mode)
 
     def observation_spec(self):
         """The robot's OrderedDict of specs."""
@@ -145,6 +142,52 @@ class SingleAgentEnvironment(CleaningEnvironment):
     def _one(timestep: dm_env.TimeStep) -> dm_env.TimeStep:
         reward = None if timestep.reward is None else np.float64(timestep.reward[0])
         return timestep._replace(observation=timestep.observation[0], reward=reward)
+
+
+class PerRobotEnvironment(CleaningEnvironment):
+    """The team in dm_control's multi-agent convention (``dm_control.locomotion.soccer``'s): actions,
+    rewards and observations each a list with one entry per robot; ``make_env(per_robot_specs=True)``.
+
+    ``action_spec()`` and ``reward_spec()`` are lists of per-robot specs (a ``DiscreteArray`` of 3
+    primitives or two wheel speeds; a float64 scalar), actions a list of per-robot actions and
+    rewards a list of float64 scalars. Shimmy's ``DmControlMultiAgentCompatibilityV0`` wraps it as a
+    PettingZoo ParallelEnv: it seeds by assigning ``_random_state`` (as for a composer environment),
+    which here restarts every random stream from a seed drawn from it.
+    """
+
+    def step(self, action, *, on_tick=None, tick_steps: int = 5) -> dm_env.TimeStep:
+        """Runs one primitive (or wheel period) per robot, ``action[i]`` robot i's; returns the next TimeStep."""
+        if self._reset_next_step:
+            return self.reset()
+        if len(action) != self._task.n_robots:
+            raise ValueError(f"actions must be a list with one action per robot ({self._task.n_robots}), "
+                             f"got {len(action)}")
+        timestep = super().step(np.asarray(action), on_tick=on_tick, tick_steps=tick_steps)
+        return timestep._replace(reward=[np.float64(r) for r in timestep.reward])
+
+    def action_spec(self) -> list:
+        """One spec per robot: a DiscreteArray of 3 primitives, or (2,) rad/s within the e-puck's limit."""
+        return [_robot_action_spec(super().action_spec(), self._task.action_mode)] * self._task.n_robots
+
+    def reward_spec(self) -> list:
+        """One float64 scalar per robot."""
+        return [specs.Array((), np.float64, name="reward")] * self._task.n_robots
+
+    @property
+    def _random_state(self) -> np.random.RandomState:
+        return self._task.random
+
+    @_random_state.setter
+    def _random_state(self, state: np.random.RandomState) -> None:
+        self._task.reseed(int(state.randint(2 ** 32)))
+
+
+def _robot_action_spec(team: specs.BoundedArray, action_mode: str):
+    """One robot's share of the team's action spec."""
+    if action_mode == "discrete":
+        return specs.DiscreteArray(3, dtype=np.int64, name=team.name)
+    minimum, maximum = (np.broadcast_to(bound, team.shape)[0] for bound in (team.minimum, team.maximum))
+    return specs.BoundedArray((2,), team.dtype, minimum, maximum, name=team.name)
 
 
 def _validate_start_poses(start_poses, layout, n_robots):
@@ -206,7 +249,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
              start_poses=None, seed: int | None = None, motion: MotionConfig | None = None,
              wheel_period: float = 0.1, patch_radius: int = 2, perception: str = "cross", features=(),
-             single_agent: bool = False, **built_in) -> CleaningEnvironment:
+             single_agent: bool = False, per_robot_specs: bool = False, **built_in) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -228,6 +271,10 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         'path/file.py:Class', {class: ..., config: {...}}), run after the built-in ones.
       single_agent: with n_robots=1, a ``SingleAgentEnvironment``: plain dict specs, scalar
         reward, for dm_control converters (Shimmy, torchrl).
+      per_robot_specs: a ``PerRobotEnvironment``: dm_control's multi-agent convention, lists of
+        per-robot action and reward specs, actions and rewards (Shimmy's multi-agent wrapper). The
+        default keeps the team's actions and rewards as one (n,) array each, what numpy code and the
+        Gymnasium/PettingZoo adapters use.
       **built_in: one keyword per built-in feature (``swarm_clean.task.features.registry.FEATURES``),
         its config or a mapping of its fields, None (or false) for off:
         ``comm`` the radio (``features.radio.CommConfig``); ``marks`` marks on the floor, read on the
@@ -252,6 +299,11 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     if single_agent and n_robots != 1:
         raise ValueError(f"single_agent=True drives one robot; got n_robots={n_robots} "
                          "(leave single_agent out for a team)")
+    if per_robot_specs not in (True, False):
+        raise ValueError(f"per_robot_specs must be true or false, got {per_robot_specs!r}")
+    if single_agent and per_robot_specs:
+        raise ValueError("single_agent=True gives one robot's plain specs and per_robot_specs=True a list per robot; "
+                         "give one of them")
     setup = FeatureSetup(n_robots, layout, perception, patch_radius)
     built = build_features(built_in, features, setup, "make_env")
     if start_poses is None:
@@ -262,5 +314,5 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
                         wheel_period=wheel_period, patch_radius=patch_radius, perception=perception,
                         start_poses=_validate_start_poses(start_poses, layout, n_robots), features=tuple(built))
     task.reseed(seed)
-    kind = SingleAgentEnvironment if single_agent else CleaningEnvironment
+    kind = SingleAgentEnvironment if single_agent else PerRobotEnvironment if per_robot_specs else CleaningEnvironment
     return kind(physics, task, int(max_steps))
