@@ -176,7 +176,7 @@ def main() -> int:
     if args.check:
         expected = json.loads(Path(args.check).read_text())
         differ = [name for name in hashes if name in expected and expected[name] != hashes[name]]
-        missing = [name for name in expected if name not in hashes]
+        missing = [name for name in expected if name not in hashes and not (args.no_train and name.startswith("train_"))]
         if differ or missing:
             print(f"differ: {differ}; not computed: {missing}")
             return 1
