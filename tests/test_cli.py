@@ -72,6 +72,24 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(monkeypatch, capsys):
     assert capsys.readouterr().err.strip() == "swarm-clean: interrupted"
 
 
+def test_ctrl_c_while_the_package_still_imports_is_one_line_and_exit_130():
+    # A Ctrl-C that lands while swarm_clean probes its OpenGL backend at import, made certain here by an
+    # import hook that raises it there, as the console script runs.
+    script = """
+import sys
+class CtrlC:
+    def find_spec(self, name, path=None, target=None):
+        if name == "swarm_clean.sim._gl":
+            raise KeyboardInterrupt
+sys.meta_path.insert(0, CtrlC())
+import swarm_clean_cli
+sys.exit(swarm_clean_cli.main())
+"""
+    result = subprocess.run([sys.executable, "-c", script, "--help"], capture_output=True, text=True)
+    assert result.returncode == 130
+    assert result.stderr == "swarm-clean: interrupted\n" and result.stdout == ""
+
+
 @pytest.mark.parametrize("argv, named", [
     (["demo", "--scale", "inf"], "--scale"),
     (["arena", "--tile-size", "inf", "--out", "{tmp}/a.xml"], "--tile-size"),

@@ -101,8 +101,10 @@ def run_evaluation(args, specs: list[str]) -> int:
     if args.seed + args.episodes - 1 > SEED_MAX:
         raise ValueError(f"--seed={args.seed} with --episodes={args.episodes} runs past the last seed {SEED_MAX}")
     settings = settings_from_args(args, specs)
-    for flag, suffixes in (("--json", None), ("--csv", None), ("--plot", None), ("--video", (".mp4", ".gif"))):
-        if getattr(args, flag[2:]):
+    outputs = [("--json", None), ("--csv", None), ("--plot", None), ("--video", (".mp4", ".gif")),
+               ("--replay", (".html",))]
+    for flag, suffixes in outputs:
+        if getattr(args, flag[2:], None):
             check_output(getattr(args, flag[2:]), flag, suffixes)
     evaluations = compare(specs, settings=settings, episodes=args.episodes, seed=args.seed,
                           deterministic=args.deterministic)
@@ -117,6 +119,8 @@ def run_evaluation(args, specs: list[str]) -> int:
             print(f"wrote {path}")
     if args.video:
         film_first_episode(specs[0], settings, args)
+    if getattr(args, "replay", None):
+        replay_first_episode(specs[0], settings, args)
     return 0
 
 
@@ -129,6 +133,15 @@ def film_first_episode(spec: str, settings: EnvSettings, args) -> None:
     recording = render.record(env, team, args.video, seed=args.seed, progress=True)
     pictures = render.save_episode_pictures(env, Path(args.video).parent)
     print(f"wrote {recording.path} ({recording.frames} frames), {pictures['floor']}, {pictures['coverage']}")
+
+
+def replay_first_episode(spec: str, settings: EnvSettings, args) -> None:
+    """Re-plays the first evaluation episode of ``spec`` (seed --seed) into an HTML replay page."""
+    from swarm_clean.analysis import replay
+
+    settings, team = load_fitted_team(spec, settings, deterministic=args.deterministic)
+    record = replay.write_episode(settings.make_env(seed=args.seed), team, args.replay, seed=args.seed, title=spec)
+    print(replay.describe(record, args.replay))
 
 
 def run(args) -> int:
@@ -158,6 +171,9 @@ def register(subparsers) -> None:
     parser.add_argument("--policy", action="append", required=True, metavar="SPEC",
                         help=POLICY_HELP + "; repeat to compare several on the same seeds")
     add_evaluation_arguments(parser)
+    parser.add_argument("--replay", metavar="FILE.html",
+                        help="also write the first policy's first episode (seed SEED) as an HTML replay page: "
+                             "one self-contained file to scrub through in a browser, offline")
     parser.add_argument("--attention", metavar="OUT.npz",
                         help="also keep the first policy's attention weights (ppo.policy relational) over its "
                              "first episode, and draw them over the floor in OUT.png")

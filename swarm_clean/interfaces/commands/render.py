@@ -1,11 +1,13 @@
-"""swarm-clean render: films episodes of a team of policies as an MP4 or GIF (headless)."""
+"""swarm-clean render: films episodes of a team of policies as an MP4 or GIF (headless), or writes an
+episode's HTML replay page."""
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
-from swarm_clean.analysis import render
+from swarm_clean.analysis import render, replay
 from swarm_clean.analysis.evaluate import load_fitted_team, resolve_settings
 from swarm_clean.interfaces.commands._args import (
     add_arena_arguments,
@@ -51,9 +53,14 @@ def room_argument(text: str) -> tuple[int, int]:
     return int(level), int(seed)
 
 
+OUTPUT_EXTENSIONS = render.VIDEO_EXTENSIONS + replay.PAGE_EXTENSIONS
+
+
 def run(args) -> int:
     size = render.parse_size(args.size)
-    check_output(args.out, "--out", render.VIDEO_EXTENSIONS)
+    check_output(args.out, "--out", OUTPUT_EXTENSIONS)
+    if Path(args.out).suffix.lower() in replay.PAGE_EXTENSIONS:
+        return write_replay(args)
     env, team = env_and_team(args)
     tints = None
     if args.attention:
@@ -78,11 +85,26 @@ def run(args) -> int:
     return 0
 
 
+def write_replay(args) -> int:
+    """Plays the first episode and writes its HTML replay page to --out."""
+    if args.episodes != 1:
+        raise ValueError(f"--out={args.out!r}: a replay page holds one episode; drop --episodes={args.episodes}")
+    if args.attention:
+        raise ValueError(f"--out={args.out!r}: --attention tints videos only; drop it or write an .mp4 or .gif")
+    env, team = env_and_team(args)
+    record = replay.write_episode(env, team, args.out, seed=args.seed, title=args.policy)
+    print(replay.describe(record, args.out))
+    return 0
+
+
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("render", help="film episodes of a team as an MP4 or GIF (headless)",
+    parser = subparsers.add_parser("render", help="film episodes of a team as an MP4 or GIF (headless), or write "
+                                                  "an HTML replay page",
                                    description="Plays episodes without learning and writes them to a video "
                                                "(MP4 or GIF by the file's extension) with an overlay of the "
-                                               "step, the share of the dirt cleaned and the tiles per robot.")
+                                               "step, the share of the dirt cleaned and the tiles per robot, "
+                                               "or (.html) one episode's replay page: a self-contained file to "
+                                               "scrub through in a browser, offline.")
     parser.add_argument("--policy", required=True, metavar="SPEC", help=POLICY_HELP)
     parser.add_argument("--config", metavar="FILE", help="a training config (YAML): its arena, team and episode "
                                                          "length; replaces --robots and the arena flags")
@@ -99,7 +121,9 @@ def register(subparsers) -> None:
                              "with the same --seed (default 0)")
     parser.add_argument("--deterministic", action="store_true",
                         help="learned policies take their most likely action instead of sampling")
-    parser.add_argument("--out", required=True, metavar="FILE", help="video path ending in .mp4 or .gif")
+    parser.add_argument("--out", required=True, metavar="FILE", help="video path ending in .mp4 or .gif, or a replay page "
+                                                                   "ending in .html (one episode; the video flags "
+                                                                   "--camera, --size, --fps, --speed do not apply)")
     parser.add_argument("--camera", default="top", help="top (whole arena) or robot:K (behind robot K)")
     parser.add_argument("--size", default="640x480", help="frame size WIDTHxHEIGHT, even numbers (default 640x480)")
     parser.add_argument("--fps", type=integer(1, 120), default=30, help="video frames per second (default 30)")
