@@ -11,12 +11,11 @@ the robots' poses (in tiles, rounded to 1/100 tile, headings in whole degrees), 
 and by whom, the robots that collided, every robot's reward so far (rounded to 1/100), the radio's
 deliveries of that step (each receiver, sender pair that heard in the step's slots) when a radio is
 on, the battery levels (whole percent) when a battery is on, and the tiles whose mark strength
-changed, in tenths of a fresh mark, when marks are on. The page
-draws it on a <canvas> with plain JavaScript: tiles by state (dirty, clean, obstacle, outside),
-bases, marks as a heat layer, robots with heading and trail, radio links, battery bars, a timeline
-slider with play/pause/speed and per-robot counters at the current step, whose sums at the last
-step are ``env.task.stats()``'s ``cleaned_per_robot``, ``collisions_per_robot`` and
-``reward_per_robot``. A 1000-step episode of 6 robots on 20x20 tiles makes a file of about 0.2 MB.
+changed, in tenths of a fresh mark, when marks are on. The page draws it on a <canvas> with plain
+JavaScript: tiles by state (dirty, clean, obstacle, outside), bases, marks as a heat layer, robots
+with heading and trail, radio links, battery bars, a timeline slider with play/pause/speed and
+per-robot counters at the current step, which at the last step are ``env.task.stats()``'s
+``cleaned_per_robot``, ``collisions_per_robot`` and ``reward_per_robot``. A 1000-step episode of 6 robots on 20x20 tiles makes a file of about 0.2 MB.
 """
 
 from __future__ import annotations
