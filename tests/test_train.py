@@ -128,9 +128,9 @@ def test_a_second_sigterm_while_the_interrupt_saves_does_not_lose_the_checkpoint
 
         return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt)
 
-    def save_under_a_second_sigterm(self, run, learners):
+    def save_under_a_second_sigterm(self, run):
         os.kill(os.getpid(), signal.SIGTERM)  # as a second `kill` of an impatient user would
-        return real_save(self, run, learners)
+        return real_save(self, run)
 
     monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupted_mid_episode_3)
     monkeypatch.setattr(EpisodeEnd, "save", save_under_a_second_sigterm)
@@ -238,6 +238,36 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
     assert len(recorded.made) == (n_envs > 1) * 2  # K = 2 played in workers, none left after the interrupt
     assert not any(alive(pid) for w in recorded.made for pid in w.pids)
     monkeypatch.setattr("swarm_clean.learn.train.play_round", real_play_round)
+    train(config, tmp_path / "cut", resume=True, progress=False)
+    assert _metrics_without_wall_time(tmp_path / "cut") == _metrics_without_wall_time(tmp_path / "whole")
+    for cut, whole in zip(_weights(tmp_path / "cut"), _weights(tmp_path / "whole")):
+        assert all(torch.equal(cut[k], whole[k]) for k in whole)
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_a_stop_in_the_middle_of_an_episodic_update_keeps_every_finished_episode(tmp_path, monkeypatch, n_envs,
+                                                                                 recorded):
+    config = tiny_config(update="episode", checkpoint_every=10, n_envs=n_envs)
+    train(config, tmp_path / "whole", progress=False)
+    from swarm_clean.learn import learner as learner_module
+
+    real_update, updates = learner_module.ppo_update, []
+
+    def stopped_halfway_through_episode_3s_update(model, batch):
+        updates.append(1)
+        if len(updates) == 2 * (2 if n_envs == 1 else 1) + 1:  # the first robot's update after episode 3
+            with torch.no_grad():  # half an update: some weights have moved already
+                for parameter in model.policy.parameters():
+                    parameter.add_(0.5)
+            raise KeyboardInterrupt
+        return real_update(model, batch)
+
+    monkeypatch.setattr("swarm_clean.learn.learner.ppo_update", stopped_halfway_through_episode_3s_update)
+    with pytest.raises(KeyboardInterrupt):
+        train(config, tmp_path / "cut", progress=False)
+    kept = RunDir(tmp_path / "cut").latest_checkpoint()
+    assert kept is not None and RunDir.checkpoint_episodes(kept) == (2 if n_envs == 1 else 2)
+    monkeypatch.setattr("swarm_clean.learn.learner.ppo_update", real_update)
     train(config, tmp_path / "cut", resume=True, progress=False)
     assert _metrics_without_wall_time(tmp_path / "cut") == _metrics_without_wall_time(tmp_path / "whole")
     for cut, whole in zip(_weights(tmp_path / "cut"), _weights(tmp_path / "whole")):

@@ -4,8 +4,9 @@ A checkpoint (``swarm_clean.runs.folder`` lays it out) holds every robot's SB3 z
 critic, optimiser) and ``state.pt``: the episodes done, env steps, wall time, timings, the
 curriculum's and the imitation memories' states, and both global random generators' states, so a
 resumed run replays no finished episode and skips none, bit for bit. ``EpisodeEnd`` keeps the run
-as the last finished episode left it, for the checkpoint a Ctrl-C or SIGTERM writes (the episode
-in flight is never part of one); while it is written a second signal is ignored.
+as the last finished episode left it, for the checkpoint a Ctrl-C or SIGTERM writes at any moment
+(the episode in flight, its update included, is never part of one); while it is written a second
+signal is ignored.
 """
 
 from __future__ import annotations
@@ -43,38 +44,31 @@ def save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> P
 class EpisodeEnd:
     """The run as the last finished episode left it: what a checkpoint written on Ctrl-C must hold.
 
-    The random generators' states and the run state are copied; the learners' zips only when
-    they may change inside an episode (step / every:N updates). With episodic updates the live
-    learners are still those of the episode's end unless an update has begun since (seen in
-    ``num_timesteps``); then no exact checkpoint can be written and the last one stands.
+    The random generators' states, the run state and every learner's zip (weights, optimiser, SB3's
+    counters) are copied in memory, so a stop at any later moment -- inside the next episode, or in
+    the middle of its update -- writes this episode end exactly. The copy costs a few milliseconds
+    per learner and episode (``timings["snapshot"]`` in the summary).
     """
 
-    def __init__(self, learners: list[RobotLearner], state: dict, *, copy_weights: bool):
+    def __init__(self, learners: list[RobotLearner], state: dict):
         self.state = {**state, "timings": dict(state["timings"]), **_rng_state()}
-        self.timesteps = [learner.model.num_timesteps for learner in learners]
-        self.zips = None
-        if copy_weights:
-            self.zips = []
-            for learner in learners:
+        zips = {}
+        for learner in learners:  # a shared learner is copied once
+            if id(learner) not in zips:
                 buffer = io.BytesIO()
                 learner.save(buffer)
-                self.zips.append(buffer.getvalue())
+                zips[id(learner)] = buffer.getvalue()
+        self.zips = [zips[id(learner)] for learner in learners]
 
-    def save(self, run: RunDir, learners: list[RobotLearner]) -> Path | None:
-        """Writes this episode end as a checkpoint (unless it is one already); None when it cannot be exact."""
+    def save(self, run: RunDir) -> Path | None:
+        """Writes this episode end as a checkpoint; None when it is one already (or no episode is done)."""
         episodes_done = self.state["episodes_done"]
         if not episodes_done or run.latest_checkpoint() == run.checkpoint_path(episodes_done):
             return None
-        if self.zips is None and [learner.model.num_timesteps for learner in learners] != self.timesteps:
-            return None
 
         def write(folder: Path) -> None:
-            for i, learner in enumerate(learners):
-                path = folder / f"robot_{i}.zip"
-                if self.zips is None:
-                    learner.save(path)
-                else:
-                    path.write_bytes(self.zips[i])
+            for i, data in enumerate(self.zips):
+                (folder / f"robot_{i}.zip").write_bytes(data)
             torch.save(self.state, folder / "state.pt")
 
         return run.write_checkpoint(episodes_done, write)

@@ -120,8 +120,10 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                               or episodes[-1] == config.episodes)
             if checkpoint_due:
                 save_checkpoint(run, learners, state)
-            episode_end = EpisodeEnd(learners, state, copy_weights=not checkpoint_due
-                                     and config.update_interval is not None)
+                episode_end = None  # the checkpoint is this episode end
+            else:
+                with timings("snapshot"):
+                    episode_end = EpisodeEnd(learners, state)
             stats = round_stats[-1]
             bar.set_postfix(reward=f"{np.mean(stats['reward_per_robot']):.1f}",
                             tiles=sum(stats["cleaned_per_robot"]),
@@ -133,7 +135,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         # episode in flight, so a resume replays that episode exactly as an uninterrupted run would.
         if episode_end is not None:
             with signals_deferred():  # a second signal is ignored until the checkpoint is written
-                episode_end.save(run, learners)
+                episode_end.save(run)
         raise
     finally:
         if arenas is not None:
