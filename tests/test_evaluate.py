@@ -1,13 +1,15 @@
 """The evaluation harness and `swarm-clean evaluate`: fair comparisons, the JSON shape, clear errors."""
 
 import csv
+import hashlib
+import importlib.metadata
 import json
 
 import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.analysis.evaluate import METRICS, compare, evaluate, run_episode, steps_to
+from swarm_clean.analysis.evaluate import METRICS, audit_problems, compare, evaluate, run_episode, steps_to
 from swarm_clean.analysis.registry import load_team
 from swarm_clean.interfaces import cli
 
@@ -31,7 +33,8 @@ def test_random_is_clearly_worse_than_the_planners_on_the_same_seeds(baselines):
 
 def test_the_json_summary_has_the_documented_shape(baselines):
     summary = baselines["grassfire"].summary()
-    assert set(summary) == {"team", "robots"}
+    assert set(summary) == {"team", "robots", "episodes", "backend", "version"}  # "checkpoint" only for ppo:
+    assert summary["backend"] == "physics" and summary["version"] == importlib.metadata.version("swarm_clean")
     assert len(summary["robots"]) == 1
     for entry in [summary["team"], *summary["robots"]]:
         assert set(entry) == set(METRICS)
@@ -39,6 +42,27 @@ def test_the_json_summary_has_the_documented_shape(baselines):
         for metric in ("tiles_cleaned", "steps_to_90", "steps_to_100", "collisions"):
             assert set(entry[metric]) == {"mean", "std"}
     assert summary["robots"][0] == summary["team"]  # one robot: its own figures are the team's
+
+
+def test_the_json_keeps_every_episode_with_its_seed_and_the_means_recompute_from_them():
+    evaluation = evaluate("grassfire", arena=sc.ArenaSpec(5, 5, obstacles="none"), n_robots=2, max_steps=30,
+                          episodes=3, seed=4, comm={"mode": "ideal"})
+    summary = json.loads(json.dumps(evaluation.summary()))  # what a file holds
+    episodes = summary["episodes"]
+    assert [e["seed"] for e in episodes] == [4, 5, 6]
+    assert [e["team"] for e in episodes] == [e.team_metrics() for e in evaluation.episodes]
+    assert all(len(e["robots"]) == 2 and set(e["robots"][0]) == set(METRICS) for e in episodes)
+    assert all(e["features"]["comm"]["slots"] == e["steps"] for e in episodes)  # the radio's figures, per episode
+    for metric in ("tiles_cleaned", "steps_to_90", "collisions"):
+        values = [e["team"][metric] for e in episodes]
+        assert summary["team"][metric] == {"mean": pytest.approx(np.mean(values)), "std": pytest.approx(np.std(values))}
+    robot_1 = [e["robots"][1]["tiles_cleaned"] for e in episodes]
+    assert summary["robots"][1]["tiles_cleaned"]["mean"] == pytest.approx(np.mean(robot_1))
+    assert summary["team"]["reached_100"] == pytest.approx(np.mean([e["team"]["reached_100"] for e in episodes]))
+    assert audit_problems(summary) == []
+    episodes[1]["team"]["tiles_cleaned"] += 1  # a value edited after the fact
+    assert [p.split(",")[0] for p in audit_problems(summary)] == [
+        f"team tiles_cleaned {part} is {summary['team']['tiles_cleaned'][part]}" for part in ("mean", "std")]
 
 
 def test_same_seed_gives_the_same_evaluation():
@@ -235,6 +259,18 @@ def test_evaluate_video_films_the_first_episode_with_pictures(tmp_path):
     frames = imageio.mimread(video)
     assert len(frames) > 8  # frames during the motion, not one per decision
     assert (video.parent / "floor.png").is_file() and (video.parent / "coverage.png").is_file()
+
+
+def test_a_ppo_evaluation_records_the_checkpoint_it_loaded_and_its_hash(ppo_run):
+    from swarm_clean.learn.trained import load_run
+
+    summary = evaluate(f"ppo:{ppo_run}@1", episodes=1, seed=0).summary()
+    folder = load_run(ppo_run).checkpoint
+    assert summary["checkpoint"]["path"] == str(folder)
+    digest = hashlib.sha256()
+    for name in ("robot_0.zip", "robot_1.zip", "state.pt"):  # the documented order: robots by id, then state.pt
+        digest.update(name.encode() + b"\0" + (folder / name).read_bytes())
+    assert summary["checkpoint"]["sha256"] == digest.hexdigest()
 
 
 def test_ppo_evaluation_gives_the_same_numbers_on_every_call(ppo_run):

@@ -11,23 +11,41 @@ Metrics, per episode (a run that never gets there counts as ``max_steps``):
 - robot i: its own ``tiles_cleaned`` and ``collisions``; its ``steps_to_90`` / ``steps_to_100`` /
   ``reached_100`` are when robot i's private map shows 90 % / all of the initially dirty tiles
   clean, i.e. when it knows the job is done (with one robot, or ideal radio, that is the team's).
+
+Evaluations you can audit: ``Evaluation.summary()`` (one policy's entry of ``--json``, ``results_json``,
+the demo's and ``experiments/run_all.py``'s evaluation.json) holds
+- ``"team"`` ``{metric: {"mean", "std"}, …, "reached_100": fraction}`` and ``"robots"`` (one such dict
+  per robot): the mean and the *population* standard deviation (ddof 0) over the episodes below;
+- ``"episodes"``: one record per episode, in seed order: ``{"seed", "steps", "team": {metric: value},
+  "robots": [{metric: value}, …], "features": {feature: {stat: value}}}`` (the features' figures are
+  the episode's ``task.stats()`` entries beside the core ones: ``comm``, ``battery`` …);
+- ``"backend"`` (``"physics"``), ``"version"`` (the swarm_clean package's) and, for a ``ppo:`` spec,
+  ``"checkpoint": {"path", "sha256"}``: the folder evaluated and ``checkpoint_sha256`` of its files.
+``audit_problems(entry)`` recomputes the means and stds from the episodes; ``swarm-clean runs check``
+runs it on a run folder's evaluation.json.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
+import importlib.metadata
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from swarm_clean.analysis.registry import implied_settings, load_team, team_requirements
+from swarm_clean.analysis.registry import implied_settings, is_team_spec, load_team, team_requirements
+from swarm_clean.learn.config import TrainConfig
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.policies.base import EnvSpec, Policy
+from swarm_clean.runs.folder import RunDir
 from swarm_clean.task.settings import EnvSettings
+from swarm_clean.task.stats import CORE_STATS
 
 METRICS = ("tiles_cleaned", "steps_to_90", "steps_to_100", "reached_100", "collisions")
 
@@ -74,6 +92,12 @@ class EpisodeResult:
             "reached_100": float(known[-1] >= 1.0 - 1e-9),
             "collisions": float(self.stats["collisions_per_robot"][robot]),
         }
+
+    def record(self, n_robots: int) -> dict:
+        """This episode as plain data: seed, steps, team and per-robot METRICS, the features' figures."""
+        return {"seed": self.seed, "steps": self.steps, "team": self.team_metrics(),
+                "robots": [self.robot_metrics(r) for r in range(n_robots)],
+                "features": _plain_data({k: v for k, v in self.stats.items() if k not in CORE_STATS})}
 
 
 def run_episode(env, policies: Sequence[Policy], *, seed: int | None = None, max_steps: int | None = None,
@@ -126,12 +150,19 @@ class Evaluation:
     spec: str
     settings: EnvSettings  # the env every episode was built from (with its seed)
     episodes: list[EpisodeResult]
+    checkpoint: dict | None = None  # a ppo: spec's {"path", "sha256"}: the checkpoint folder its team came from
 
     def summary(self) -> dict:
-        """{"team": {metric: {"mean", "std"} …, "reached_100": fraction}, "robots": [{…}, …]}."""
-        return {"team": _aggregate([e.team_metrics() for e in self.episodes]),
-                "robots": [_aggregate([e.robot_metrics(r) for e in self.episodes])
-                           for r in range(self.settings.n_robots)]}
+        """{"team": {metric: {"mean", "std"} …, "reached_100": fraction}, "robots": [{…}, …], "episodes",
+        "backend", "version"[, "checkpoint"]} (see the module docstring)."""
+        n_robots = self.settings.n_robots
+        summary = {"team": _aggregate([e.team_metrics() for e in self.episodes]),
+                   "robots": [_aggregate([e.robot_metrics(r) for e in self.episodes]) for r in range(n_robots)],
+                   "episodes": [e.record(n_robots) for e in self.episodes],
+                   "backend": "physics", "version": importlib.metadata.version("swarm_clean")}
+        if self.checkpoint is not None:
+            summary["checkpoint"] = dict(self.checkpoint)
+        return summary
 
     def mean_curve(self, name: str = "cleaned_fraction") -> tuple[np.ndarray, np.ndarray]:
         """(mean, std) over episodes of a curve, each held at its last value up to max_steps."""
@@ -186,8 +217,51 @@ def evaluate(spec: str, *, episodes: int = 5, seed: int = 0, deterministic: bool
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     settings = resolve_settings(spec, settings, arena=arena, n_robots=n_robots, max_steps=max_steps, **changes)
     settings, team = load_fitted_team(spec, settings, deterministic=deterministic)
+    folder = evaluated_checkpoint(spec)  # hashed now, beside the loading: a later change shows in runs check
+    checkpoint = None if folder is None else {"path": str(folder), "sha256": checkpoint_sha256(folder)}
     results = [run_episode(settings.make_env(seed=seed + k), team, seed=seed + k) for k in range(episodes)]
-    return Evaluation(spec=spec, settings=settings, episodes=results)
+    return Evaluation(spec=spec, settings=settings, episodes=results, checkpoint=checkpoint)
+
+
+def evaluated_checkpoint(spec: str) -> Path | None:
+    """The checkpoint folder a single ``ppo:RUN_DIR[@K]`` spec loads (``load_run``'s rule: the run's newest
+    intact one), or None for any other spec."""
+    spec = spec.strip()
+    if not spec.startswith("ppo:") or is_team_spec(spec):
+        return None
+    head, sep, tail = spec[len("ppo:"):].rpartition("@")
+    run = RunDir(Path(head if sep and tail.isdigit() else spec[len("ppo:"):]).expanduser())
+    return run.intact_checkpoint(TrainConfig.from_run(run).robots)
+
+
+def checkpoint_sha256(folder: str | Path) -> str:
+    """SHA-256 over a checkpoint folder's robot_<i>.zip files (by robot) and state.pt: each file's name and bytes."""
+    folder = Path(folder)
+    robots = sorted(folder.glob("robot_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    digest = hashlib.sha256()
+    for path in [*robots, folder / "state.pt"]:
+        digest.update(path.name.encode() + b"\0")
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def audit_problems(entry: dict) -> list[str]:
+    """What in one policy's ``summary()`` entry its "episodes" do not give back, one line each."""
+    episodes = entry["episodes"]
+    expected = {"team": _aggregate([e["team"] for e in episodes])}
+    expected.update({f"robot {r}": _aggregate([e["robots"][r] for e in episodes])
+                     for r in range(len(entry.get("robots", [])))})
+    stored = {"team": entry.get("team", {})} | {f"robot {r}": s for r, s in enumerate(entry.get("robots", []))}
+    problems = []
+    for who, aggregate in expected.items():
+        for metric, value in aggregate.items():
+            for part, recomputed in ({"mean": value} if metric == "reached_100" else value).items():
+                given = stored[who].get(metric)
+                given = given if metric == "reached_100" else (given or {}).get(part)
+                if given is None or not math.isclose(given, recomputed, rel_tol=1e-9, abs_tol=1e-9):
+                    problems.append(f"{who} {metric} {part} is {given}, its {len(episodes)} episodes give "
+                                    f"{recomputed}")
+    return problems
 
 
 def shared_settings(specs: Sequence[str]) -> EnvSettings:
@@ -337,6 +411,15 @@ def _aggregate(per_episode: list[dict[str, float]]) -> dict:
         out[metric] = float(values.mean()) if metric == "reached_100" else {
             "mean": float(values.mean()), "std": float(values.std())}
     return out
+
+
+def _plain_data(value):
+    """``value`` with numpy scalars and arrays, and tuples, turned into JSON's numbers and lists."""
+    if isinstance(value, dict):
+        return {str(k): _plain_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain_data(v) for v in value]
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _mean_std(entry: dict) -> str:
