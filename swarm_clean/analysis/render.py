@@ -102,21 +102,15 @@ def parse_size(value) -> tuple[int, int]:
     return width, height
 
 
-class FloorRenderer:
-    """Offscreen frames of one environment: tiles coloured by their current state, optional overlay.
+class FloorMarkers:
+    """What the physics model does not draw, as geoms added to a scene: dirty tiles, marks and ``tints``.
 
-    Use it as a context manager (or call ``close``): it owns a GL context. ``tints``: anything with
-    ``cells((cols, rows))`` -> [(ix, iy, rgba)] and ``max_cells``, drawn as squares above the floor.
+    ``FloorRenderer`` adds them to its frames, the live viewer (``analysis.viewer``) to its window.
     """
 
-    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True, max_steps: int | None = None,
-                 tints=None):
-        self.width, self.height = parse_size(size)
-        self.camera = parse_camera(camera, env.n_robots)
+    def __init__(self, env, tints=None):
         self.env = env
         self.tints = tints
-        self.max_steps = max_steps  # the overlay's "step k/max_steps" (default: env.max_steps)
-        self._overlay = _Overlay(self.width, self.height) if overlay else None
         layout = env.task.layout
         cols, rows = layout.shape
         ix, iy = np.meshgrid(np.arange(cols), np.arange(rows), indexing="ij")
@@ -125,38 +119,14 @@ class FloorRenderer:
         half = layout.spec.tile_size * TILE_FILL / 2
         self._tile_size = np.array([half, half, TILE_THICKNESS / 2])
         self._identity = np.eye(3).ravel()
-        self._options = mujoco.MjvOption()
-        self._options.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False
-        model = env.physics.model.ptr
-        _gl.require_backend()
-        # The offscreen buffer's size and samples are read once, when the GL context is made.
-        saved = (model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples)
-        model.vis.global_.offwidth, model.vis.global_.offheight = self.width, self.height
-        model.vis.quality.offsamples = OFFSCREEN_SAMPLES
-        try:
-            self._renderer = mujoco.Renderer(model, self.height, self.width,
-                                             max_geom=model.ngeom + 2 * cols * rows + 64
-                                             + (tints.max_cells if tints is not None else 0))
-        except Exception as error:  # EGL, OSMesa and PyOpenGL fail with many types; all mean "no context"
-            raise _gl.context_error(error) from error
-        finally:
-            model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples = saved
+        # At most a dirt patch and a mark per tile, and the tints' cells.
+        self.max_geoms = 2 * cols * rows + (tints.max_cells if tints is not None else 0)
 
-    def frame(self) -> np.ndarray:
-        """The scene now, as a (height, width, 3) uint8 RGB image."""
-        physics = self.env.physics
-        self._renderer.update_scene(physics.data.ptr, camera=self.camera, scene_option=self._options)
-        scene = self._renderer.scene
-        for light in scene.lights[:scene.nlight]:
-            light.diffuse *= LIGHT_DIFFUSE_SCALE
-            light.specular *= LIGHT_SPECULAR_SCALE
+    def add_to(self, scene: mujoco.MjvScene) -> None:
+        """Appends the current dirt, marks and tints to ``scene`` (which needs room for ``max_geoms`` more)."""
         self._add_dirt(scene)
         self._add_marks(scene)
         self._add_tints(scene)
-        image = self._renderer.render()
-        if self._overlay is not None:
-            self._overlay.draw(image, self.env.task, self.max_steps or self.env.max_steps)
-        return image
 
     def _add_dirt(self, scene: mujoco.MjvScene) -> None:
         dirty = np.argwhere(self.env.task.maps.dirt)
@@ -194,6 +164,61 @@ class FloorRenderer:
                                 self._identity, np.asarray(rgba, dtype=np.float32))
             geom.specular = 0.0
             scene.ngeom += 1
+
+
+class FloorRenderer:
+    """Offscreen frames of one environment: tiles coloured by their current state, optional overlay.
+
+    Use it as a context manager (or call ``close``): it owns a GL context. ``tints``: anything with
+    ``cells((cols, rows))`` -> [(ix, iy, rgba)] and ``max_cells``, drawn as squares above the floor.
+    """
+
+    def __init__(self, env, size=(640, 480), camera: str = "top", overlay: bool = True, max_steps: int | None = None,
+                 tints=None):
+        self.width, self.height = parse_size(size)
+        self.camera = parse_camera(camera, env.n_robots)
+        self.env = env
+        self.max_steps = max_steps  # the overlay's "step k/max_steps" (default: env.max_steps)
+        self._overlay = _Overlay(self.width, self.height) if overlay else None
+        self._markers = FloorMarkers(env, tints)
+        self._options = mujoco.MjvOption()
+        self._options.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False
+        model = env.physics.model.ptr
+        _gl.require_backend()
+        # The offscreen buffer's size and samples are read once, when the GL context is made.
+        saved = (model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples)
+        model.vis.global_.offwidth, model.vis.global_.offheight = self.width, self.height
+        model.vis.quality.offsamples = OFFSCREEN_SAMPLES
+        try:
+            self._renderer = mujoco.Renderer(model, self.height, self.width,
+                                             max_geom=model.ngeom + self._markers.max_geoms + 64)
+        except Exception as error:  # EGL, OSMesa and PyOpenGL fail with many types; all mean "no context"
+            raise _gl.context_error(error) from error
+        finally:
+            model.vis.global_.offwidth, model.vis.global_.offheight, model.vis.quality.offsamples = saved
+
+    @property
+    def tints(self):
+        """The squares drawn over the floor at every frame (see the class docstring), or None."""
+        return self._markers.tints
+
+    @tints.setter
+    def tints(self, tints) -> None:
+        self._markers.tints = tints
+
+    def frame(self) -> np.ndarray:
+        """The scene now, as a (height, width, 3) uint8 RGB image."""
+        physics = self.env.physics
+        self._renderer.update_scene(physics.data.ptr, camera=self.camera, scene_option=self._options)
+        scene = self._renderer.scene
+        for light in scene.lights[:scene.nlight]:
+            light.diffuse *= LIGHT_DIFFUSE_SCALE
+            light.specular *= LIGHT_SPECULAR_SCALE
+        self._markers.add_to(scene)
+        image = self._renderer.render()
+        if self._overlay is not None:
+            self._overlay.draw(image, self.env.task, self.max_steps or self.env.max_steps)
+        return image
 
     def close(self) -> None:
         """Frees the GL context."""

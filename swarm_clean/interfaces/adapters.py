@@ -12,6 +12,10 @@ and the built-in features (``comm``, ``marks`` …) may be given as configs or a
 fields, your own features as instances or by class ('module:Class'). ``render_mode="rgb_array"``
 frames come from ``swarm_clean.analysis.render.FloorRenderer`` (top camera, with the overlay), one per env
 step, played at ``RENDER_FPS``; the renderer and its GL context are made at the first ``render()``.
+``render_mode="human"`` shows the env in MuJoCo's viewer (``swarm_clean.analysis.viewer.LiveViewer``,
+the window of ``swarm-clean view``), opened at the first ``reset()`` and refreshed after every
+``reset()`` and ``step()`` (``render()`` refreshes it too and returns None); ``close()`` closes it.
+It needs a display: without one the constructor raises a one-line ValueError.
 Copies (``pickle``, ``copy.deepcopy``) continue the current episode; the copy makes its own
 renderer when it renders.
 """
@@ -81,27 +85,49 @@ class _Rendered:
             from swarm_clean.analysis.render import parse_size
 
             render_size = parse_size(render_size)
+        if render_mode == "human":
+            from swarm_clean.analysis.viewer import require_display
+
+            require_display()
         self.render_mode = render_mode
         self.render_size = render_size
         self._renderer = None
+        self._viewer = None
         self._started = False
 
     def render(self):
-        """The floor now as a (height, width, 3) uint8 RGB frame ("rgb_array"); None without a render_mode."""
+        """The floor now as a (height, width, 3) uint8 RGB frame ("rgb_array"); None otherwise ("human": the
+        window shows the env as it is now)."""
         if self.render_mode is None:
             gymnasium.logger.warn("render() was called without a render_mode; "
                                   "build the env with render_mode='rgb_array' to get frames")
             return None
         if not self._started:
             raise ResetNeeded("call reset() before render(): there is no episode to show yet")
+        if self.render_mode == "human":
+            if self._viewer is None:
+                from swarm_clean.analysis.viewer import LiveViewer
+
+                self._viewer = LiveViewer(self.env, speed=None)  # the caller's loop sets the pace
+            self._viewer.refresh()
+            return None
         if self._renderer is None:
             from swarm_clean.analysis.render import FloorRenderer
 
             self._renderer = FloorRenderer(self.env, self.render_size)
         return self._renderer.frame()
 
+    def _show(self) -> None:
+        """Refreshes the window after reset() and step() with render_mode="human"."""
+        if self.render_mode == "human":
+            self.render()
+
     def close(self) -> None:
-        """Frees the renderer (GL context) and the physics; using the env afterwards raises ClosedEnvironmentError."""
+        """Closes the window, frees the renderer (GL context) and the physics; using the env afterwards raises
+        ClosedEnvironmentError."""
+        if getattr(self, "_viewer", None) is not None:  # first: the window reads the physics until it closes
+            self._viewer.close()
+            self._viewer = None
         if getattr(self, "_renderer", None) is not None:
             self._renderer.close()
             self._renderer = None
@@ -110,6 +136,7 @@ class _Rendered:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_renderer"] = None  # a GL context cannot be copied; the copy makes its own
+        state["_viewer"] = None  # nor can a window: the copy opens its own when it renders
         return state
 
 
@@ -117,12 +144,12 @@ class CleaningGymEnv(_Rendered, gymnasium.Env):
     """A single e-puck as a Gymnasium env (``make_env`` with n_robots=1).
 
     Args:
-      render_mode: None or "rgb_array" (frames from the floor renderer).
+      render_mode: None, "rgb_array" (frames from the floor renderer) or "human" (MuJoCo's viewer).
       render_size: (width, height) of the frames, or "WxH".
       **make_env_kwargs: as for ``make_env``; ``arena`` and ``reward`` may be mappings.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": RENDER_FPS}
 
     def __init__(self, render_mode: str | None = None, render_size=RENDER_SIZE, **make_env_kwargs):
         make_env_kwargs = _make_env_settings(make_env_kwargs)
@@ -143,6 +170,7 @@ class CleaningGymEnv(_Rendered, gymnasium.Env):
             self.env.task.reseed(seed)
         timestep = self.env.reset()
         self._started, self._episode_over = True, False
+        self._show()
         return flatten_observation(timestep.observation[0]), {}
 
     def step(self, action):
@@ -154,6 +182,7 @@ class CleaningGymEnv(_Rendered, gymnasium.Env):
         truncated = timestep.last() and not terminated
         self._episode_over = timestep.last()
         info = {"stats": self.env.task.stats()} if timestep.last() else {}
+        self._show()
         return (flatten_observation(timestep.observation[0]), float(timestep.reward[0]),
                 terminated, truncated, info)
 
@@ -165,13 +194,13 @@ class CleaningParallelEnv(_Rendered, ParallelEnv):
     ``state()`` is the global state (see ``global_state``) in ``state_space``.
 
     Args:
-      render_mode: None or "rgb_array".
+      render_mode: None, "rgb_array" or "human".
       render_size: (width, height) of the frames, or "WxH".
       max_cycles: PettingZoo's name for ``max_steps``.
       **make_env_kwargs: as for ``make_env``; ``arena`` and ``reward`` may be mappings.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "name": "swarm_clean_v0", "render_fps": RENDER_FPS,
+    metadata = {"render_modes": ["rgb_array", "human"], "name": "swarm_clean_v0", "render_fps": RENDER_FPS,
                 "is_parallelizable": True}
 
     def __init__(self, render_mode: str | None = None, render_size=RENDER_SIZE, max_cycles: int | None = None,
@@ -211,6 +240,7 @@ class CleaningParallelEnv(_Rendered, ParallelEnv):
         self._started = True
         self.agents = list(self.possible_agents)
         observations = {a: flatten_observation(o) for a, o in zip(self.agents, timestep.observation)}
+        self._show()
         return observations, {a: {} for a in self.agents}
 
     def step(self, actions):
@@ -235,6 +265,7 @@ class CleaningParallelEnv(_Rendered, ParallelEnv):
         infos = {a: {} for a in self.possible_agents}
         if done:
             self.agents = []
+        self._show()
         return observations, rewards, terminations, truncations, infos
 
     def _known(self, agent):

@@ -13,7 +13,7 @@ import pkgutil
 import sys
 import warnings
 
-ORDER = ("demo", "arena", "train", "evaluate", "compare", "render", "runs", "bench")
+ORDER = ("demo", "arena", "train", "evaluate", "compare", "render", "view", "runs", "bench")
 
 
 class OneLineParser(argparse.ArgumentParser):
