@@ -331,15 +331,17 @@ def _evaluation(run_dir: Path) -> dict:
     baselines = _sibling_baselines(run_dir, settings)
     specs = [f"ppo:{run_dir}", *([] if baselines else EVAL_POLICIES)]
     evaluations = compare(specs, settings=settings, episodes=EVAL_EPISODES, seed=EVAL_SEED)
-    result = {spec.split(":")[0]: entry["team"] for spec, entry in results_json(evaluations).items()}
+    audit = results_json(evaluations)  # per-episode values, seeds, checkpoint hash: swarm-clean runs check reads them
+    result = {spec.split(":")[0]: entry["team"] for spec, entry in audit.items()}
     result.update(baselines or {})
     evaluated = RunDir(run_dir).latest_checkpoint().name
-    (run_dir / "evaluation.json").write_text(json.dumps({**result, "checkpoint": evaluated}, indent=2) + "\n")
+    (run_dir / "evaluation.json").write_text(json.dumps({**result, "checkpoint": evaluated, "policies": audit},
+                                                        indent=2) + "\n")
     return result
 
 
 def _cached_evaluation(run_dir: Path) -> dict | None:
-    """The run's evaluation.json without its ``checkpoint`` key, or None when there is none or it
+    """The run's evaluation.json without its ``checkpoint`` and ``policies`` keys, or None when there is none or it
     evaluated another checkpoint than the run's newest (the run went on after it was evaluated)."""
     from swarm_clean.runs.folder import RunDir
 
@@ -348,6 +350,7 @@ def _cached_evaluation(run_dir: Path) -> dict | None:
         return None
     stored = json.loads(cached.read_text())
     evaluated = stored.pop("checkpoint", None)  # older files lack it: taken as the final checkpoint's
+    stored.pop("policies", None)  # the full entries, kept for audits
     latest = RunDir(run_dir).latest_checkpoint()
     if evaluated is not None and latest is not None and evaluated != latest.name:
         return None

@@ -184,7 +184,8 @@ def test_runs_check_says_what_is_wrong_with_a_run_folder(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "episode_000003: robot_0.zip is not a readable zip" in captured.err
     assert "rows end at episode 1 but the checkpoint is after episode 2" in captured.err
-    assert "2 problem(s)" in captured.out
+    assert "summary.json covers 3 episode(s), metrics.csv holds 1" in captured.err
+    assert "3 problem(s)" in captured.out
     assert main(["runs", "check", str(tmp_path / "nothing")]) == 2
 
 

@@ -1,5 +1,7 @@
 """TrainConfig (YAML, validation, swarm_clean.learn.config) and the run folder: checkpoints, metrics, summary, plots."""
 
+from pathlib import Path
+
 import pytest
 
 from swarm_clean.learn.config import EpsilonSchedule, PPOConfig, TrainConfig, parse_update
@@ -230,3 +232,107 @@ def test_a_cached_condition_is_reused_only_under_the_same_settings(tmp_path):
     assert cached_result(path, settings) == {"steps": [120, 130]}
     assert cached_result(path, {**settings, "seeds": 3}) is None
     assert [p.name for p in tmp_path.iterdir()] == ["condition.json"]
+
+
+# --- swarm-clean runs check: summary, metrics and evaluation agree ----------------------------------
+
+@pytest.fixture(scope="module")
+def evaluated_run(tmp_path_factory):
+    """A 3-episode run on a 3 x 3 floor (seconds) with its evaluation.json, as ``--json`` writes it."""
+    from swarm_clean.analysis.evaluate import compare, write_json
+    from swarm_clean.learn.train import train
+
+    config = TrainConfig(name="tiny", robots=1, arena=ArenaSpec(rows=3, cols=3, dirt="all", obstacles="none"),
+                         steps=4, episodes=3, checkpoint_every=1, ppo=PPOConfig(n_epochs=1, batch_size=4))
+    out = tmp_path_factory.mktemp("runs") / "run"
+    train(config, out, progress=False)
+    write_json(compare([f"ppo:{out}", "grassfire"], episodes=2, seed=100), out / "evaluation.json")
+    return out
+
+
+@pytest.fixture
+def run_copy(evaluated_run, tmp_path):
+    import shutil
+
+    return Path(shutil.copytree(evaluated_run, tmp_path / "run"))
+
+
+def test_runs_check_passes_a_fresh_run_with_its_evaluation(evaluated_run):
+    from swarm_clean.interfaces.commands.runs import check_run
+
+    problems, notes = check_run(evaluated_run)
+    assert problems == []
+    assert "evaluation.json: 2 policy entries recompute from their episodes" in notes
+
+
+def test_runs_check_audits_the_full_entries_run_all_keeps_under_policies(run_copy):
+    import json
+
+    from swarm_clean.interfaces.commands.runs import check_run
+
+    full = json.loads((run_copy / "evaluation.json").read_text())
+    run_all = {name.split(":")[0]: entry["team"] for name, entry in full.items()}
+    full["grassfire"]["robots"][0]["tiles_cleaned"]["mean"] += 0.5
+    (run_copy / "evaluation.json").write_text(json.dumps({**run_all, "checkpoint": "episode_000003", "policies": full}))
+    problems, _ = check_run(run_copy)
+    assert [p.split(" is ")[0] for p in problems] == ["evaluation.json: grassfire: robot 0 tiles_cleaned mean"]
+
+
+def test_runs_check_flags_a_metrics_row_the_summary_does_not_say(run_copy, capsys):
+    from swarm_clean.interfaces import cli
+
+    metrics = RunDir(run_copy).metrics_path
+    lines = metrics.read_text().splitlines(keepends=True)
+    header = lines[0].rstrip("\n").split(",")
+    last = lines[-1].rstrip("\n").split(",")
+    last[header.index("tiles_cleaned")] = str(int(last[header.index("tiles_cleaned")]) + 1)
+    metrics.write_text("".join(lines[:-1]) + ",".join(last) + "\n")
+    assert cli.main(["runs", "check", str(run_copy)]) == 1
+    captured = capsys.readouterr()
+    assert "problem: summary.json says robots.0.mean_tiles_cleaned = " in captured.err
+    assert "problem: summary.json says team.mean_tiles_cleaned = " in captured.err
+    assert len(captured.err.splitlines()) == 2  # one line per problem
+    assert "2 problem(s)" in captured.out
+
+
+def test_runs_check_flags_an_edited_episode_of_the_evaluation(run_copy):
+    import json
+
+    from swarm_clean.interfaces.commands.runs import check_run
+
+    path = run_copy / "evaluation.json"
+    stored = json.loads(path.read_text())
+    stored["grassfire"]["episodes"][0]["team"]["collisions"] += 3
+    path.write_text(json.dumps(stored))
+    problems, _ = check_run(run_copy)
+    assert problems and all(p.startswith("evaluation.json: grassfire: team collisions ") for p in problems)
+
+
+def test_runs_check_flags_a_checkpoint_that_changed_after_the_evaluation(run_copy):
+    import torch
+
+    from swarm_clean.interfaces.commands.runs import check_run
+
+    state_path = RunDir(run_copy).latest_checkpoint() / "state.pt"
+    state = torch.load(state_path, weights_only=False)
+    state["wall_time"] += 1.0  # still a sound checkpoint, no longer the one evaluated
+    torch.save(state, state_path)
+    problems, _ = check_run(run_copy)
+    assert len(problems) == 1  # the copy's own checkpoint is hashed, though the spec names the original folder
+    assert problems[0].startswith("evaluation.json: ppo:")
+    assert problems[0].endswith("episode_000003's files changed after the evaluation (sha256 differs); evaluate it again")
+
+
+def test_runs_check_notes_an_evaluation_written_before_per_episode_values(run_copy):
+    import json
+
+    from swarm_clean.interfaces.commands.runs import check_run
+
+    stored = json.loads((run_copy / "evaluation.json").read_text())
+    old = {name.split(":")[0]: entry["team"] for name, entry in stored.items()} | {"checkpoint": "episode_000003"}
+    (run_copy / "evaluation.json").write_text(json.dumps(old))  # what experiments/results/ holds
+    problems, notes = check_run(run_copy)
+    assert problems == []
+    assert any(n.startswith("evaluation.json: written before evaluations kept their per-episode values, so it "
+                            "cannot be audited; rewrite it: remove it, then python experiments/run_all.py "
+                            f"--report {run_copy} --evaluate") for n in notes)
