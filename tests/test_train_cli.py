@@ -245,6 +245,9 @@ def test_report_evaluates_each_seed_and_takes_the_baselines_from_a_sibling_seed(
                                   *run_all.EVAL_POLICIES])  # the baselines ran once, for seed 1
     first, second = (json.loads((tmp_path / "tiny" / f"seed_{s}" / "evaluation.json").read_text()) for s in (1, 2))
     assert first.pop("checkpoint") == second.pop("checkpoint") == "episode_000002"  # what was evaluated
+    # the full entries of what each seed ran, per-episode values included, for swarm-clean runs check
+    assert set(first.pop("policies")) == {f"ppo:{tmp_path / 'tiny' / 'seed_1'}", *run_all.EVAL_POLICIES}
+    assert set(second.pop("policies")) == {f"ppo:{tmp_path / 'tiny' / 'seed_2'}"}
     assert all(first[p] == second[p] for p in run_all.EVAL_POLICIES)
     # a later report without --evaluate reads the cached evaluations and evaluates nothing
     ran.clear()
