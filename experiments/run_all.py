@@ -527,8 +527,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"done {job[1]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min, "
                   f"team tiles {summary['team']['mean_tiles_cleaned']:.1f}", file=sys.stderr)
     except KeyboardInterrupt:
-        print("stopped: the runs in flight saved their last finished episode (one stopped inside an episodic update "
-              "keeps its newest checkpoint instead); continue them with --resume", file=sys.stderr)
+        print("stopped: the runs in flight saved their last finished episode; continue them with --resume",
+              file=sys.stderr)
         return 130
     out.mkdir(parents=True, exist_ok=True)
     merged = merge_results(out, results)
