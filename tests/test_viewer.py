@@ -2,6 +2,7 @@
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -27,9 +28,16 @@ def xvfb_run() -> str:
 
 
 def under_xvfb(*command: str, timeout: float = 180) -> subprocess.CompletedProcess:
-    """Runs ``command`` on a fresh virtual display."""
-    return subprocess.run([xvfb_run(), "-a", "-s", SCREEN, *command], capture_output=True, text=True, timeout=timeout,
-                          check=False)
+    """Runs ``command`` on a fresh virtual display; past ``timeout`` it is killed with its X server and fails."""
+    process = subprocess.Popen([xvfb_run(), "-a", "-s", SCREEN, *command], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)  # xvfb-run, Xvfb and the command: nothing is left running
+        stdout, stderr = process.communicate()
+        pytest.fail(f"{command[:4]} ran past {timeout} s under xvfb-run: {stderr[-2000:]}")
+    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
 
 
 def view(*args: str) -> subprocess.CompletedProcess:
@@ -90,6 +98,99 @@ def test_render_mode_human_steps_in_the_viewer_and_pettingzoo_render_test_passes
     result = under_xvfb(sys.executable, "-c", SCRIPT.format(small=SMALL))
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == ["stepped", "render_test", "passed"]
+
+
+KEYS_SCRIPT = """
+import ctypes, faulthandler, json, threading, time
+faulthandler.dump_traceback_later(90, exit=True)  # a hang fails with every thread's traceback
+import swarm_clean as sc
+from swarm_clean.analysis.evaluate import run_episode
+from swarm_clean.analysis.viewer import LiveViewer, ViewerClosed
+
+# Key presses as a user's, through the XTest extension of the X server.
+x11, xtst = ctypes.CDLL("libX11.so.6"), ctypes.CDLL("libXtst.so.6")
+x11.XOpenDisplay.restype, x11.XOpenDisplay.argtypes = ctypes.c_void_p, [ctypes.c_char_p]
+x11.XKeysymToKeycode.argtypes = [ctypes.c_void_p, ctypes.c_ulong]
+x11.XFlush.argtypes = x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+xtst.XTestFakeKeyEvent.argtypes = [ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_ulong]
+xtst.XTestFakeMotionEvent.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_ulong]
+display = x11.XOpenDisplay(None)
+SPACE, RIGHT, MINUS = 0x20, 0xFF53, 0x2D  # X keysyms
+
+
+def press(keysym):
+    code = x11.XKeysymToKeycode(display, keysym)
+    xtst.XTestFakeMotionEvent(display, -1, 300, 300, 0)  # no window manager: the window under the pointer has the keys
+    xtst.XTestFakeKeyEvent(display, code, 1, 0)
+    xtst.XTestFakeKeyEvent(display, code, 0, 0)
+    x11.XFlush(display)
+
+
+def wait_for(condition, seconds=20):
+    end = time.monotonic() + seconds
+    while not condition() and time.monotonic() < end:
+        time.sleep(0.05)
+    return condition()
+
+
+env = sc.make_env(sc.ArenaSpec(rows=6, cols=6), 2, max_steps=500, seed=0)
+viewer = LiveViewer(env, speed=4, seconds=60)
+seen = {}
+
+
+def user():
+    wait_for(lambda: env.task.step_index >= 2)
+    press(SPACE)
+    seen["paused"] = wait_for(lambda: viewer.paused)
+    seen["paused_at"] = env.task.step_index
+    time.sleep(1.0)
+    seen["a_second_later"] = env.task.step_index
+    press(RIGHT)
+    wait_for(lambda: env.task.step_index > seen["paused_at"])
+    time.sleep(1.0)
+    seen["after_right"] = env.task.step_index
+    press(MINUS)
+    wait_for(lambda: viewer.speed != 4)
+    seen["speed"] = viewer.speed
+    press(SPACE)
+    seen["resumed"] = wait_for(lambda: env.task.step_index > seen["after_right"])
+    done.set()
+
+
+def tick(physics):
+    viewer.tick(physics)
+    if done.is_set():  # the window is closed on this thread, as a user's program would
+        raise ViewerClosed
+
+
+done = threading.Event()
+threading.Thread(target=user, daemon=True).start()
+try:
+    run_episode(env, sc.load_team("boustrophedon", 2), seed=0, on_tick=tick, tick_steps=5)
+except ViewerClosed:
+    pass
+viewer.close()
+env.close()
+x11.XCloseDisplay(display)
+print(json.dumps(seen))
+"""
+
+
+def test_space_pauses_right_steps_once_and_minus_halves_the_speed():
+    import ctypes.util
+    import json
+
+    xvfb_run()
+    if ctypes.util.find_library("Xtst") is None:
+        if os.environ.get("SWARM_CLEAN_REQUIRE_CLIENTS"):
+            pytest.fail("libXtst is missing and SWARM_CLEAN_REQUIRE_CLIENTS is set: `sudo apt-get install libxtst6`")
+        pytest.skip("libXtst (Debian package libxtst6) is not installed: no way to press the viewer's keys")
+    result = under_xvfb(sys.executable, "-c", KEYS_SCRIPT)
+    assert result.returncode == 0, result.stderr
+    seen = json.loads(result.stdout.splitlines()[-1])
+    assert seen["paused"] and seen["a_second_later"] == seen["paused_at"]
+    assert seen["after_right"] == seen["paused_at"] + 1
+    assert seen["speed"] == 2.0 and seen["resumed"]
 
 
 def test_the_overlay_gives_the_step_the_share_cleaned_and_each_robots_tiles_and_battery():

@@ -85,7 +85,8 @@ def _check_window_system() -> None:
 class LiveViewer:
     """A MuJoCo viewer window on ``env``: tiles by state, the overlay, the pause/step/speed keys.
 
-    Use it as a context manager (or call ``close``). ``tick(physics)`` is an ``on_tick`` hook
+    Use it as a context manager (or call ``close``, on the thread that opened it: closing it from
+    another thread has crashed the interpreter at exit). ``tick(physics)`` is an ``on_tick`` hook
     (``env.step``, ``run_episode``) that refreshes the window and keeps the pace; ``refresh()``
     redraws it without waiting (``render_mode="human"``).
 
