@@ -216,8 +216,13 @@ def test_without_a_display_view_and_human_mode_say_so_in_one_line(monkeypatch, c
     assert cli.main(["view", "--policy", "random", "--seconds", "1"]) == 2
     error = capsys.readouterr().err
     assert len(error.strip().splitlines()) == 1 and "DISPLAY" in error and "xvfb-run" in error
-    with pytest.raises(ValueError, match="DISPLAY is not set.*xvfb-run"):
-        sc.parallel_env(arena=SMALL, render_mode="human")
+    # Gymnasium's and PettingZoo's checkers make every declared render mode: "human" warns and runs on.
+    team = sc.parallel_env(arena=SMALL, render_mode="human", max_steps=3)
+    with pytest.warns(UserWarning, match="render_mode='human' shows nothing: .*DISPLAY is not set.*xvfb-run"):
+        team.reset(seed=0)
+    team.step({agent: 0 for agent in team.agents})
+    assert team.render() is None
+    team.close()
     monkeypatch.setenv("DISPLAY", ":4711")  # no X server there
     assert cli.main(["view", "--policy", "random", "--seconds", "1"]) == 2
     error = capsys.readouterr().err

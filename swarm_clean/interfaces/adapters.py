@@ -15,13 +15,14 @@ step, played at ``RENDER_FPS``; the renderer and its GL context are made at the 
 ``render_mode="human"`` shows the env in MuJoCo's viewer (``swarm_clean.analysis.viewer.LiveViewer``,
 the window of ``swarm-clean view``), opened at the first ``reset()`` and refreshed after every
 ``reset()`` and ``step()`` (``render()`` refreshes it too and returns None); ``close()`` closes it.
-It needs a display: without one the constructor raises a one-line ValueError.
+It needs a display: without one the env warns once that it shows nothing, and runs on.
 Copies (``pickle``, ``copy.deepcopy``) continue the current episode; the copy makes its own
 renderer when it renders.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 
 import gymnasium
@@ -85,14 +86,11 @@ class _Rendered:
             from swarm_clean.analysis.render import parse_size
 
             render_size = parse_size(render_size)
-        if render_mode == "human":
-            from swarm_clean.analysis.viewer import require_display
-
-            require_display()
         self.render_mode = render_mode
         self.render_size = render_size
         self._renderer = None
         self._viewer = None
+        self._no_window = False  # "human" without a display: warned once, nothing shown
         self._started = False
 
     def render(self):
@@ -105,11 +103,18 @@ class _Rendered:
         if not self._started:
             raise ResetNeeded("call reset() before render(): there is no episode to show yet")
         if self.render_mode == "human":
-            if self._viewer is None:
+            if self._viewer is None and not self._no_window:
                 from swarm_clean.analysis.viewer import LiveViewer
 
-                self._viewer = LiveViewer(self.env, speed=None)  # the caller's loop sets the pace
-            self._viewer.refresh()
+                try:
+                    self._viewer = LiveViewer(self.env, speed=None)  # the caller's loop sets the pace
+                except ValueError as error:
+                    # Gymnasium's check_env and PettingZoo's render_test build every declared mode, also
+                    # where there is no display: a window that cannot open is a warning, not an error.
+                    warnings.warn(f"render_mode='human' shows nothing: {error}", stacklevel=2)
+                    self._no_window = True
+            if self._viewer is not None:
+                self._viewer.refresh()
             return None
         if self._renderer is None:
             from swarm_clean.analysis.render import FloorRenderer
