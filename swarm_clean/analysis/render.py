@@ -365,9 +365,11 @@ def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = Non
     max_steps = min(int(max_steps), env.max_steps)
     tick_steps = _tick_steps(interval, env.physics.timestep(), env.task.motion.control_period)
     results = []
+    # Encoded beside the target under a hidden name and renamed once whole, so ``path`` never holds a partial video.
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")
     try:
         with FloorRenderer(env, size, camera, max_steps=max_steps, tints=tints) as renderer, \
-                _open_video(path, fps) as video, \
+                _open_video(partial, fps) as video, \
                 tqdm(total=max_steps * episodes, unit="step", desc=path.name, disable=not progress, leave=False) as bar:
             grabber = _FrameGrabber(renderer, video, interval, bar)
             for k in range(episodes):
@@ -377,8 +379,9 @@ def record(env, policies: Sequence[Policy], path, *, max_steps: int | None = Non
                 grabber.write(renderer.frame())  # the final state, with the last step's overlay
                 bar.update(max_steps * (k + 1) - bar.n)
     except BaseException:  # the frame cap, a failed frame or Ctrl-C: no partial video is left behind
-        path.unlink(missing_ok=True)
+        partial.unlink(missing_ok=True)
         raise
+    partial.replace(path)
     return Recording(path=path, frames=grabber.frames, fps=fps, episodes=results)
 
 
