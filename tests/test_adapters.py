@@ -227,10 +227,10 @@ def test_stepping_after_the_episode_ended_asks_for_reset():
 
 
 def test_an_unsupported_render_mode_is_a_value_error():
-    with pytest.raises(ValueError, match="render_mode='human'.*rgb_array"):
-        sc.gym_env(render_mode="human")
-    with pytest.raises(ValueError, match="render_mode"):
-        sc.parallel_env(render_mode="ansi")
+    with pytest.raises(ValueError, match="render_mode='ansi'.*rgb_array.*human"):
+        sc.gym_env(render_mode="ansi")
+    with pytest.raises(ValueError, match="render_mode='rgb_array_list'"):
+        sc.parallel_env(render_mode="rgb_array_list")
 
 
 def test_render_without_a_render_mode_returns_none():
