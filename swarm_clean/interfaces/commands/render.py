@@ -97,6 +97,22 @@ def write_replay(args) -> int:
     return 0
 
 
+def add_team_arguments(parser: argparse.ArgumentParser, verb: str) -> None:
+    """The team and floor a command plays (what ``env_and_team`` reads): --policy, --config, --robots, the
+    arena flags, --room, --max-steps and --episodes; ``verb`` says in --room's help what it does there."""
+    parser.add_argument("--policy", required=True, metavar="SPEC", help=POLICY_HELP)
+    parser.add_argument("--config", metavar="FILE", help="a training config (YAML): its arena, team and episode "
+                                                         "length; replaces --robots and the arena flags")
+    parser.add_argument("--robots", type=integer(1), default=None, help="team size (default: the PPO run's, else 1)")
+    add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
+    parser.add_argument("--room", type=room_argument, metavar="LEVEL:SEED",
+                        help=f"{verb} on the generated room rooms.generate(LEVEL, SEED), one base per robot "
+                             "(replaces the arena flags; e.g. a held-out vacuum room 2:5000)")
+    parser.add_argument("--max-steps", type=integer(1), default=None,
+                        help="steps per episode (default: the config's or PPO run's, else 1000)")
+    parser.add_argument("--episodes", type=integer(1), default=1, help="episodes, one after the other (default 1)")
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser("render", help="film episodes of a team as an MP4 or GIF (headless), or write "
                                                   "an HTML replay page",
@@ -105,17 +121,7 @@ def register(subparsers) -> None:
                                                "step, the share of the dirt cleaned and the tiles per robot, "
                                                "or (.html) one episode's replay page: a self-contained file to "
                                                "scrub through in a browser, offline.")
-    parser.add_argument("--policy", required=True, metavar="SPEC", help=POLICY_HELP)
-    parser.add_argument("--config", metavar="FILE", help="a training config (YAML): its arena, team and episode "
-                                                         "length; replaces --robots and the arena flags")
-    parser.add_argument("--robots", type=integer(1), default=None, help="team size (default: the PPO run's, else 1)")
-    add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
-    parser.add_argument("--room", type=room_argument, metavar="LEVEL:SEED",
-                        help="film on the generated room rooms.generate(LEVEL, SEED), one base per robot "
-                             "(replaces the arena flags; e.g. a held-out vacuum room 2:5000)")
-    parser.add_argument("--max-steps", type=integer(1), default=None,
-                        help="steps per episode (default: the config's or PPO run's, else 1000)")
-    parser.add_argument("--episodes", type=integer(1), default=1, help="episodes, one after the other (default 1)")
+    add_team_arguments(parser, "film")
     seed_argument(parser, default=0,
                         help="env seed; episode k's policies get SEED+k, so episode 1 is evaluate's first "
                              "with the same --seed (default 0)")

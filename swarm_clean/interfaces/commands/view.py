@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from swarm_clean.analysis import viewer
-from swarm_clean.interfaces.commands._args import add_arena_arguments, check_output, integer, number, seed_argument
-from swarm_clean.interfaces.commands.evaluate import POLICY_HELP
-from swarm_clean.interfaces.commands.render import env_and_team, room_argument
+from swarm_clean.interfaces.commands._args import check_output, integer, number, seed_argument
+from swarm_clean.interfaces.commands.render import add_team_arguments, env_and_team
 
 KEYS_HELP = ("Keys: Space pauses and resumes, Right arrow plays one step while paused, - and = halve and double "
              "the speed; MuJoCo's own controls as in its viewer (drag to rotate, right-drag to move, scroll to zoom, "
@@ -47,17 +46,7 @@ def register(subparsers) -> None:
                                                "tiles by state (dark: dirty), marks, bases and obstacles, and an "
                                                "overlay of the step, the share cleaned and each robot's tiles and "
                                                "battery. " + KEYS_HELP)
-    parser.add_argument("--policy", required=True, metavar="SPEC", help=POLICY_HELP)
-    parser.add_argument("--config", metavar="FILE", help="a training config (YAML): its arena, team and episode "
-                                                         "length; replaces --robots and the arena flags")
-    parser.add_argument("--robots", type=integer(1), default=None, help="team size (default: the PPO run's, else 1)")
-    add_arena_arguments(parser, default="the PPO run's, else the reference 10x10 floor")
-    parser.add_argument("--room", type=room_argument, metavar="LEVEL:SEED",
-                        help="play on the generated room rooms.generate(LEVEL, SEED), one base per robot "
-                             "(replaces the arena flags)")
-    parser.add_argument("--max-steps", type=integer(1), default=None,
-                        help="steps per episode (default: the config's or PPO run's, else 1000)")
-    parser.add_argument("--episodes", type=integer(1), default=1, help="episodes, one after the other (default 1)")
+    add_team_arguments(parser, "play")
     seed_argument(parser, default=0, help="env seed; episode k's policies get SEED+k, as in evaluate (default 0)")
     parser.add_argument("--deterministic", action="store_true",
                         help="learned policies take their most likely action instead of sampling")
