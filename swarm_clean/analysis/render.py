@@ -29,6 +29,7 @@ When no OpenGL backend works, ``_gl.GLBackendError`` (a ValueError) says what to
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from pathlib import Path
@@ -277,7 +278,18 @@ class _Overlay:
         return 255 * rgba[..., :3] * alpha, (1 - alpha) / 3
 
 
+@contextlib.contextmanager
 def _open_video(path: Path, fps: int):
+    """An imageio writer for ``path``, closed on the way out even after an error (imageio's own ``__exit__``
+    leaves it, and its ffmpeg process, running then, and ffmpeg may write the file after it was removed)."""
+    writer = _video_writer(path, fps)
+    try:
+        yield writer
+    finally:
+        writer.close()
+
+
+def _video_writer(path: Path, fps: int):
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
         return imageio.get_writer(path, mode="I", duration=1000 / fps, loop=0)
