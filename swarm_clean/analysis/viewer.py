@@ -37,6 +37,7 @@ import numpy as np
 
 from swarm_clean.analysis.evaluate import EpisodeResult, run_episode, team_list
 from swarm_clean.analysis.render import FloorMarkers
+from swarm_clean.sim import _gl
 
 TICK_STEPS = 5  # physics steps between two ticks (10 ms of simulated time)
 # A refresh waits for the window's thread (~25 ms with Mesa's software GL), so ticks refresh the
@@ -57,7 +58,7 @@ class ViewerClosed(Exception):
 
 def require_display() -> None:
     """Raises a one-line ValueError when there is no display for a window."""
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    if not _gl.has_display():
         raise ValueError("the viewer needs a display and DISPLAY is not set: run it on a desktop, "
                          "set DISPLAY, or run it under a virtual display with `xvfb-run -a swarm-clean view ...`")
 

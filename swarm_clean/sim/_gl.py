@@ -91,7 +91,8 @@ def probe(backend: str) -> str | None:
     return _probe_egl() if backend == "egl" else _probe_osmesa()
 
 
-def _has_display() -> bool:
+def has_display() -> bool:
+    """Whether a window system is there to open windows on (DISPLAY or WAYLAND_DISPLAY set)."""
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
@@ -128,7 +129,7 @@ def choose_backend() -> str | None:
                 choice = "auto"
                 return _use(backend)
             problems[backend] = problem
-        if _has_display():
+        if has_display():
             choice = "default"
             return None
     choice = "off"
