@@ -18,6 +18,7 @@ from swarm_clean.sim.mjcf import build_mjcf
 
 GEOM_OTHER, GEOM_WALL, GEOM_OBSTACLE = 0, 1, 2
 _SENSORS_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_ARENA_GROUP = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # walls, obstacles, floor; robots are groups 1 and 3
 
 
 def _planar_pose(free_joint: list[float]) -> tuple[float, float, float]:
@@ -28,6 +29,8 @@ def _planar_pose(free_joint: list[float]) -> tuple[float, float, float]:
 
 class CleaningPhysics(dm_mujoco.Physics):
     """Physics of one arena with ``n_robots`` e-pucks."""
+
+    tile_backend = False  # the MuJoCo backend; ``sim.tile_physics.TilePhysics`` is the other one
 
     @classmethod
     def from_layout(cls, layout: ArenaLayout, n_robots: int) -> "CleaningPhysics":
@@ -148,6 +151,29 @@ class CleaningPhysics(dm_mujoco.Physics):
             elif other == GEOM_OBSTACLE:
                 obstacle[i] = touching[i] = True
         return touching
+
+    def cast_static_rays(self, origins: np.ndarray, dirs: np.ndarray, max_range: float, height: float):
+        """Casts rays from each robot's (x, y) in ``origins`` (n, 2+) along ``dirs`` (n, beams, 2) at ``height``
+        against the walls, obstacles and floor (geom group 0; robots are not hit).
+
+        Returns (n, beams) distances (m; ``max_range`` where nothing is within it) and (n, beams, 2)
+        the surface normals (x, y) at the hits.
+        """
+        n, beams = dirs.shape[:2]
+        vectors = np.zeros((beams, 3))
+        geomid = np.zeros(beams, dtype=np.int32)
+        found = np.zeros(beams)
+        normal3 = np.zeros((beams, 3))
+        distances = np.full((n, beams), float(max_range))
+        normals = np.zeros((n, beams, 2))
+        for i in range(n):
+            vectors[:, :2] = dirs[i]
+            mujoco.mj_multiRay(self._raw_model, self._raw_data, np.array([origins[i, 0], origins[i, 1], height]),
+                               vectors.ravel(), _ARENA_GROUP, 1, -1, geomid, found, normal3.ravel(), beams, max_range)
+            hit = (found >= 0) & (found <= max_range)
+            distances[i, hit] = found[hit]
+            normals[i] = normal3[:, :2]
+        return distances, normals
 
     def advance(self, nstep: int) -> None:
         """Steps the physics ``nstep`` times; sensors are evaluated on the last step only.

@@ -48,6 +48,7 @@ class DiscreteActions:
         if actions.shape != (self.n_robots,) or not set(actions.tolist()) <= {0, 1, 2}:
             raise ValueError(f"discrete actions must be {self.n_robots} ints in {{0, 1, 2}} "
                              f"(FORWARD, TURN_LEFT, TURN_RIGHT), got {action!r}")
+        self._actions = actions
         self._controller.start(actions, physics.robot_poses(), layout.tile_center, tiles)
 
     def hold(self, halted: list[int], physics: CleaningPhysics) -> None:
@@ -55,7 +56,15 @@ class DiscreteActions:
         self._controller.hold(halted)
 
     def run(self, physics: CleaningPhysics, advance: Callable[[int], None], events: StepEvents, track: Track) -> None:
-        """Drives the primitives to their end, control period by control period, then stops the wheels."""
+        """Drives the primitives to their end, control period by control period, then stops the wheels.
+
+        On the tile backend (``sim.tile_physics``) the physics resolves the primitives whole; the
+        robots a feature halted (their primitive ended before it began) stand still there too.
+        """
+        if physics.tile_backend:
+            halted = np.array([phase == 0 for phase in self._controller.phase])
+            physics.run_primitives(self._actions, halted, events, track)
+            return
         nstep = max(1, int(round(self.motion.control_period / physics.timestep())))
         controller = self._controller
         poses = physics.pose_list()

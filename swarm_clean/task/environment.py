@@ -13,6 +13,7 @@ from swarm_clean.core.plain import check_number
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.sim.motion import MotionConfig
 from swarm_clean.sim.physics import CleaningPhysics
+from swarm_clean.sim.tile_physics import TilePhysics
 from swarm_clean.task.actions import ACTION_MODES
 from swarm_clean.task.cleaning import CleaningTask
 from swarm_clean.task.feature import FeatureSetup
@@ -220,6 +221,18 @@ def _validate_start_poses(start_poses, layout, n_robots):
     return [(int(ix), int(iy), float(h)) for ix, iy, h in poses]
 
 
+BACKENDS = {"physics": CleaningPhysics, "tiles": TilePhysics}
+
+
+def check_backend(owner: str, backend, action_mode) -> None:
+    """A ValueError naming ``owner.backend`` unless it is a backend that runs ``action_mode``."""
+    if backend not in BACKENDS:
+        raise ValueError(f"{owner}.backend={backend!r} is not one of {list(BACKENDS)}")
+    if backend == "tiles" and action_mode not in (None, "discrete"):
+        raise ValueError(f"backend='tiles' runs discrete actions only (motion primitives); action_mode={action_mode!r} "
+                         "needs backend='physics'")
+
+
 def check_settings(owner: str, *, arena, n_robots, action_mode, observation, max_steps, wheel_period,
                    patch_radius, perception):
     """The arena's layout, once every environment setting but the features' is valid; else a ValueError
@@ -249,7 +262,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
              start_poses=None, seed: int | None = None, motion: MotionConfig | None = None,
              wheel_period: float = 0.1, patch_radius: int = 2, perception: str = "cross", features=(),
-             single_agent: bool = False, per_robot_specs: bool = False, **built_in) -> CleaningEnvironment:
+             single_agent: bool = False, per_robot_specs: bool = False, backend: str = "physics",
+             **built_in) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -275,6 +289,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         per-robot action and reward specs, actions and rewards (Shimmy's multi-agent wrapper). The
         default keeps the team's actions and rewards as one (n,) array each, what numpy code and the
         Gymnasium/PettingZoo adapters use.
+      backend: "physics" (MuJoCo, the default and the judge) or "tiles" (the same task on tile
+        kinematics, ``swarm_clean.sim.tile_physics``; discrete actions only, no rendering).
       **built_in: one keyword per built-in feature (``swarm_clean.task.features.registry.FEATURES``),
         its config or a mapping of its fields, None (or false) for off:
         ``comm`` the radio (``features.radio.CommConfig``); ``marks`` marks on the floor, read on the
@@ -304,11 +320,12 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     if single_agent and per_robot_specs:
         raise ValueError("single_agent=True gives one robot's plain specs and per_robot_specs=True a list per robot; "
                          "give one of them")
+    check_backend("make_env", backend, action_mode)
     setup = FeatureSetup(n_robots, layout, perception, patch_radius)
     built = build_features(built_in, features, setup, "make_env")
     if start_poses is None:
         start_poses = next((poses for f in built if (poses := f.start_poses()) is not None), None)
-    physics = CleaningPhysics.from_layout(layout, n_robots)
+    physics = BACKENDS[backend].from_layout(layout, n_robots)
     task = CleaningTask(layout, n_robots, action_mode=action_mode, observation=observation,
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),
                         wheel_period=wheel_period, patch_radius=patch_radius, perception=perception,

@@ -25,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-import mujoco
 import numpy as np
 from dm_env import specs
 
@@ -37,7 +36,6 @@ from swarm_clean.task.feature import Feature, FeatureSetup
 from swarm_clean.task.tilemaps import TileState
 
 HEIGHT = 0.033  # m, the IR ring's height: under the obstacles' 0.04 m tops
-_ARENA_GROUP = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # walls, obstacles, floor; robots are groups 1 and 3
 
 
 @dataclass(frozen=True)
@@ -144,23 +142,10 @@ class Lidar(Feature):
         """(n, beams) noisy distances (m) from each robot's centre, (n, beams) True where a wall or
         obstacle was hit, and (n, beams, 2) the surface normals (x, y) there."""
         config, n, beams = self.config, self.n_robots, self.config.beams
-        model, data = physics.model.ptr, physics.data.ptr
         poses = np.array(physics.pose_list())
         angles = self.angles[None, :] + poses[:, 2:3]
         dirs = np.stack([np.cos(angles), np.sin(angles)], axis=2)  # (n, beams, 2)
-        vectors = np.zeros((beams, 3))
-        geomid = np.zeros(beams, dtype=np.int32)
-        found = np.zeros(beams)
-        normal3 = np.zeros((beams, 3))
-        distances = np.full((n, beams), float(config.range))
-        normals = np.zeros((n, beams, 2))
-        for i, (x, y, _) in enumerate(poses.tolist()):
-            vectors[:, :2] = dirs[i]
-            mujoco.mj_multiRay(model, data, np.array([x, y, HEIGHT]), vectors.ravel(), _ARENA_GROUP, 1, -1,
-                               geomid, found, normal3.ravel(), beams, config.range)
-            hit = (found >= 0) & (found <= config.range)
-            distances[i, hit] = found[hit]
-            normals[i] = normal3[:, :2]
+        distances, normals = physics.cast_static_rays(poses, dirs, float(config.range), HEIGHT)
         static = distances < config.range
         if n > 1:  # other robots' shells: circles of BODY_RADIUS around their centres
             offsets = poses[None, :, :2] - poses[:, None, :2]  # (n, n, 2): robot j seen from robot i
