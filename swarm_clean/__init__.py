@@ -13,7 +13,8 @@ from swarm_clean.sim import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco 
 
 _HOMES = {
     # the world and the task
-    "ArenaSpec": "maps.arena", "rooms": "maps", "make_env": "task.environment", "EnvSettings": "task.settings",
+    "ArenaSpec": "maps.arena", "rooms": "maps", "make_env": "task.environment",
+    "make_batch_env": "task.batch_env", "EnvSettings": "task.settings",
     "RewardConfig": "task.rewards", "TileState": "task.tilemaps", "Feature": "task.feature",
     "ObservationEntry": "task.entries", "FeatureSpec": "task.features.registry",
     "MotionConfig": "sim.motion", "FORWARD": "sim.motion", "TURN_LEFT": "sim.motion", "TURN_RIGHT": "sim.motion",
@@ -28,6 +29,7 @@ _HOMES = {
     "spread": "analysis",
     # adapters to other libraries
     "gym_env": "interfaces.adapters", "parallel_env": "interfaces.adapters", "env": "interfaces.adapters",
+    "sb3_vec_env": "interfaces.vector", "gym_vector_env": "interfaces.vector",
 }
 
 __all__ = list(_HOMES)

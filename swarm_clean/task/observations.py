@@ -94,3 +94,14 @@ def global_state(env) -> np.ndarray:
 def _feature_states(task) -> list[np.ndarray]:
     parts = (feature.global_state(task) for feature in task.features)
     return [part for part in parts if part is not None]
+
+
+def flatten_batch(observation: dict) -> np.ndarray:
+    """A batch's observation dict of (B, n, ...) arrays as (B, n, D) float32, ``flatten_observation``'s vector per robot."""
+    parts = []
+    for key, value in observation.items():
+        declared = entry(key)
+        if declared.flat:
+            value = np.asarray(value)
+            parts.append(value.reshape(value.shape[:2] + (-1,)).astype(np.float32) * np.float32(declared.scale))
+    return np.concatenate(parts, axis=2)

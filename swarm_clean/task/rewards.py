@@ -100,29 +100,35 @@ class StepEvents:
                    [0] * n_robots, [False] * n_robots, [False] * n_robots)
 
 
-def _paid(flags: list[bool], value: float) -> list[float]:
-    return [value if flag else 0.0 for flag in flags]
+def _paid(flags, value: float) -> np.ndarray:
+    return np.where(flags, value, 0.0)
+
+
+def _team(events: StepEvents, value) -> np.ndarray:
+    """``value`` for every robot: per arena ``(B,)`` -> ``(B, n)``, a scalar -> ``(n,)``."""
+    return np.broadcast_to(np.expand_dims(value, -1), np.shape(events.wall))
 
 
 # name -> (config, events) -> one reward per robot. The order is the order components are reported in.
-# Plain lists of floats: the task turns all components into one array at once (cheaper than one per term).
-TERMS: dict[str, Callable[[RewardConfig, StepEvents], list[float]]] = {
-    "step": lambda c, e: [c.step] * len(e.wall),
+# The terms are numpy expressions over the events' fields, so they score one arena's lists of n
+# entries and a batch's (B, n) arrays alike (``task.batch``): the rules are written once.
+TERMS: dict[str, Callable[[RewardConfig, StepEvents], np.ndarray]] = {
+    "step": lambda c, e: _team(e, c.step),
     "out_of_bounds": lambda c, e: _paid(e.wall, c.out_of_bounds),
-    "collision": lambda c, e: _paid([(o or r) and not w for w, o, r in zip(e.wall, e.obstacle, e.robot)],
+    "collision": lambda c, e: _paid(np.logical_and(np.logical_or(e.obstacle, e.robot), np.logical_not(e.wall)),
                                     c.collision),
-    "cleaned": lambda c, e: [c.cleaned * k for k in e.cleaned],
-    "new_tile": lambda c, e: [c.new_tile * k for k in e.new_tiles],
-    "stuck": lambda c, e: _paid([s >= c.stuck_steps for s in e.same_tile_steps], c.stuck),
+    "cleaned": lambda c, e: c.cleaned * np.asarray(e.cleaned),
+    "new_tile": lambda c, e: c.new_tile * np.asarray(e.new_tiles),
+    "stuck": lambda c, e: _paid(np.asarray(e.same_tile_steps) >= c.stuck_steps, c.stuck),
     "shared_tile": lambda c, e: _paid(e.shared_tile, c.shared_tile),
     "proximity": lambda c, e: _paid(e.near, c.proximity),
-    "finish": lambda c, e: [c.finish if e.finished else 0.0] * len(e.wall),
+    "finish": lambda c, e: _team(e, np.where(e.finished, c.finish, 0.0)),
 }
 COMPONENTS = tuple(TERMS)
 
 
-def score(config: RewardConfig, events: StepEvents) -> dict[str, list[float]]:
-    """Every reward component of one step by name, each one float per robot."""
+def score(config: RewardConfig, events: StepEvents) -> dict[str, np.ndarray]:
+    """Every reward component of one step by name, each one float per robot (per arena and robot for a batch)."""
     return {name: term(config, events) for name, term in TERMS.items()}
 
 

@@ -1,0 +1,320 @@
+"""make_batch_env: B arenas of the cleaning task stepped at once on the tile backend.
+
+Arrays have a leading arena axis: observations ``(B, n_robots, ...)`` per entry, rewards
+``(B, n_robots)``, ``terminated``/``truncated`` ``(B,)``. The motion and the sensors are the tile
+backend's (``swarm_clean.sim.tiles``: ``resolve_step``, the measured IR table); the task's rules
+are the single-arena task's, on arrays: the reward terms are the same functions
+(``rewards.score`` over (B, n) events), the start poses the same draw (``random_start_poses``),
+and tile entering, perception, patches and stats follow ``tracking``/``tilemaps`` step for step
+(``tests/test_batch.py`` checks the batch against B separate ``make_env(backend="tiles")`` runs).
+
+Seeds: arena b's k-th episode is the first episode of
+``make_env(floor, n_robots, seed=episode_seed(seed, b, k), backend="tiles")`` (with
+``new_floors=True`` on ``floor = floor_spec(arena, seed, b, k)``), so each is reproducible on its own.
+
+With features (radio, marks, battery, LiDAR, compass or your own) the batch steps B single-arena
+tile environments in turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from swarm_clean.core import epuck
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.sim import tile_model, tiles
+from swarm_clean.task.cleaning import random_start_poses
+from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
+from swarm_clean.task.stats import EpisodeStats
+from swarm_clean.task.tilemaps import PERCEPTION, TileState
+
+_NOISE_CHUNK = 32  # steps of IR noise drawn at once per arena (the same stream as one draw per step)
+_OBSTACLE, _DIRTY, _CLEAN = int(TileState.OBSTACLE), int(TileState.DIRTY), int(TileState.CLEAN)
+
+
+def episode_seed(seed: int | None, arena: int, episode: int) -> int | None:
+    """The seed of arena ``arena``'s ``episode``-th episode (start poses and IR noise)."""
+    if seed is None:
+        return None
+    return int(np.random.SeedSequence([int(seed), int(arena), int(episode)]).generate_state(1)[0])
+
+
+def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> ArenaSpec:
+    """With ``new_floors``: arena ``index``'s floor in its ``episode``-th episode (a map's floor never changes)."""
+    if arena.map is not None:
+        return arena
+    floor_seed = np.random.SeedSequence([0 if seed is None else int(seed), int(index), int(episode), 1])
+    return dataclasses.replace(arena, seed=int(floor_seed.generate_state(1)[0]))
+
+
+class BatchEnv:
+    """B arenas with ``n_robots`` each on the tile backend, the core task (no features).
+
+    ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
+    ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
+    whose episode ended is reset by its next ``step`` (its actions are ignored then, its reward is 0;
+    ``first`` marks it), as dm_env and Gymnasium's next-step autoreset do; ``autoreset="same_step"``
+    resets it in the step that ended it instead (Stable-Baselines3's way), keeping the last
+    observation in ``final_observation``. ``stats(b)`` is arena b's episode so far (the one that
+    just ended, before its reset) in ``task.stats()``'s form.
+    """
+
+    def __init__(self, arena: ArenaSpec, n_robots: int, n_arenas: int, *, seed: int | None = None,
+                 observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
+                 patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
+                 ir_noise: bool = True, autoreset: str = "next_step", start_poses=None):
+        self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
+        self.observation_mode, self.reward_config = observation, reward or RewardConfig()
+        self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
+        self.ir_noise, self.autoreset, self.start_poses = ir_noise, autoreset, start_poses
+        self._footprint = np.array(PERCEPTION[perception], dtype=np.int64)
+        self.model = tile_model.load()
+        layout = arena.layout()
+        self.shape = layout.shape
+        self.tile_size = arena.tile_size
+        B, n, (cols, rows), r = n_arenas, n_robots, self.shape, patch_radius
+        self.layouts = [layout] * B
+        self.grid = np.empty((B, cols + 2, rows + 2), np.int8)
+        self.initial_dirt = np.empty((B, cols, rows), bool)
+        self.dirt = np.zeros((B, cols, rows), bool)
+        self.tiles = np.zeros((B, n, 2), np.int64)
+        self.quarter = np.zeros((B, n), np.int64)
+        # Private maps with a ring of OBSTACLE r wide, so a patch is a plain slice (off-grid reads OBSTACLE).
+        self.knowledge = np.full((B, n, cols + 2 * r, rows + 2 * r), _OBSTACLE, np.int8)
+        self.visits = np.zeros((B, n, cols, rows), np.int32)
+        self.last_entered = np.full((B, n, 2), -1, np.int64)
+        self.same_tile_steps = np.zeros((B, n), np.int64)
+        self.collisions = np.zeros((B, n), np.int64)
+        self.cleaned = np.zeros((B, n), np.int64)
+        self.totals = np.zeros((B, len(COMPONENTS), n))
+        self.steps = np.zeros(B, np.int64)
+        self.episodes = np.zeros(B, np.int64)
+        self.dirty_initial = np.zeros(B, np.int64)
+        self.dirty_remaining = np.zeros(B, np.int64)
+        self.time = np.zeros(B)
+        self.done = np.ones(B, bool)
+        self._rngs = [np.random.RandomState(0)] * B
+        self._noise = np.zeros((B, _NOISE_CHUNK, n, 8))
+        self._noise_used = np.full(B, _NOISE_CHUNK, np.int64)
+        self._arange_b = np.arange(B)
+        self._started = False
+
+    # --- episodes ------------------------------------------------------------------------------
+    def reset(self, mask: np.ndarray | None = None) -> dict:
+        """Starts a new episode in every arena (or the arenas where ``mask`` is True); returns the observation."""
+        which = np.arange(self.n_arenas) if mask is None else np.flatnonzero(mask)
+        if self._started or mask is not None:
+            self.episodes[which] += 1
+        self._started = True
+        for b in which.tolist():
+            self._reset_arena(b)
+        return self._observe()
+
+    def _reset_arena(self, b: int) -> None:
+        k = int(self.episodes[b])
+        if self.new_floors:
+            self.layouts[b] = floor_spec(self.arena, self.seed, b, k).layout()
+        layout = self.layouts[b]
+        walls = layout.wall_mask()
+        for t in layout.outside:
+            walls[t] = True
+        self.grid[b] = tiles.padded_grid(layout.obstacle_mask(), walls)
+        self.initial_dirt[b] = layout.dirt_mask()
+        self.dirt[b] = self.initial_dirt[b]
+        self.dirty_initial[b] = self.dirty_remaining[b] = int(self.initial_dirt[b].sum())
+        rng = self._rngs[b] = np.random.RandomState(episode_seed(self.seed, b, k))
+        poses = (random_start_poses(layout, _Dirt(self.initial_dirt[b]), self.n_robots, rng)
+                 if self.start_poses is None else [(ix, iy, np.radians(h)) for ix, iy, h in self.start_poses])
+        for i, (ix, iy, yaw) in enumerate(poses):
+            self.tiles[b, i] = ix, iy
+            self.quarter[b, i] = round(yaw / (np.pi / 2)) % 4
+        r = self.patch_radius
+        self.knowledge[b] = _OBSTACLE
+        self.knowledge[b, :, r:r + self.shape[0], r:r + self.shape[1]] = 0
+        self.visits[b] = 0
+        self.last_entered[b] = -1
+        self.same_tile_steps[b] = self.collisions[b] = self.cleaned[b] = 0
+        self.totals[b] = 0.0
+        self.steps[b] = 0
+        self.time[b] = 0.0
+        self.done[b] = False
+        self._noise_used[b] = _NOISE_CHUNK
+        scratch = np.zeros((self.n_arenas, self.n_robots), np.int64)  # the start tiles count no reward
+        self._enter(self.tiles, scratch, scratch.copy(), np.array([b]))
+        self._perceive(np.array([b]))
+
+    # --- the step ------------------------------------------------------------------------------
+    def step(self, actions) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
+        """One primitive per robot in every arena: ``actions`` (B, n) ints in 0..2 (0 FORWARD, 1 LEFT, 2 RIGHT)."""
+        actions = np.asarray(actions)
+        B, n = self.n_arenas, self.n_robots
+        if actions.shape != (B, n) or not np.issubdtype(actions.dtype, np.integer) or \
+                (actions.size and (actions.min() < 0 or actions.max() > 2)):
+            raise ValueError(f"actions must be a ({B}, {n}) array of ints in 0..2 (FORWARD, TURN_LEFT, TURN_RIGHT), "
+                             f"got shape {actions.shape} dtype {actions.dtype}")
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        restart = self.done.copy()
+        live = ~restart
+        start_tiles = self.tiles.copy()
+        new_tiles, new_quarter = np.empty_like(self.tiles), np.empty_like(self.quarter)
+        contact, entered = np.empty((B, n), np.int8), np.empty_like(self.tiles)
+        kind = np.empty((B, n), np.int8)
+        halted = np.broadcast_to(restart[:, None], (B, n))
+        tiles.resolve_step(self.grid, self.tiles, self.quarter, actions.astype(np.int64, copy=False),
+                           np.ascontiguousarray(halted), new_tiles, new_quarter, contact, entered, kind)
+        cleaned, new = np.zeros((B, n), np.int64), np.zeros((B, n), np.int64)
+        crossed = entered[:, :, 0] >= 0
+        if crossed.any():  # the centres that crossed into a robot's tile before backing up (TilePhysics)
+            self._enter(np.where(crossed[:, :, None], entered, new_tiles), cleaned, new, live)
+        self._enter(new_tiles, cleaned, new, live)
+        self.tiles, self.quarter = new_tiles, new_quarter
+        self.time += self.model.periods[kind].max(axis=1) * self.model.control_period
+        wall, obstacle, robot = (contact & tiles.CONTACT_WALL) > 0, (contact & tiles.CONTACT_OBSTACLE) > 0, \
+            (contact & tiles.CONTACT_ROBOT) > 0
+        same = (new_tiles == start_tiles).all(axis=2)
+        self.same_tile_steps = np.where(same, self.same_tile_steps + 1, 0)
+        self.collisions += contact != 0
+        shared = (new_tiles[:, :, None, :] == new_tiles[:, None, :, :]).all(axis=3).sum(axis=2) > 1
+        finished = (self.dirty_remaining == 0) & (cleaned > 0).any(axis=1)
+        events = StepEvents(wall, obstacle, robot, cleaned, new, self.same_tile_steps, shared, contact != 0, finished)
+        components = np.stack(list(score(self.reward_config, events).values()), axis=1)  # (B, C, n)
+        components[restart] = 0.0
+        self.totals += components
+        reward = components.sum(axis=1)
+        self.steps += live
+        self._perceive(np.flatnonzero(live))
+        terminated = live & (self.dirty_remaining == 0)
+        truncated = live & ~terminated & (self.steps >= self.max_steps)
+        self.done = terminated | truncated
+        self.last_components = components
+        if restart.any():
+            self.episodes[restart] += 1
+            for b in np.flatnonzero(restart).tolist():
+                self._reset_arena(b)
+        self.first = restart
+        observation = self._observe()
+        if self.autoreset == "same_step" and self.done.any():
+            ended = np.flatnonzero(self.done)
+            self.final_observation = {key: value[ended] for key, value in observation.items()}
+            self.final_stats = {b: self.stats(b) for b in ended.tolist()}
+            self.episodes[ended] += 1
+            for b in ended.tolist():
+                self._reset_arena(b)
+            for key, value in self._observe(ended).items():
+                observation[key][ended] = value
+            self.first = self.done.copy()
+            self.done[:] = False
+        return observation, reward, terminated, truncated
+
+    def _enter(self, positions: np.ndarray, cleaned: np.ndarray, new: np.ndarray, arenas: np.ndarray) -> None:
+        """Every robot's centre of ``arenas`` (a mask or indices) is on ``positions`` (B, n, 2): ``TileMaps.enter``
+        robot by robot, so the first in index order cleans a tile two robots enter together."""
+        b = np.flatnonzero(arenas) if arenas.dtype == bool else arenas
+        rows = self.shape[1]
+        visits = self.visits.reshape(self.n_arenas, self.n_robots, -1)
+        dirt = self.dirt.reshape(self.n_arenas, -1)
+        for i in range(self.n_robots):
+            tile = positions[b, i]
+            moved = (tile != self.last_entered[b, i]).any(axis=1)
+            bb, tt = b[moved], tile[moved]
+            if not bb.size:
+                continue
+            self.last_entered[bb, i] = tt
+            flat = tt[:, 0] * rows + tt[:, 1]
+            new[bb, i] += visits[bb, i, flat] == 0
+            visits[bb, i, flat] += 1
+            was_dirty = dirt[bb, flat]
+            dirt[bb, flat] = False
+            self.dirty_remaining[bb] -= was_dirty
+            self.cleaned[bb, i] += was_dirty
+            cleaned[bb, i] += was_dirty
+
+    def _perceive(self, arenas: np.ndarray) -> None:
+        """``TileMaps.perceive``: each robot of ``arenas`` observes its footprint (the padded map's inner part)."""
+        if not arenas.size:
+            return
+        r, (cols, rows) = self.patch_radius, self.shape
+        for dx, dy in self._footprint.tolist():
+            x = self.tiles[arenas, :, 0] + dx
+            y = self.tiles[arenas, :, 1] + dy
+            inside = (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
+            xs, ys = np.clip(x, 0, cols - 1), np.clip(y, 0, rows - 1)
+            bb = arenas[:, None]
+            blocked = self.grid[bb, xs + 1, ys + 1] != tiles.FREE
+            state = np.where(blocked, _OBSTACLE, np.where(self.dirt[bb, xs, ys], _DIRTY, _CLEAN)).astype(np.int8)
+            ii = np.broadcast_to(np.arange(self.n_robots), x.shape)
+            bb = np.broadcast_to(bb, x.shape)
+            self.knowledge[bb[inside], ii[inside], xs[inside] + r, ys[inside] + r] = state[inside]
+
+    # --- observations and stats ----------------------------------------------------------------
+    def _ir(self, b: np.ndarray) -> np.ndarray:
+        """(len(b), n, 8) raw IR of arenas ``b``: the measured table's distances, then ``epuck.ir_raw``'s noise,
+        one (n, 8) draw per observation from the arena's episode stream (drawn ahead in chunks: the same numbers)."""
+        codes = tiles.neighbourhood_codes(self.grid[b], self.tiles[b], self.quarter[b])
+        distances = tile_model.ir_distances(self.model, codes)
+        d = np.where(distances < 0, epuck.IR_RANGE, distances)
+        raw = np.interp(d, epuck.IR_DISTANCE, epuck.IR_RAW)
+        if self.ir_noise:
+            used = self._noise_used
+            for k in b[used[b] >= _NOISE_CHUNK].tolist():
+                self._noise[k] = self._rngs[k].standard_normal((_NOISE_CHUNK, self.n_robots, 8))
+                used[k] = 0
+            sigma = np.interp(d, epuck.IR_DISTANCE, epuck.IR_SIGMA)
+            raw = raw * (1.0 + sigma * self._noise[b, used[b]])
+            used[b] += 1
+        return np.clip(raw, 0.0, epuck.IR_MAX_RAW)
+
+    def _observe(self, b: np.ndarray | None = None) -> dict:
+        """Every entry of arenas ``b`` (default all), arrays (len(b), n, ...)."""
+        b = self._arange_b if b is None else b
+        n, (cols, rows) = self.n_robots, self.shape
+        tiles_b = self.tiles[b]
+        if self.observation_mode == "paper":
+            scale = np.maximum(np.array(self.shape) - 1, 1)
+            return {"grid_position": (tiles_b / scale).astype(np.float32)}
+        r, ts = self.patch_radius, self.tile_size
+        yaw = _YAW[self.quarter[b]]
+        position = (tiles_b + 0.5) * ts - np.array([cols, rows]) * ts / 2
+        offsets = np.arange(2 * r + 1)
+        xs = tiles_b[:, :, 0, None, None] + offsets[:, None]  # padded index = tile - r + offset + r
+        ys = tiles_b[:, :, 1, None, None] + offsets[None, :]
+        knowledge = self.knowledge[b]
+        bb, ii = np.arange(len(b))[:, None, None, None], np.arange(n)[None, :, None, None]
+        return {"tile": tiles_b.astype(np.int32), "position": position,
+                "heading": np.stack([np.sin(yaw), np.cos(yaw)], axis=2), "proximity": self._ir(b),
+                "local_map": knowledge[bb, ii, xs, ys],
+                "private_map": knowledge[:, :, r:r + cols, r:r + rows].copy()}
+
+    def stats(self, b: int) -> dict:
+        """Arena ``b``'s episode so far, as ``task.stats()`` gives it."""
+        visited = self.visits[b].any(axis=0)
+        free = self.grid[b, 1:-1, 1:-1] == tiles.FREE
+        totals = self.totals[b]
+        return EpisodeStats(
+            steps=int(self.steps[b]), dirty_initial=int(self.dirty_initial[b]),
+            dirty_remaining=int(self.dirty_remaining[b]), cleaned_per_robot=tuple(self.cleaned[b].tolist()),
+            collisions_per_robot=tuple(self.collisions[b].tolist()), coverage=float(visited[free].mean()),
+            reward_per_robot=tuple(totals.sum(axis=0).tolist()),
+            reward_components={name: tuple(totals[k].tolist()) for k, name in enumerate(COMPONENTS)}).as_dict()
+
+
+_YAW = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])  # TilePhysics' yaw per heading quarter
+
+
+class _Dirt:
+    """What ``random_start_poses`` reads of the tile maps: the initial dirt."""
+
+    def __init__(self, dirt: np.ndarray):
+        self.initial_dirt = dirt
+
+
+def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius: int = 2) -> int:
+    """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes)."""
+    cols, rows = arena.cols, arena.rows
+    r = patch_radius
+    per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8) + _NOISE_CHUNK * 8 * 8 + 400
+    per_arena = (cols + 2) * (rows + 2) + cols * rows * 3 + 200
+    return int(n_arenas * (per_arena + n_robots * per_robot))

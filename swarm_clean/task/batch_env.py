@@ -1,0 +1,83 @@
+"""make_batch_env: B arenas at once, arrays with a leading arena axis (``task.batch``, ``task.looped``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from swarm_clean.core.plain import check_number
+from swarm_clean.maps.arena import ArenaSpec
+from swarm_clean.task.batch import BatchEnv, estimated_bytes
+from swarm_clean.task.environment import _validate_start_poses, check_backend, check_settings
+from swarm_clean.task.looped import LoopedBatchEnv
+from swarm_clean.task.rewards import RewardConfig
+
+AUTORESET = ("next_step", "same_step")
+DEVICES = ("cpu",)
+
+
+def available_bytes() -> int | None:
+    """The machine's available memory (``MemAvailable`` of /proc/meminfo), or None where it cannot be read."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arenas: int = 1, backend: str = "tiles",
+                   device: str = "cpu", seed: int | None = None, observation: str = "local",
+                   reward: RewardConfig | Mapping | None = None, max_steps: int = 1000, patch_radius: int = 2,
+                   perception: str = "cross", start_poses=None, new_floors: bool = False, ir_noise: bool = True,
+                   autoreset: str = "next_step", features=(), **built_in) -> BatchEnv | LoopedBatchEnv:
+    """B arenas of the cleaning task, stepped at once: ``reset()``, ``step(actions (B, n))``, ``stats(b)``.
+
+    Args:
+      n_arenas: B, the number of arenas (each with ``n_robots`` robots).
+      backend: "tiles" (the default here: ``BatchEnv``, vectorised) or "physics" (B MuJoCo arenas in turn).
+      device: "cpu" (the tile backend is numba and numpy code on the CPU).
+      seed: arena b's k-th episode is ``make_env(..., seed=task.batch.episode_seed(seed, b, k))``'s first.
+      new_floors: each episode on a new floor drawn from the seed (``task.batch.floor_spec``), for
+        floors with random dirt or obstacles; a map's floor stays.
+      autoreset: "next_step" (an ended arena restarts at its next step, dm_env's and Gymnasium's
+        way) or "same_step" (at once; its last observation in ``env.final_observation``, SB3's way).
+      features, **built_in: as for ``make_env``; any feature makes the batch a ``LoopedBatchEnv``.
+      The other arguments are ``make_env``'s (discrete actions only).
+
+    The memory a request needs is estimated first: more than the machine has free is refused.
+    """
+    arena = ArenaSpec() if arena is None else arena
+    layout = check_settings("make_batch_env", arena=arena, n_robots=n_robots, action_mode="discrete",
+                            observation=observation, max_steps=max_steps, wheel_period=0.1,
+                            patch_radius=patch_radius, perception=perception)
+    check_backend("make_batch_env", backend, "discrete")
+    check_number("make_batch_env", "n_arenas", n_arenas, minimum=1, integer=True)
+    if device not in DEVICES:
+        raise ValueError(f"make_batch_env.device={device!r} is not one of {list(DEVICES)}: the tile backend runs "
+                         "numba and numpy code on the CPU")
+    if autoreset not in AUTORESET:
+        raise ValueError(f"make_batch_env.autoreset={autoreset!r} is not one of {list(AUTORESET)}")
+    if seed is not None:
+        check_number("make_batch_env", "seed", seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
+    if isinstance(reward, Mapping):
+        reward = RewardConfig.from_dict(reward)
+    need, free = estimated_bytes(arena, n_robots, n_arenas, patch_radius), available_bytes()
+    if free is not None and need > free:
+        raise ValueError(f"make_batch_env: {n_arenas} arenas of {arena.cols}x{arena.rows} with {n_robots} robots need "
+                         f"about {need / 2 ** 30:.1f} GiB, more than the {free / 2 ** 30:.1f} GiB free; "
+                         "use fewer arenas")
+    wanted = {name: value for name, value in built_in.items() if value not in (None, False)}
+    if features or wanted or backend == "physics":
+        options = dict(observation=observation, reward=reward, max_steps=max_steps, patch_radius=patch_radius,
+                       perception=perception, start_poses=start_poses, features=features, backend=backend,
+                       **built_in)
+        if not ir_noise:
+            options["ir_noise"] = False
+        return LoopedBatchEnv(arena, n_robots, n_arenas, seed=seed, new_floors=new_floors, autoreset=autoreset,
+                              env_options=options)
+    start_poses = _validate_start_poses(start_poses, layout, n_robots)
+    return BatchEnv(arena, n_robots, int(n_arenas), seed=seed, observation=observation, reward=reward,
+                    max_steps=max_steps, patch_radius=patch_radius, perception=perception, new_floors=new_floors,
+                    ir_noise=ir_noise, autoreset=autoreset, start_poses=start_poses)
