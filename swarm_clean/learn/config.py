@@ -23,6 +23,7 @@ from swarm_clean.learn.curriculum import CurriculumConfig
 from swarm_clean.maps import rooms
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.runs.folder import RunDir
+from swarm_clean.task.environment import check_backend
 from swarm_clean.task.features.registry import FEATURES, parse_feature_fields, with_feature_fields
 from swarm_clean.task.rewards import RewardConfig
 from swarm_clean.task.settings import EnvSettings
@@ -231,6 +232,8 @@ class TrainConfig:
     ``sharing``: "independent" (one network and optimiser per robot, the reference) or "shared"
     (one for the whole team, each robot acting on its own observation). ``imitation``: an
     ``ImitationConfig`` (or its mapping) for expert-driven behaviour-cloning episodes, None for off.
+    ``backend``: what the run's envs run on, "physics" (MuJoCo, the reference) or "tiles" (the same
+    task on tile kinematics, ``make_env(backend="tiles")``); configs without it train on the physics.
     """
 
     name: str = "reference_run1"
@@ -252,6 +255,7 @@ class TrainConfig:
     curriculum: CurriculumConfig | None = None
     sharing: str = "independent"
     imitation: ImitationConfig | None = None
+    backend: str = "physics"
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -278,6 +282,7 @@ class TrainConfig:
                 raise ValueError(f"curriculum must be a mapping of CurriculumConfig fields, got {self.curriculum!r}")
             if self.battery is None:
                 raise ValueError("curriculum needs a battery (its success is a return to the base): add battery: {}")
+        check_backend("config", self.backend, "discrete")
         if self.sharing not in SHARING:
             raise ValueError(f"sharing={self.sharing!r} is not one of {list(SHARING)}")
         if self.imitation is not None and not isinstance(self.imitation, ImitationConfig):
@@ -314,6 +319,7 @@ class TrainConfig:
         return EnvSettings(arena=arena, n_robots=self.robots, action_mode="discrete",
                            observation=self.observation, reward=self.reward, max_steps=self.steps,
                            perception=self.perception, patch_radius=self.patch_radius, features=self.features,
+                           backend=self.backend,
                            **{name: getattr(self, name) for name in FEATURES})
 
     def make_env(self, seed: int | None = None, **overrides):

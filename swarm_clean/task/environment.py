@@ -263,7 +263,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
              start_poses=None, seed: int | None = None, motion: MotionConfig | None = None,
              wheel_period: float = 0.1, patch_radius: int = 2, perception: str = "cross", features=(),
              single_agent: bool = False, per_robot_specs: bool = False, backend: str = "physics",
-             **built_in) -> CleaningEnvironment:
+             ir_noise: bool = True, **built_in) -> CleaningEnvironment:
     """Builds the cleaning environment.
 
     Args:
@@ -291,6 +291,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         Gymnasium/PettingZoo adapters use.
       backend: "physics" (MuJoCo, the default and the judge) or "tiles" (the same task on tile
         kinematics, ``swarm_clean.sim.tile_physics``; discrete actions only, no rendering).
+      ir_noise: false reads the IR noiselessly (and draws nothing for it from the task's stream), so
+        two backends can be compared reading for reading; the default adds the e-puck's noise.
       **built_in: one keyword per built-in feature (``swarm_clean.task.features.registry.FEATURES``),
         its config or a mapping of its fields, None (or false) for off:
         ``comm`` the radio (``features.radio.CommConfig``); ``marks`` marks on the floor, read on the
@@ -321,6 +323,8 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
         raise ValueError("single_agent=True gives one robot's plain specs and per_robot_specs=True a list per robot; "
                          "give one of them")
     check_backend("make_env", backend, action_mode)
+    if ir_noise not in (True, False):
+        raise ValueError(f"ir_noise must be true or false, got {ir_noise!r}")
     setup = FeatureSetup(n_robots, layout, perception, patch_radius)
     built = build_features(built_in, features, setup, "make_env")
     if start_poses is None:
@@ -330,6 +334,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
                         reward=reward or RewardConfig(), motion=motion or MotionConfig(),
                         wheel_period=wheel_period, patch_radius=patch_radius, perception=perception,
                         start_poses=_validate_start_poses(start_poses, layout, n_robots), features=tuple(built))
+    task.observing.ir_noise = ir_noise
     task.reseed(seed)
     kind = SingleAgentEnvironment if single_agent else PerRobotEnvironment if per_robot_specs else CleaningEnvironment
     return kind(physics, task, int(max_steps))

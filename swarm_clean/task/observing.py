@@ -1,8 +1,8 @@
 """What a robot observes of itself and the floor: the two observation modes, each a small strategy.
 
 - ``LocalObservation`` ("local"): the tile (ix, iy), position (m), heading as (sin, cos), the 8
-  raw IR readings (with the e-puck's noise) and its private map, whole and as a (2r+1)^2 patch
-  ``[dx, dy]`` around it (off-grid: OBSTACLE).
+  raw IR readings (with the e-puck's noise, unless ``ir_noise`` is off) and its private map,
+  whole and as a (2r+1)^2 patch ``[dx, dy]`` around it (off-grid: OBSTACLE).
 - ``PaperObservation`` ("paper"): the reference's normalised grid position, tile / (shape - 1).
 
 A mode declares its observation entries (how a learner flattens and scales them, see
@@ -39,6 +39,7 @@ class LocalObservation(ObservationMode):
     """What the robot senses and knows around it (the default)."""
 
     mode = "local"
+    ir_noise = True  # make_env(ir_noise=False) turns it off on the instance: noiseless IR, no draws from the stream
     # The integer tile repeats the position and the private map grows with the arena: both stay out
     # of a learner's vector. local_map: 1/3 puts the first four TileStates in [0, 1] as trained
     # policies saw them; FREE (4) reads 4/3.
@@ -62,9 +63,9 @@ class LocalObservation(ObservationMode):
 
     def observe(self, physics, tiles: list[tuple[int, int]], maps: TileMaps,
                 random: np.random.RandomState) -> list[collections.OrderedDict]:
-        """Every robot's observation; the IR noise draws from ``random`` (the task's stream)."""
+        """Every robot's observation; the IR noise (unless ``ir_noise`` is off) draws from ``random``."""
         poses = physics.robot_poses()
-        proximity = epuck.ir_raw(physics.proximity_distances(), random)
+        proximity = epuck.ir_raw(physics.proximity_distances(), random if self.ir_noise else None)
         observations = []
         for i, tile in enumerate(tiles):
             obs = collections.OrderedDict()

@@ -17,7 +17,7 @@ from typing import Any
 
 from swarm_clean.core.plain import from_mapping, to_dict
 from swarm_clean.maps.arena import ArenaSpec
-from swarm_clean.task.environment import check_settings, make_env
+from swarm_clean.task.environment import check_backend, check_settings, make_env
 from swarm_clean.task.features.registry import FEATURES, parse_feature_fields, with_feature_fields
 from swarm_clean.task.rewards import RewardConfig
 
@@ -28,7 +28,8 @@ class EnvSettings:
     """Everything ``make_env`` is built from but the seed.
 
     ``action_mode`` / ``observation`` None: as the team's policies declare (else "discrete" /
-    "local"); see ``swarm_clean.analysis.evaluate.fit_team``.
+    "local"); see ``swarm_clean.analysis.evaluate.fit_team``. ``backend``: "physics" (MuJoCo, the
+    default) or "tiles" (tile kinematics, discrete actions only; see ``make_env``).
     """
 
     arena: ArenaSpec = field(default_factory=ArenaSpec)
@@ -40,6 +41,7 @@ class EnvSettings:
     wheel_period: float = 0.1
     patch_radius: int = 2
     perception: str = "cross"
+    backend: str = "physics"
 
     def __post_init__(self):
         owner = "settings"
@@ -50,13 +52,15 @@ class EnvSettings:
         check_settings(owner, arena=self.arena, n_robots=self.n_robots, action_mode=self.action_mode,
                        observation=self.observation, max_steps=self.max_steps, wheel_period=self.wheel_period,
                        patch_radius=self.patch_radius, perception=self.perception)
+        check_backend(owner, self.backend, self.action_mode)
 
     def make_env(self, seed: int | None = None, **extra):
         """A fresh environment with these settings; ``extra`` (start_poses, motion) goes to ``make_env``."""
         return make_env(self.arena, self.n_robots, action_mode=self.action_mode or "discrete",
                         observation=self.observation or "local", reward=self.reward, max_steps=self.max_steps,
                         wheel_period=self.wheel_period, patch_radius=self.patch_radius, perception=self.perception,
-                        features=self.features, seed=seed, **{name: getattr(self, name) for name in FEATURES},
+                        features=self.features, seed=seed, backend=self.backend,
+                        **{name: getattr(self, name) for name in FEATURES},
                         **extra)
 
     def replace(self, **changes) -> EnvSettings:

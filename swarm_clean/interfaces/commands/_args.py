@@ -5,7 +5,8 @@ flags: ``--arena ROWSxCOLS`` (or ``--rows`` / ``--cols``), ``--tile-size``, ``--
 ``--obstacles`` and ``--arena-seed``. A flag left out keeps the base arena's value (the config's,
 the PPO run's, else the reference 10 x 10 floor). The commands that run teams (train, evaluate,
 compare) also take ``--marks KIND`` and ``--mark-decay D``: marks on the floor
-(``swarm_clean.task.features.marks``), over the config's or PPO run's own.
+(``swarm_clean.task.features.marks``), over the config's or PPO run's own, and ``--backend``: what
+the envs run on, the MuJoCo physics or tile kinematics (render and view always film the physics).
 """
 
 from __future__ import annotations
@@ -102,6 +103,15 @@ def marks_from_args(args: argparse.Namespace, base):
     if args.mark_decay is not None:
         changes["decay"] = args.mark_decay
     return dataclasses.replace(base or MarkConfig(), **changes)
+
+
+def add_backend_argument(parser: argparse.ArgumentParser, *, default: str) -> None:
+    """Adds ``--backend {physics,tiles}``; ``default`` says in the help where an unset value comes from."""
+    from swarm_clean.task.environment import BACKENDS
+
+    parser.add_argument("--backend", choices=tuple(BACKENDS),
+                        help="what the envs run on: physics (MuJoCo) or tiles (tile kinematics, discrete actions "
+                             f"only, the same task; make_env(backend=...)); unset: {default}")
 
 
 SEED_MAX = 2 ** 32 - 1  # numpy's seeds

@@ -17,6 +17,7 @@ from swarm_clean.analysis.evaluate import (
 from swarm_clean.interfaces.commands._args import (
     SEED_MAX,
     add_arena_arguments,
+    add_backend_argument,
     add_marks_arguments,
     arena_from_args,
     check_output,
@@ -41,6 +42,7 @@ def add_evaluation_arguments(parser) -> None:
                         help="radio for every team: off | ideal | random_error | rt_aloha, then CommConfig "
                              "fields, e.g. rt_aloha,p=0.3,range=2 (default: the PPO run's, else off)")
     add_marks_arguments(parser, default="the PPO run's, else off")
+    add_backend_argument(parser, default="the PPO run's, else physics")
     parser.add_argument("--episodes", type=integer(1), default=5, help="episodes per policy (default 5)")
     seed_argument(parser, default=0, help="episode k runs on seed SEED+k (default 0)")
     parser.add_argument("--deterministic", action="store_true",
@@ -57,7 +59,8 @@ def settings_from_args(args, specs: list[str]) -> EnvSettings:
     """The settings every team runs on: the env the first PPO run trained in (``shared_settings``), else
     the defaults, with the flags given applied over them."""
     base = shared_settings(specs)
-    settings = base.replace(arena=arena_from_args(args, base.arena), n_robots=args.robots, max_steps=args.max_steps)
+    settings = base.replace(arena=arena_from_args(args, base.arena), n_robots=args.robots, max_steps=args.max_steps,
+                            backend=args.backend)
     if args.comm is not None:
         settings = dataclasses.replace(settings, comm=parse_comm_arg(args.comm))
     return dataclasses.replace(settings, marks=marks_from_args(args, settings.marks))
@@ -111,7 +114,8 @@ def run_evaluation(args, specs: list[str]) -> int:
     arena, radio, marks = settings.arena, settings.comm, settings.marks
     print(f"{settings.n_robots} robot(s) on {arena.rows}x{arena.cols} tiles, {args.episodes} episode(s) of "
           f"at most {settings.max_steps} steps, seeds {args.seed}..{args.seed + args.episodes - 1}, "
-          f"radio {'off' if radio is None else radio.mode}, marks {'off' if marks is None else marks.kind}")
+          f"radio {'off' if radio is None else radio.mode}, marks {'off' if marks is None else marks.kind}, "
+          f"backend {settings.backend}")
     print(format_table(evaluations))
     for path, write in ((args.json, write_json), (args.csv, write_csv), (args.plot, plot_progress)):
         if path:
@@ -128,8 +132,8 @@ def film_first_episode(spec: str, settings: EnvSettings, args) -> None:
     """Re-plays the first evaluation episode of ``spec`` on camera, with the floor and coverage PNGs."""
     from swarm_clean.analysis import render
 
-    settings, team = load_fitted_team(spec, settings, deterministic=args.deterministic)
-    env = settings.make_env(seed=args.seed)
+    settings, team = load_fitted_team(spec, settings.replace(backend="physics"), deterministic=args.deterministic)
+    env = settings.make_env(seed=args.seed)  # filmed in MuJoCo, whatever the evaluation ran on
     recording = render.record(env, team, args.video, seed=args.seed, progress=True)
     pictures = render.save_episode_pictures(env, Path(args.video).parent)
     print(f"wrote {recording.path} ({recording.frames} frames), {pictures['floor']}, {pictures['coverage']}")

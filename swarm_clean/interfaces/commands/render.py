@@ -40,6 +40,8 @@ def env_and_team(args):
         level, seed = args.room
         settings = settings.replace(arena=rooms.generate(level, seed, bases=settings.n_robots,
                                                          tile_size=settings.arena.tile_size))
+    # Films, replays and the viewer play the MuJoCo physics, also for a run or config on backend 'tiles'.
+    settings = settings.replace(backend="physics")
     settings, team = load_fitted_team(args.policy, settings, deterministic=args.deterministic)
     return settings.make_env(seed=args.seed), team
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from swarm_clean.interfaces.commands._args import (
     add_arena_arguments,
+    add_backend_argument,
     add_marks_arguments,
     arena_changes,
     check_output,
@@ -42,6 +43,8 @@ def resolve_config(args) -> TrainConfig:
         changes["seed"] = args.seed
     if args.envs is not None:
         changes["n_envs"] = args.envs
+    if args.backend is not None:
+        changes["backend"] = args.backend
     if args.update is not None:
         try:
             changes["update"] = parse_update(args.update)
@@ -117,7 +120,7 @@ def film_evaluation_episode(run_dir: Path, video: Path, seed: int) -> None:
     from swarm_clean.learn.trained import load_run
 
     trained = load_run(run_dir)
-    env = trained.config.make_env(seed=seed)
+    env = trained.config.make_env(seed=seed, backend="physics")  # filmed in MuJoCo, whatever the run trained on
     recording = render.record(env, trained.policies, video, seed=seed, progress=True)
     pictures = render.save_episode_pictures(env, video.parent)
     print(f"video of an evaluation episode (seed {seed}): {recording.path} ({recording.frames} frames); "
@@ -137,6 +140,7 @@ def register(subparsers) -> None:
     parser.add_argument("--episodes", type=integer(1), help="episodes in the run, in total (a resumed run does what is left)")
     parser.add_argument("--update", help=f"update schedule: {UPDATE_HELP}")
     add_marks_arguments(parser, default="the config's")
+    add_backend_argument(parser, default="the config's, else physics")
     parser.add_argument("--envs", type=integer(1, 64), metavar="K",
                         help="arenas per learner (n_envs): K episodes at once, each in its own worker process "
                              "between updates, each update on all K")
