@@ -28,7 +28,8 @@ from swarm_clean.task.observations import flat_observation_space, flatten_batch
 
 def _robot_space(arena, n_robots, options: dict) -> spaces.Box:
     """One robot's flat observation space, from a tile env with the same settings (cheap: no MuJoCo)."""
-    keep = {k: v for k, v in options.items() if k not in ("n_arenas", "device", "new_floors", "autoreset", "seed")}
+    keep = {k: v for k, v in options.items()
+            if k not in ("n_arenas", "device", "new_floors", "autoreset", "seed", "private_maps")}
     keep["backend"] = "tiles"
     return flat_observation_space(make_env(arena, n_robots, **keep))
 
@@ -37,7 +38,7 @@ class BatchVecEnv(VecEnv):
     """SB3's ``VecEnv`` over ``make_batch_env(..., autoreset="same_step")``: B x n envs, one per robot."""
 
     def __init__(self, arena=None, n_robots: int = 1, n_arenas: int = 1, **options):
-        options = dict(options, autoreset="same_step")
+        options = dict(options, autoreset="same_step", private_maps=False)
         self.batch = make_batch_env(arena, n_robots, n_arenas=n_arenas, **options)
         self.n_arenas, self.n_robots = n_arenas, n_robots
         super().__init__(n_arenas * n_robots, _robot_space(self.batch.arena, n_robots, options), spaces.Discrete(3))
@@ -96,7 +97,7 @@ class BatchVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, arena=None, n_robots: int = 1, n_arenas: int = 1, **options):
-        options = dict(options, autoreset="next_step")
+        options = dict(options, autoreset="next_step", private_maps=False)
         self.batch = make_batch_env(arena, n_robots, n_arenas=n_arenas, **options)
         self.n_arenas, self.n_robots = n_arenas, n_robots
         self.num_envs = n_arenas * n_robots

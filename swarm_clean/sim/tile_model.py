@@ -108,7 +108,7 @@ def write(model: TileModel, path: Path = DATA_PATH) -> Path:
     return path
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load(path: Path = DATA_PATH) -> TileModel:
     """The shipped (or the given) measurements."""
     data = json.loads(Path(path).read_text())

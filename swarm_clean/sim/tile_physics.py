@@ -37,7 +37,7 @@ class TilePhysics:
         self._contacts = (np.zeros(n_robots, bool),) * 3
 
     @classmethod
-    def from_layout(cls, layout: ArenaLayout, n_robots: int) -> "TilePhysics":
+    def from_layout(cls, layout: ArenaLayout, n_robots: int) -> TilePhysics:
         return cls(layout, n_robots)
 
     def bind(self, layout: ArenaLayout, n_robots: int) -> None:

@@ -12,7 +12,8 @@ measures the durations and the IR table from the MuJoCo model itself):
 - Robots, resolved together (the physics' outcomes, measured by ``swarm-clean validate-backends``):
   two robots driving into the same tile both touch inside it and back up; two driving head-on into
   each other's tiles touch at the tile edge and back up; a robot driving into a tile whose robot
-  stays (it turns, is halted or is itself blocked) touches it 2.6 cm inside that tile and backs up.
+  stays (it turns, is halted or is itself blocked) touches it 2.6 cm inside that tile and backs up,
+  also when another robot heads for that tile (then all three count the touch).
   In the first and the last case the mover's centre crossed into the tile ahead before it backed
   up (``entered``): the task cleans that tile then, as it does in the physics. A robot following
   another one out of its tile moves (their gap never closes); blocking cascades along a queue.
@@ -93,12 +94,21 @@ def resolve_step(grid, tiles, quarter, actions, halted, new_tiles, new_quarter, 
             else:
                 new_quarter[b, i] = (q + (1 if a == TURN_LEFT else 3)) % 4
                 kind[b, i] = TURN
-        # Contests and head-on pairs among the movers.
+        # A mover into a tile whose robot stays (turning, halted, blocked by a wall) touches it there,
+        # even when another mover heads for the same tile (the physics touches the one standing there).
+        for i in range(n):
+            if not mover[i]:
+                continue
+            for j in range(n):
+                if j != i and not mover[j] and tiles[b, j, 0] == target[i, 0] and tiles[b, j, 1] == target[i, 1]:
+                    kind[b, i] = BLOCKED_ROBOT
+                    contact[b, j] |= CONTACT_ROBOT
+        # Contests and head-on pairs among the other movers.
         for i in range(n):
             if not mover[i] or kind[b, i] != MOVE:
                 continue
             for j in range(n):
-                if j == i or not mover[j]:
+                if j == i or not mover[j] or kind[b, j] != MOVE:
                     continue
                 if target[j, 0] == target[i, 0] and target[j, 1] == target[i, 1]:
                     kind[b, i] = kind[b, j] = CONTESTED
@@ -109,7 +119,7 @@ def resolve_step(grid, tiles, quarter, actions, halted, new_tiles, new_quarter, 
             if mover[i] and kind[b, i] != MOVE:
                 mover[i] = False
                 contact[b, i] |= CONTACT_ROBOT
-                if kind[b, i] == CONTESTED:
+                if kind[b, i] != HEAD_ON:
                     entered[b, i, 0], entered[b, i, 1] = target[i, 0], target[i, 1]
         # A mover whose tile ahead keeps its robot is blocked; repeat until nothing changes (queues).
         changed = True

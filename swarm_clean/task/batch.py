@@ -22,9 +22,9 @@ import dataclasses
 
 import numpy as np
 
-from swarm_clean.core import epuck
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.sim import tile_model, tiles
+from swarm_clean.task import batch_kernels as kernels
 from swarm_clean.task.cleaning import random_start_poses
 from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
 from swarm_clean.task.stats import EpisodeStats
@@ -64,11 +64,12 @@ class BatchEnv:
     def __init__(self, arena: ArenaSpec, n_robots: int, n_arenas: int, *, seed: int | None = None,
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
-                 ir_noise: bool = True, autoreset: str = "next_step", start_poses=None):
+                 ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
         self.ir_noise, self.autoreset, self.start_poses = ir_noise, autoreset, start_poses
+        self.private_maps = private_maps  # False leaves the whole maps out of the observation (no learner reads them)
         self._footprint = np.array(PERCEPTION[perception], dtype=np.int64)
         self.model = tile_model.load()
         layout = arena.layout()
@@ -88,7 +89,8 @@ class BatchEnv:
         self.same_tile_steps = np.zeros((B, n), np.int64)
         self.collisions = np.zeros((B, n), np.int64)
         self.cleaned = np.zeros((B, n), np.int64)
-        self.totals = np.zeros((B, len(COMPONENTS), n))
+        self.totals = np.zeros((len(COMPONENTS), B, n))  # episode sums per component; (C, B, n) sums fast
+        self._components = np.zeros((len(COMPONENTS), B, n))
         self.steps = np.zeros(B, np.int64)
         self.episodes = np.zeros(B, np.int64)
         self.dirty_initial = np.zeros(B, np.int64)
@@ -99,6 +101,7 @@ class BatchEnv:
         self._noise = np.zeros((B, _NOISE_CHUNK, n, 8))
         self._noise_used = np.full(B, _NOISE_CHUNK, np.int64)
         self._arange_b = np.arange(B)
+        self._raw_table, self._sigma_table = kernels.ir_tables(self.model)
         self._started = False
 
     # --- episodes ------------------------------------------------------------------------------
@@ -136,14 +139,16 @@ class BatchEnv:
         self.visits[b] = 0
         self.last_entered[b] = -1
         self.same_tile_steps[b] = self.collisions[b] = self.cleaned[b] = 0
-        self.totals[b] = 0.0
+        self.totals[:, b] = 0.0
         self.steps[b] = 0
         self.time[b] = 0.0
         self.done[b] = False
         self._noise_used[b] = _NOISE_CHUNK
         scratch = np.zeros((self.n_arenas, self.n_robots), np.int64)  # the start tiles count no reward
-        self._enter(self.tiles, scratch, scratch.copy(), np.array([b]))
-        self._perceive(np.array([b]))
+        only = np.zeros(self.n_arenas, bool)
+        only[b] = True
+        self._enter(self.tiles, scratch, scratch.copy(), only)
+        self._perceive(only)
 
     # --- the step ------------------------------------------------------------------------------
     def step(self, actions) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
@@ -171,25 +176,25 @@ class BatchEnv:
             self._enter(np.where(crossed[:, :, None], entered, new_tiles), cleaned, new, live)
         self._enter(new_tiles, cleaned, new, live)
         self.tiles, self.quarter = new_tiles, new_quarter
-        self.time += self.model.periods[kind].max(axis=1) * self.model.control_period
         wall, obstacle, robot = (contact & tiles.CONTACT_WALL) > 0, (contact & tiles.CONTACT_OBSTACLE) > 0, \
             (contact & tiles.CONTACT_ROBOT) > 0
-        same = (new_tiles == start_tiles).all(axis=2)
-        self.same_tile_steps = np.where(same, self.same_tile_steps + 1, 0)
-        self.collisions += contact != 0
-        shared = (new_tiles[:, :, None, :] == new_tiles[:, None, :, :]).all(axis=3).sum(axis=2) > 1
-        finished = (self.dirty_remaining == 0) & (cleaned > 0).any(axis=1)
-        events = StepEvents(wall, obstacle, robot, cleaned, new, self.same_tile_steps, shared, contact != 0, finished)
-        components = np.stack(list(score(self.reward_config, events).values()), axis=1)  # (B, C, n)
-        components[restart] = 0.0
+        shared, near, finished = np.empty((B, n), bool), np.empty((B, n), bool), np.empty(B, bool)
+        kernels.end_step(new_tiles, start_tiles, contact, live, self.same_tile_steps, self.collisions, shared, near,
+                         self.dirty_remaining, cleaned, finished, kind, self.model.periods, self.model.control_period,
+                         self.time)
+        events = StepEvents(wall, obstacle, robot, cleaned, new, self.same_tile_steps, shared, near, finished)
+        components = self._components
+        for k, term in enumerate(score(self.reward_config, events).values()):
+            components[k] = term  # (C, B, n)
+        components[:, restart] = 0.0
         self.totals += components
-        reward = components.sum(axis=1)
+        reward = components.sum(axis=0)
         self.steps += live
-        self._perceive(np.flatnonzero(live))
+        self._perceive(live)
         terminated = live & (self.dirty_remaining == 0)
         truncated = live & ~terminated & (self.steps >= self.max_steps)
         self.done = terminated | truncated
-        self.last_components = components
+        self.last_components = components  # overwritten by the next step
         if restart.any():
             self.episodes[restart] += 1
             for b in np.flatnonzero(restart).tolist():
@@ -209,90 +214,47 @@ class BatchEnv:
             self.done[:] = False
         return observation, reward, terminated, truncated
 
-    def _enter(self, positions: np.ndarray, cleaned: np.ndarray, new: np.ndarray, arenas: np.ndarray) -> None:
-        """Every robot's centre of ``arenas`` (a mask or indices) is on ``positions`` (B, n, 2): ``TileMaps.enter``
+    def _enter(self, positions: np.ndarray, cleaned: np.ndarray, new: np.ndarray, live: np.ndarray) -> None:
+        """Every robot's centre of the ``live`` arenas is on ``positions`` (B, n, 2): ``TileMaps.enter``
         robot by robot, so the first in index order cleans a tile two robots enter together."""
-        b = np.flatnonzero(arenas) if arenas.dtype == bool else arenas
-        rows = self.shape[1]
-        visits = self.visits.reshape(self.n_arenas, self.n_robots, -1)
-        dirt = self.dirt.reshape(self.n_arenas, -1)
-        for i in range(self.n_robots):
-            tile = positions[b, i]
-            moved = (tile != self.last_entered[b, i]).any(axis=1)
-            bb, tt = b[moved], tile[moved]
-            if not bb.size:
-                continue
-            self.last_entered[bb, i] = tt
-            flat = tt[:, 0] * rows + tt[:, 1]
-            new[bb, i] += visits[bb, i, flat] == 0
-            visits[bb, i, flat] += 1
-            was_dirty = dirt[bb, flat]
-            dirt[bb, flat] = False
-            self.dirty_remaining[bb] -= was_dirty
-            self.cleaned[bb, i] += was_dirty
-            cleaned[bb, i] += was_dirty
+        kernels.enter(positions, live, self.last_entered, self.visits, self.dirt, self.dirty_remaining, self.cleaned,
+                      cleaned, new)
 
-    def _perceive(self, arenas: np.ndarray) -> None:
-        """``TileMaps.perceive``: each robot of ``arenas`` observes its footprint (the padded map's inner part)."""
-        if not arenas.size:
-            return
-        r, (cols, rows) = self.patch_radius, self.shape
-        for dx, dy in self._footprint.tolist():
-            x = self.tiles[arenas, :, 0] + dx
-            y = self.tiles[arenas, :, 1] + dy
-            inside = (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
-            xs, ys = np.clip(x, 0, cols - 1), np.clip(y, 0, rows - 1)
-            bb = arenas[:, None]
-            blocked = self.grid[bb, xs + 1, ys + 1] != tiles.FREE
-            state = np.where(blocked, _OBSTACLE, np.where(self.dirt[bb, xs, ys], _DIRTY, _CLEAN)).astype(np.int8)
-            ii = np.broadcast_to(np.arange(self.n_robots), x.shape)
-            bb = np.broadcast_to(bb, x.shape)
-            self.knowledge[bb[inside], ii[inside], xs[inside] + r, ys[inside] + r] = state[inside]
+    def _perceive(self, live: np.ndarray) -> None:
+        """``TileMaps.perceive``: each robot of the ``live`` arenas observes its footprint."""
+        kernels.perceive(self.tiles, live, self._footprint, self.grid, self.dirt, self.knowledge, self.patch_radius)
 
     # --- observations and stats ----------------------------------------------------------------
-    def _ir(self, b: np.ndarray) -> np.ndarray:
-        """(len(b), n, 8) raw IR of arenas ``b``: the measured table's distances, then ``epuck.ir_raw``'s noise,
-        one (n, 8) draw per observation from the arena's episode stream (drawn ahead in chunks: the same numbers)."""
-        codes = tiles.neighbourhood_codes(self.grid[b], self.tiles[b], self.quarter[b])
-        distances = tile_model.ir_distances(self.model, codes)
-        d = np.where(distances < 0, epuck.IR_RANGE, distances)
-        raw = np.interp(d, epuck.IR_DISTANCE, epuck.IR_RAW)
-        if self.ir_noise:
-            used = self._noise_used
-            for k in b[used[b] >= _NOISE_CHUNK].tolist():
-                self._noise[k] = self._rngs[k].standard_normal((_NOISE_CHUNK, self.n_robots, 8))
-                used[k] = 0
-            sigma = np.interp(d, epuck.IR_DISTANCE, epuck.IR_SIGMA)
-            raw = raw * (1.0 + sigma * self._noise[b, used[b]])
-            used[b] += 1
-        return np.clip(raw, 0.0, epuck.IR_MAX_RAW)
-
     def _observe(self, b: np.ndarray | None = None) -> dict:
-        """Every entry of arenas ``b`` (default all), arrays (len(b), n, ...)."""
+        """Every entry of arenas ``b`` (default all), arrays (len(b), n, ...); each IR reading's noise is one
+        (n, 8) draw per observation from the arena's episode stream, drawn ahead in chunks (the same numbers)."""
         b = self._arange_b if b is None else b
-        n, (cols, rows) = self.n_robots, self.shape
+        n, (cols, rows), r = self.n_robots, self.shape, self.patch_radius
         tiles_b = self.tiles[b]
         if self.observation_mode == "paper":
             scale = np.maximum(np.array(self.shape) - 1, 1)
             return {"grid_position": (tiles_b / scale).astype(np.float32)}
-        r, ts = self.patch_radius, self.tile_size
-        yaw = _YAW[self.quarter[b]]
-        position = (tiles_b + 0.5) * ts - np.array([cols, rows]) * ts / 2
-        offsets = np.arange(2 * r + 1)
-        xs = tiles_b[:, :, 0, None, None] + offsets[:, None]  # padded index = tile - r + offset + r
-        ys = tiles_b[:, :, 1, None, None] + offsets[None, :]
-        knowledge = self.knowledge[b]
-        bb, ii = np.arange(len(b))[:, None, None, None], np.arange(n)[None, :, None, None]
-        return {"tile": tiles_b.astype(np.int32), "position": position,
-                "heading": np.stack([np.sin(yaw), np.cos(yaw)], axis=2), "proximity": self._ir(b),
-                "local_map": knowledge[bb, ii, xs, ys],
-                "private_map": knowledge[:, :, r:r + cols, r:r + rows].copy()}
+        if self.ir_noise:
+            used = self._noise_used
+            for k in b[used[b] >= _NOISE_CHUNK].tolist():
+                self._noise[k] = self._rngs[k].standard_normal((_NOISE_CHUNK, n, 8))
+                used[k] = 0
+        proximity = np.empty((len(b), n, 8))
+        local_map = np.empty((len(b), n, 2 * r + 1, 2 * r + 1), np.int8)
+        position, heading = np.empty((len(b), n, 2)), np.empty((len(b), n, 2))
+        kernels.observe_local(b, self.grid, self.tiles, self.quarter, self.knowledge, r, self._raw_table,
+                              self._sigma_table, self._noise, self._noise_used, self.ir_noise, proximity, local_map,
+                              position, heading, float(self.tile_size), _SIN_COS)
+        inner = self.knowledge[:, :, r:r + cols, r:r + rows]
+        return {"tile": tiles_b.astype(np.int32), "position": position, "heading": heading, "proximity": proximity,
+                "local_map": local_map, **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]}
+                                           if self.private_maps else {})}
 
     def stats(self, b: int) -> dict:
         """Arena ``b``'s episode so far, as ``task.stats()`` gives it."""
         visited = self.visits[b].any(axis=0)
         free = self.grid[b, 1:-1, 1:-1] == tiles.FREE
-        totals = self.totals[b]
+        totals = self.totals[:, b]
         return EpisodeStats(
             steps=int(self.steps[b]), dirty_initial=int(self.dirty_initial[b]),
             dirty_remaining=int(self.dirty_remaining[b]), cleaned_per_robot=tuple(self.cleaned[b].tolist()),
@@ -302,6 +264,7 @@ class BatchEnv:
 
 
 _YAW = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])  # TilePhysics' yaw per heading quarter
+_SIN_COS = np.stack([np.sin(_YAW), np.cos(_YAW)], axis=1)  # the local observation's heading per quarter
 
 
 class _Dirt:

@@ -31,7 +31,7 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
                    device: str = "cpu", seed: int | None = None, observation: str = "local",
                    reward: RewardConfig | Mapping | None = None, max_steps: int = 1000, patch_radius: int = 2,
                    perception: str = "cross", start_poses=None, new_floors: bool = False, ir_noise: bool = True,
-                   autoreset: str = "next_step", features=(), **built_in) -> BatchEnv | LoopedBatchEnv:
+                   autoreset: str = "next_step", private_maps: bool = True, features=(), **built_in) -> BatchEnv | LoopedBatchEnv:
     """B arenas of the cleaning task, stepped at once: ``reset()``, ``step(actions (B, n))``, ``stats(b)``.
 
     Args:
@@ -43,6 +43,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
         floors with random dirt or obstacles; a map's floor stays.
       autoreset: "next_step" (an ended arena restarts at its next step, dm_env's and Gymnasium's
         way) or "same_step" (at once; its last observation in ``env.final_observation``, SB3's way).
+      private_maps: False leaves ``private_map`` (the whole map per robot, which no learner's vector
+        holds) out of the observations: a copy less per step for the vectorised batch.
       features, **built_in: as for ``make_env``; any feature makes the batch a ``LoopedBatchEnv``.
       The other arguments are ``make_env``'s (discrete actions only).
 
@@ -80,4 +82,4 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
     start_poses = _validate_start_poses(start_poses, layout, n_robots)
     return BatchEnv(arena, n_robots, int(n_arenas), seed=seed, observation=observation, reward=reward,
                     max_steps=max_steps, patch_radius=patch_radius, perception=perception, new_floors=new_floors,
-                    ir_noise=ir_noise, autoreset=autoreset, start_poses=start_poses)
+                    ir_noise=ir_noise, autoreset=autoreset, start_poses=start_poses, private_maps=private_maps)

@@ -1,0 +1,136 @@
+"""The batch's per-arena loops, compiled (numba): tile entering, perception, the local observation.
+
+Each kernel is the single-arena rule it names, run for every arena of a batch in one pass over
+memory: ``enter`` is ``TileMaps.enter`` as ``StepTracker`` calls it (robot by robot, in index
+order), ``perceive`` is ``TileMaps.perceive``, ``observe_local`` builds ``LocalObservation``'s
+IR readings (the measured table, ``epuck.ir_raw``'s noise) and private-map patch.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from swarm_clean.sim.tiles import FREE, NEIGHBOURS
+
+_OBSTACLE, _DIRTY, _CLEAN = 3, 1, 2  # TileState values
+
+
+@numba.njit(cache=True, nogil=True)
+def enter(positions, live, last_entered, visits, dirt, dirty_remaining, cleaned_total, cleaned, new):
+    """Robot i of each live arena has its centre on ``positions[b, i]``: a tile other than the one it last
+    entered counts a visit (``new`` on the first) and is cleaned if dirty (``cleaned``)."""
+    n_arenas, n = positions.shape[0], positions.shape[1]
+    for b in range(n_arenas):
+        if not live[b]:
+            continue
+        for i in range(n):
+            x, y = positions[b, i, 0], positions[b, i, 1]
+            if last_entered[b, i, 0] == x and last_entered[b, i, 1] == y:
+                continue
+            last_entered[b, i, 0], last_entered[b, i, 1] = x, y
+            if visits[b, i, x, y] == 0:
+                new[b, i] += 1
+            visits[b, i, x, y] += 1
+            if dirt[b, x, y]:
+                dirt[b, x, y] = False
+                dirty_remaining[b] -= 1
+                cleaned_total[b, i] += 1
+                cleaned[b, i] += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def perceive(tiles, live, footprint, grid, dirt, knowledge, r):
+    """Each robot of each live arena observes its footprint's tiles into its private map (padded by ``r``)."""
+    n_arenas, n = tiles.shape[0], tiles.shape[1]
+    cols, rows = dirt.shape[1], dirt.shape[2]
+    for b in range(n_arenas):
+        if not live[b]:
+            continue
+        for i in range(n):
+            for f in range(footprint.shape[0]):
+                x, y = tiles[b, i, 0] + footprint[f, 0], tiles[b, i, 1] + footprint[f, 1]
+                if 0 <= x < cols and 0 <= y < rows:
+                    if grid[b, x + 1, y + 1] != FREE:
+                        state = _OBSTACLE
+                    elif dirt[b, x, y]:
+                        state = _DIRTY
+                    else:
+                        state = _CLEAN
+                    knowledge[b, i, x + r, y + r] = state
+
+
+@numba.njit(cache=True, nogil=True)
+def end_step(tiles, start_tiles, contact, live, same_tile_steps, collisions, shared, near, dirty_remaining,
+             cleaned, finished, kind, periods, control_period, time):
+    """``StepTracker.end_step`` for the live arenas: steps on the same tile, contacts, shared tiles, the floor
+    finished; and the simulated time the step took (its longest primitive's measured duration)."""
+    n_arenas, n = contact.shape
+    for b in range(n_arenas):
+        any_cleaned = False
+        longest = 0
+        for i in range(n):
+            longest = max(longest, periods[kind[b, i]])
+            x, y = tiles[b, i, 0], tiles[b, i, 1]
+            if x == start_tiles[b, i, 0] and y == start_tiles[b, i, 1]:
+                same_tile_steps[b, i] += 1
+            else:
+                same_tile_steps[b, i] = 0
+            touched = contact[b, i] != 0
+            near[b, i] = touched
+            if touched and live[b]:
+                collisions[b, i] += 1
+            others = False
+            for j in range(n):
+                if j != i and tiles[b, j, 0] == x and tiles[b, j, 1] == y:
+                    others = True
+            shared[b, i] = others
+            any_cleaned = any_cleaned or cleaned[b, i] > 0
+        finished[b] = dirty_remaining[b] == 0 and any_cleaned
+        time[b] += longest * control_period
+
+
+@numba.njit(cache=True, nogil=True)
+def observe_local(arenas, grid, tiles, quarter, knowledge, r, raw_table, sigma_table, noise, used, noisy,
+                  proximity, local_map, position, heading, tile_size, sin_cos):
+    """IR readings, private-map patches, positions and headings of robots in ``arenas`` (rows follow ``arenas``).
+
+    IR: the raw reading of the neighbourhood's measured distance (``raw_table``), times
+    ``1 + sigma * N(0, 1)`` with the arena's next noise draw (``noise[b, used[b]]``) when ``noisy``.
+    """
+    n = tiles.shape[1]
+    side = 2 * r + 1
+    cols, rows = grid.shape[1] - 2, grid.shape[2] - 2
+    half_x, half_y = cols * tile_size / 2, rows * tile_size / 2
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        for i in range(n):
+            x, y, q = tiles[b, i, 0], tiles[b, i, 1], quarter[b, i]
+            position[row, i, 0] = (x + 0.5) * tile_size - half_x
+            position[row, i, 1] = (y + 0.5) * tile_size - half_y
+            heading[row, i, 0], heading[row, i, 1] = sin_cos[q, 0], sin_cos[q, 1]
+            code = 0
+            for k in range(8):
+                kk = (k + 2 * q) % 8
+                if grid[b, x + 1 + NEIGHBOURS[kk, 0], y + 1 + NEIGHBOURS[kk, 1]] != FREE:
+                    code |= 1 << k
+            for s in range(8):
+                raw = raw_table[code, s]
+                if noisy:
+                    raw = raw * (1.0 + sigma_table[code, s] * noise[b, used[b], i, s])
+                proximity[row, i, s] = min(max(raw, 0.0), 4095.0)
+            for dx in range(side):
+                for dy in range(side):
+                    local_map[row, i, dx, dy] = knowledge[b, i, x + dx, y + dy]
+        if noisy:
+            used[b] += 1
+
+
+def ir_tables(model) -> tuple[np.ndarray, np.ndarray]:
+    """(256, 8) raw readings and relative noise sigmas of the measured table's distances (``epuck.ir_raw``'s maps)."""
+    from swarm_clean.core import epuck
+    from swarm_clean.sim.tile_model import ir_distances
+
+    d = ir_distances(model, np.arange(256))
+    d = np.where((d < 0) | (d > epuck.IR_RANGE), epuck.IR_RANGE, d)
+    return np.interp(d, epuck.IR_DISTANCE, epuck.IR_RAW), np.interp(d, epuck.IR_DISTANCE, epuck.IR_SIGMA)
