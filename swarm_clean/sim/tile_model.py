@@ -64,33 +64,42 @@ def _run(physics: CleaningPhysics, layout, actions, motion: MotionConfig) -> lis
     return ended
 
 
-def _scene(robots, obstacles=()):
-    """A 5 x 5 physics with robots at (ix, iy, quarter) and obstacle tiles."""
+def _scene(robots, obstacles=(), offset: float = 0.0):
+    """A 5 x 5 physics with robots at (ix, iy, quarter), ``offset`` m along their heading, and obstacle tiles."""
     spec = ArenaSpec(rows=_SIDE, cols=_SIDE, dirt="none", obstacles=[tuple(t) for t in obstacles])
     layout = spec.layout()
     physics = CleaningPhysics.from_layout(layout, len(robots))
     for i, (ix, iy, quarter) in enumerate(robots):
-        physics.place_robot(i, *layout.tile_center(ix, iy), quarter * np.pi / 2)
+        yaw = quarter * np.pi / 2
+        x, y = layout.tile_center(ix, iy) + offset * np.array([np.cos(yaw), np.sin(yaw)])
+        physics.place_robot(i, x, y, yaw)
     physics.forward()
     return physics, layout
 
 
+# A primitive starts where the last one ended: within the position tolerance of a tile centre.
+_OFFSETS = (-0.003, -0.0015, 0.0, 0.0015, 0.003)
+
+
 def measure(motion: MotionConfig = MotionConfig()) -> TileModel:
-    """Measures the durations and the IR table in MuJoCo (about half a minute)."""
-    def periods(robots, actions, obstacles=(), robot=0):
-        physics, layout = _scene(robots, obstacles)
-        return _run(physics, layout, actions, motion)[robot]
+    """Measures the durations and the IR table in MuJoCo (about half a minute).
+
+    A duration is the most common count of control periods over starts a few mm before and past the
+    tile centre (``_OFFSETS``, within the primitives' 4 mm tolerance), the longest robot's of a pair.
+    """
+    def periods(robots, actions, obstacles=()):
+        counts = [max(_run(*_scene(robots, obstacles, offset), actions, motion)) for offset in _OFFSETS]
+        values, times = np.unique(counts, return_counts=True)
+        return int(values[np.argmax(times)])
 
     c = _SIDE // 2
     counts = np.zeros(len(DURATION_KINDS), dtype=np.int64)
     counts[tiles.TURN] = max(periods([(c, c, 0)], [TURN_LEFT]), periods([(c, c, 0)], [TURN_RIGHT]))
     counts[tiles.MOVE] = periods([(c, c, 0)], [FORWARD])
-    counts[tiles.BLOCKED_STATIC] = max(periods([(c, c, 0)], [FORWARD], obstacles=[(c + 1, c)]),
-                                       periods([(_SIDE - 1, c, 0)], [FORWARD]))
+    counts[tiles.BLOCKED_STATIC] = periods([(c, c, 0)], [FORWARD], obstacles=[(c + 1, c)])
     counts[tiles.BLOCKED_ROBOT] = periods([(c - 1, c, 0), (c, c, 1)], [FORWARD, TURN_LEFT])
-    counts[tiles.HEAD_ON] = max(periods([(c - 1, c, 0), (c, c, 2)], [FORWARD, FORWARD], robot=r) for r in (0, 1))
-    counts[tiles.CONTESTED] = max(periods([(c - 1, c, 0), (c + 1, c, 2)], [FORWARD, FORWARD], robot=r)
-                                  for r in (0, 1))
+    counts[tiles.HEAD_ON] = periods([(c - 1, c, 0), (c, c, 2)], [FORWARD, FORWARD])
+    counts[tiles.CONTESTED] = periods([(c - 1, c, 0), (c + 1, c, 2)], [FORWARD, FORWARD])
     table = np.full((256, 8), -1.0)
     for code in range(256):
         blocked = [(c + dx, c + dy) for k, (dx, dy) in enumerate(tiles.NEIGHBOURS.tolist()) if code >> k & 1]
