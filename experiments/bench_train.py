@@ -5,6 +5,7 @@
     python experiments/bench_train.py --envs 1 2           # K = 1 against K = 2 arenas per learner
     python experiments/bench_train.py --robots 2 --side 20 --steps 10000 --update every:1000   # memory, long episode
     python experiments/bench_train.py --robots 2 6 --policy mlp cnn relational --sharing independent shared
+    python experiments/bench_train.py --backend tiles      # the batched tile backend (bench_train_tiles.py)
 
 Each case trains in a fresh process (so its peak RSS is its own) on the reference arenas: 10 x 10
 for 1 and 2 robots, 20 x 20 for 6 (as reference runs 1, 6, 7). Then the same process steps the
@@ -183,6 +184,11 @@ def one_case(robots: int, steps: int, episodes: int, update: str, side: int | No
 
 
 def main() -> int:
+    if "--backend" in sys.argv:  # the batched tile backend has its own cases and figures
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import bench_train_tiles
+
+        return bench_train_tiles.main(sys.argv[1:])
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[1, 2, 6])
     parser.add_argument("--steps", type=int, default=1000, help="env steps per episode")

@@ -54,6 +54,10 @@ class RelationalConfig:
             raise ValueError(f"ppo.relational.width={self.width} must be a multiple of heads={self.heads}")
 
 
+MAX_WORKER_ARENAS = 64  # physics: one worker process per arena
+MAX_BATCHED_ARENAS = 1 << 20  # tiles: one batch (its memory is checked when it is built)
+
+
 @dataclass(frozen=True)
 class PPOConfig:
     """One robot's PPO hyper-parameters: the reference's (Table I), SB3's defaults for the rest.
@@ -225,6 +229,9 @@ class TrainConfig:
     K > 1 each arena plays the steps between two updates in its own worker process
     (``swarm_clean.learn.rollout``; a script that trains so needs the ``if __name__ == "__main__":``
     guard), acting from a generator seeded by (seed, episode); K = 1 steps in this process.
+    With ``backend: tiles`` the K arenas are one batch instead (``swarm_clean.learn.batched``,
+    up to ``MAX_BATCHED_ARENAS``): stepped in lock-step in this process, acting from the run's
+    generator as K = 1 does, the transitions those of K tile envs stepped together.
     ``patch_radius``: the local map patch is (2r+1) x (2r+1) tiles.
     ``curriculum``: a CurriculumConfig (or its mapping): episodes then run on generated rooms of
     the unlocked level instead of ``arena``, which then only gives the tile size
@@ -234,6 +241,9 @@ class TrainConfig:
     ``ImitationConfig`` (or its mapping) for expert-driven behaviour-cloning episodes, None for off.
     ``backend``: what the run's envs run on, "physics" (MuJoCo, the reference) or "tiles" (the same
     task on tile kinematics, ``make_env(backend="tiles")``); configs without it train on the physics.
+    ``torch_threads``: the threads of the learners' updates (1, the default, is right for the
+    reference's small updates; a batched tile run's large minibatches go faster on every core).
+    A run is reproduced bit for bit with the same number.
     """
 
     name: str = "reference_run1"
@@ -256,6 +266,7 @@ class TrainConfig:
     sharing: str = "independent"
     imitation: ImitationConfig | None = None
     backend: str = "physics"
+    torch_threads: int = 1
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -267,7 +278,8 @@ class TrainConfig:
         check_number("config", "episodes", self.episodes, minimum=1, integer=True)
         check_number("config", "seed", self.seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
         check_number("config", "checkpoint_every", self.checkpoint_every, minimum=1, integer=True)
-        check_number("config", "n_envs", self.n_envs, minimum=1, maximum=64, integer=True)
+        check_number("config", "n_envs", self.n_envs, minimum=1, integer=True,
+                     maximum=MAX_BATCHED_ARENAS if self.backend == "tiles" else MAX_WORKER_ARENAS)
         object.__setattr__(self, "update", parse_update(self.update))
         for name, cls in (("arena", ArenaSpec), ("reward", RewardConfig), ("ppo", PPOConfig)):
             if not isinstance(getattr(self, name), cls):
@@ -283,6 +295,7 @@ class TrainConfig:
             if self.battery is None:
                 raise ValueError("curriculum needs a battery (its success is a return to the base): add battery: {}")
         check_backend("config", self.backend, "discrete")
+        check_number("config", "torch_threads", self.torch_threads, minimum=1, maximum=256, integer=True)
         if self.sharing not in SHARING:
             raise ValueError(f"sharing={self.sharing!r} is not one of {list(SHARING)}")
         if self.imitation is not None and not isinstance(self.imitation, ImitationConfig):

@@ -32,6 +32,7 @@ from swarm_clean.learn.config import TrainConfig
 from swarm_clean.learn.curriculum import Curriculum
 from swarm_clean.learn.imitation import ExpertMemory, imitation_round
 from swarm_clean.learn.learner import RobotLearner, distinct
+from swarm_clean.learn.batched import BatchArenas
 from swarm_clean.learn.loop import Arenas, LockstepArenas, Timings, evaluation_episode, play_round
 from swarm_clean.learn.rollout import ArenaWorkers
 from swarm_clean.runs.folder import RunDir
@@ -93,7 +94,8 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
     interrupted = False
     episode_end = None
     try:
-        arenas = ArenaWorkers(config, config.n_envs, actor) if config.n_envs > 1 else LockstepArenas(config, actor)
+        arenas = (LockstepArenas(config, actor) if config.n_envs == 1 else BatchArenas(config, actor)
+                  if config.backend == "tiles" else ArenaWorkers(config, config.n_envs, actor))
         started = time.perf_counter() - state["wall_time"]  # the workers' start-up (a few seconds, once) left out
         while state["episodes_done"] < config.episodes:
             with timings("total"):
@@ -159,7 +161,7 @@ def _open(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool) ->
     if resume:
         stored = TrainConfig.from_run(run)
         _check_resumable(config, stored, run.path)
-    torch.set_num_threads(1)
+    torch.set_num_threads(config.torch_threads)
     learners, state = starting_point(config, run, resume)
     if config.episodes < state["episodes_done"]:
         raise ValueError(f"episodes={config.episodes} is fewer than the {state['episodes_done']} episodes "

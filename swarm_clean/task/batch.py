@@ -55,7 +55,8 @@ class BatchEnv:
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
     whose episode ended is reset by its next ``step`` (its actions are ignored then, its reward is 0;
-    ``first`` marks it), as dm_env and Gymnasium's next-step autoreset do; ``autoreset="same_step"``
+    ``first`` marks it), as dm_env and Gymnasium's next-step autoreset do (``autoreset="off"``: it stands
+    still, reward 0, until ``reset`` or ``begin`` starts it again); ``autoreset="same_step"``
     resets it in the step that ended it instead (Stable-Baselines3's way), keeping the last
     observation in ``final_observation``. ``stats(b)`` is arena b's episode so far (the one that
     just ended, before its reset) in ``task.stats()``'s form.
@@ -115,7 +116,18 @@ class BatchEnv:
             self._reset_arena(b)
         return self._observe()
 
-    def _reset_arena(self, b: int) -> None:
+    def begin(self, seeds) -> dict:
+        """Starts every arena's episode from its own seed (``seeds[b]``, an int or None) instead of
+        ``episode_seed``: arena b then plays ``make_env(..., seed=seeds[b])``'s first episode (a trainer's
+        round of episodes); returns the observation."""
+        if len(seeds) != self.n_arenas:
+            raise ValueError(f"begin needs one seed per arena ({self.n_arenas}), got {len(seeds)}")
+        self._started = True
+        for b, seed in enumerate(seeds):
+            self._reset_arena(b, seed=seed)
+        return self._observe()
+
+    def _reset_arena(self, b: int, seed="episode") -> None:
         k = int(self.episodes[b])
         if self.new_floors:
             self.layouts[b] = floor_spec(self.arena, self.seed, b, k).layout()
@@ -127,7 +139,7 @@ class BatchEnv:
         self.initial_dirt[b] = layout.dirt_mask()
         self.dirt[b] = self.initial_dirt[b]
         self.dirty_initial[b] = self.dirty_remaining[b] = int(self.initial_dirt[b].sum())
-        rng = self._rngs[b] = np.random.RandomState(episode_seed(self.seed, b, k))
+        rng = self._rngs[b] = np.random.RandomState(episode_seed(self.seed, b, k) if seed == "episode" else seed)
         poses = (random_start_poses(layout, _Dirt(self.initial_dirt[b]), self.n_robots, rng)
                  if self.start_poses is None else [(ix, iy, np.radians(h)) for ix, iy, h in self.start_poses])
         for i, (ix, iy, yaw) in enumerate(poses):
@@ -194,8 +206,10 @@ class BatchEnv:
         terminated = live & (self.dirty_remaining == 0)
         truncated = live & ~terminated & (self.steps >= self.max_steps)
         self.done = terminated | truncated
+        if self.autoreset == "off":
+            self.done |= restart  # an ended arena waits for reset() or begin()
         self.last_components = components  # overwritten by the next step
-        if restart.any():
+        if restart.any() and self.autoreset != "off":
             self.episodes[restart] += 1
             for b in np.flatnonzero(restart).tolist():
                 self._reset_arena(b)

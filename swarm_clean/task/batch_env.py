@@ -11,7 +11,7 @@ from swarm_clean.task.environment import _validate_start_poses, check_backend, c
 from swarm_clean.task.looped import LoopedBatchEnv
 from swarm_clean.task.rewards import RewardConfig
 
-AUTORESET = ("next_step", "same_step")
+AUTORESET = ("next_step", "same_step", "off")
 DEVICES = ("cpu",)
 
 
@@ -42,7 +42,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
       new_floors: each episode on a new floor drawn from the seed (``task.batch.floor_spec``), for
         floors with random dirt or obstacles; a map's floor stays.
       autoreset: "next_step" (an ended arena restarts at its next step, dm_env's and Gymnasium's
-        way) or "same_step" (at once; its last observation in ``env.final_observation``, SB3's way).
+        way), "same_step" (at once; its last observation in ``env.final_observation``, SB3's way) or
+        "off" (it stands still until ``reset``; a trainer's round).
       private_maps: False leaves ``private_map`` (the whole map per robot, which no learner's vector
         holds) out of the observations: a copy less per step for the vectorised batch.
       features, **built_in: as for ``make_env``; any feature makes the batch a ``LoopedBatchEnv``.

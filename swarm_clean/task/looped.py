@@ -46,6 +46,21 @@ class LoopedBatchEnv:
         self.done[b] = False
         return self.envs[b].reset().observation
 
+    def begin(self, seeds) -> dict:
+        """``BatchEnv.begin``: arena b starts ``make_env(..., seed=seeds[b])``'s first episode."""
+        if len(seeds) != self.n_arenas:
+            raise ValueError(f"begin needs one seed per arena ({self.n_arenas}), got {len(seeds)}")
+        self._last = []
+        for b, seed in enumerate(seeds):
+            if self.envs[b] is None:
+                self.envs[b] = self._make_env(self.arena, self.n_robots, seed=seed, **self._options)
+            else:
+                self.envs[b].task.reseed(seed)
+            self.done[b] = False
+            self._last.append(self.envs[b].reset().observation)
+        self._started = True
+        return _stack(self._last)
+
     def reset(self, mask: np.ndarray | None = None) -> dict:
         """Starts a new episode in every arena (or where ``mask`` is True); returns the observation."""
         if not self._started:
@@ -72,8 +87,9 @@ class LoopedBatchEnv:
         final = {}
         for b in range(B):
             if restart[b]:
-                self.episodes[b] += 1
-                self._last[b] = self._new_env(b)
+                if self.autoreset != "off":  # "off": an ended arena waits for reset()
+                    self.episodes[b] += 1
+                    self._last[b] = self._new_env(b)
                 continue
             timestep = self.envs[b].step(actions[b])
             rewards[b] = timestep.reward
@@ -81,7 +97,9 @@ class LoopedBatchEnv:
             if timestep.last():
                 terminated[b], truncated[b] = timestep.discount == 0.0, timestep.discount != 0.0
                 self.done[b] = True
-        self.first = restart
+        self.first = restart if self.autoreset != "off" else np.zeros(B, bool)
+        if self.autoreset == "off":
+            self.done |= restart
         if self.autoreset == "same_step" and self.done.any():
             ended = np.flatnonzero(self.done)
             final = _stack([self._last[b] for b in ended])
