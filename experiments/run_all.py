@@ -11,6 +11,7 @@
     python experiments/run_all.py --comm-long --resume      # its 2-robot runs continued to 600 episodes
     python experiments/run_all.py --prune experiments/results/full   # keep only each run's latest checkpoint
     python experiments/run_all.py --report experiments/results/full  # the table of every run so far, done or not
+    python experiments/run_all.py --full --backend tiles --seeds 5 --jobs 2  # on tiles, both evaluations (run_tiles.py)
 
 Each (config, seed) trains in its own process into OUT/<name>[-scaleF]/seed_<S>/ (a normal run
 folder: metrics.csv, plots, summary.json); ``--resume`` continues folders that have checkpoints.
@@ -448,6 +449,13 @@ def results_table(results: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--backend" in argv and argv[argv.index("--backend") + 1:][:1] == ["tiles"]:
+        # The suite on the batched tile backend, evaluated in both backends: experiments/run_tiles.py.
+        import run_tiles
+
+        rest = [a for i, a in enumerate(argv) if a not in ("--full", "--backend") and argv[i - 1:i] != ["--backend"]]
+        return run_tiles.main(rest)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="configs to run, by name or prefix (default: all), e.g. run1 run6")
     parser.add_argument("--jobs", type=int, default=1, help="runs at once (processes, or Ray CPUs locally)")

@@ -94,8 +94,10 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
     interrupted = False
     episode_end = None
     try:
-        arenas = (LockstepArenas(config, actor) if config.n_envs == 1 else BatchArenas(config, actor)
-                  if config.backend == "tiles" else ArenaWorkers(config, config.n_envs, actor))
+        # Tiles: one batch (a curriculum's rooms change per episode: single envs); physics: K = 1 here, K > 1 workers.
+        arenas = (BatchArenas(config, actor) if config.backend == "tiles" and curriculum is None
+                  else LockstepArenas(config, actor) if config.n_envs == 1 or config.backend == "tiles"
+                  else ArenaWorkers(config, config.n_envs, actor))
         started = time.perf_counter() - state["wall_time"]  # the workers' start-up (a few seconds, once) left out
         while state["episodes_done"] < config.episodes:
             with timings("total"):

@@ -2,12 +2,13 @@
 
 1. one episode of 2 robots on the reference 10 x 10 floor, driven by the grassfire planner,
    with a stats table;
-2. two independent PPO learners trained briefly on a 6 x 6 floor, every free tile dirty (small
-   enough that learning shows within the budget: 10 000 steps per robot, two arenas at once);
-3. the trained team evaluated against a random team on the same unseen seeds, with the check
-   that learning shows: the trained team's mean tiles cleaned exceeds random's by more than
-   both standard deviations and by at least MIN_GAP tiles (``evaluation.json``, key "learning");
-4. a video of one evaluation episode of the trained team, and pictures of its floor.
+2. two independent PPO learners trained on a 6 x 6 floor, every free tile dirty, on the batched
+   tile backend: DEMO_ENVS arenas at once, 76 800 steps per robot in about half a minute;
+3. the trained team evaluated in the MuJoCo physics (the judge) against a random team on the
+   same unseen seeds, with the check that learning shows: the trained team's mean tiles cleaned
+   exceeds random's by more than both standard deviations and by at least MIN_GAP tiles
+   (``evaluation.json``, key "learning"); then the same team on tiles, for the transfer gap;
+4. a video of one physics evaluation episode of the trained team, and pictures of its floor.
 Everything goes to one folder, printed at the start and the end.
 """
 
@@ -25,9 +26,9 @@ DEMO_ROBOTS = 2
 GRASSFIRE_STEPS = 150
 TRAIN_ARENA = ArenaSpec(rows=6, cols=6, dirt="all", obstacles="reference")  # obstacles (2, 2), (3, 3)
 DEMO_STEPS = 40  # env steps per training/evaluation episode (one motion primitive of every robot each)
-DEMO_EPISODES = 250  # training episodes
-DEMO_ENVS = 2  # arenas per learner: two episodes at once, each in its own worker process
-DEMO_UPDATE = "episode"  # one PPO update per round, on both arenas' episodes (80 transitions per robot)
+DEMO_ENVS = 32  # arenas per round, one batch on the tile backend (learn.batched)
+DEMO_EPISODES = 60 * DEMO_ENVS  # training episodes: 60 rounds
+DEMO_UPDATE = "episode"  # one PPO update per round, on its 32 arenas' episodes (1280 transitions per robot)
 DEMO_LEARNING_RATE = 1e-3  # the reference's 3e-4 learns too late in this budget (after ~100 episodes, gap ~5-7)
 DEMO_EVAL_EPISODES = 10
 DEMO_EVAL_SEED = 1000  # evaluation seeds seed + 1000, ...; training episodes use hashed seeds (TrainConfig.episode_seed)
@@ -76,14 +77,15 @@ def run(args) -> int:
 
     arena = TRAIN_ARENA
     episodes = max(2, int(round(DEMO_EPISODES * args.scale)))
-    print(f"\n[2/4] training {DEMO_ROBOTS} independent PPO learners on 6 x 6 (every free tile dirty): "
-          f"{episodes} episodes x {DEMO_STEPS} steps, {DEMO_ENVS} arenas at once, one update per round of "
-          f"{DEMO_ENVS} episodes")
+    n_envs = min(DEMO_ENVS, episodes)
+    print(f"\n[2/4] training {DEMO_ROBOTS} independent PPO learners on 6 x 6 (every free tile dirty) on the tile "
+          f"backend: {episodes} episodes x {DEMO_STEPS} steps, {n_envs} arenas at once, one update per round of "
+          f"{n_envs} episodes")
     # The reference's epsilon-greedy schedule (0.9 decaying per episode) would keep this short run
     # mostly random, so it is off here; the reference configs in experiments/ keep it.
     config = dataclasses.replace(TrainConfig(), name="demo", robots=DEMO_ROBOTS, arena=arena, steps=DEMO_STEPS,
                                  episodes=episodes, update=DEMO_UPDATE, epsilon=None, seed=args.seed,
-                                 checkpoint_every=max(1, episodes // 4), n_envs=DEMO_ENVS,
+                                 checkpoint_every=max(1, episodes // 4), n_envs=n_envs, backend="tiles",
                                  ppo=PPOConfig(learning_rate=DEMO_LEARNING_RATE))
     run_dir = out / "train"
     summary = train(config, run_dir, progress=True)
@@ -92,21 +94,27 @@ def run(args) -> int:
           f"last {summary['last_episodes_averaged']} episode(s): team reward {team['mean_reward']:.1f}, "
           f"tiles cleaned {team['mean_tiles_cleaned']:.1f}")
 
-    print(f"\n[3/4] evaluating the trained team against random on {DEMO_EVAL_EPISODES} unseen seeds")
+    print(f"\n[3/4] evaluating the trained team against random on {DEMO_EVAL_EPISODES} unseen seeds in the physics")
     specs = [f"ppo:{run_dir}", "random"]
     evaluations = compare(specs, episodes=DEMO_EVAL_EPISODES, seed=args.seed + DEMO_EVAL_SEED, arena=arena,
-                          n_robots=DEMO_ROBOTS, max_steps=DEMO_STEPS)
+                          n_robots=DEMO_ROBOTS, max_steps=DEMO_STEPS, backend="physics")
     print(format_table(evaluations))
     learning = learning_check(evaluations, specs[0])
-    learning["training"] = {"episodes": episodes, "steps": DEMO_STEPS, "seed": args.seed,
-                            "wall_time_s": summary["wall_time_s"]}
-    (out / "evaluation.json").write_text(json.dumps({"policies": results_json(evaluations), "learning": learning},
-                                                    indent=2) + "\n")
+    learning["training"] = {"episodes": episodes, "steps": DEMO_STEPS, "seed": args.seed, "backend": "tiles",
+                            "arenas": n_envs, "wall_time_s": summary["wall_time_s"]}
+    on_tiles = compare(specs[:1], episodes=DEMO_EVAL_EPISODES, seed=args.seed + DEMO_EVAL_SEED, arena=arena,
+                       n_robots=DEMO_ROBOTS, max_steps=DEMO_STEPS, backend="tiles")
+    tiles_mean = on_tiles[specs[0]].summary()["team"]["tiles_cleaned"]["mean"]
+    learning["transfer"] = {"tiles": tiles_mean, "physics": learning["trained"]["mean"],
+                            "gap": learning["trained"]["mean"] - tiles_mean}
+    (out / "evaluation.json").write_text(json.dumps({"policies": results_json(evaluations), "learning": learning,
+                                                     "tiles": results_json(on_tiles)}, indent=2) + "\n")
     plot_progress(evaluations, out / "evaluation_progress.png")
     trained, random = learning["trained"], learning["random"]
     print(f"learning {'shown' if learning['shown'] else 'NOT shown'}: trained {trained['mean']:.1f} ± "
           f"{trained['std']:.1f} tiles against random {random['mean']:.1f} ± {random['std']:.1f}, "
           f"gap {learning['gap']:.1f} ({learning['criterion']})")
+    print(f"the same team on tiles: {tiles_mean:.1f} tiles; physics minus tiles {learning['transfer']['gap']:+.1f}")
     if args.no_video:
         print(f"\ndone in {time.time() - started:.0f} s; everything is in {out}")
         return 0
