@@ -30,7 +30,6 @@ from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
 from swarm_clean.task.stats import EpisodeStats
 from swarm_clean.task.tilemaps import PERCEPTION, TileState
 
-_NOISE_CHUNK = 32  # steps of IR noise drawn at once per arena (the same stream as one draw per step)
 _OBSTACLE, _DIRTY, _CLEAN = int(TileState.OBSTACLE), int(TileState.DIRTY), int(TileState.CLEAN)
 
 
@@ -98,9 +97,11 @@ class BatchEnv:
         self.dirty_remaining = np.zeros(B, np.int64)
         self.time = np.zeros(B)
         self.done = np.ones(B, bool)
-        self._rngs = [np.random.RandomState(0)] * B
-        self._noise = np.zeros((B, _NOISE_CHUNK, n, 8))
-        self._noise_used = np.full(B, _NOISE_CHUNK, np.int64)
+        # Each arena's RandomState (start poses, then IR noise), its MT19937 state kept as arrays for the kernel.
+        self._mt_key = np.zeros((B, 624), np.uint32)
+        self._mt_pos = np.zeros(B, np.int64)
+        self._has_gauss = np.zeros(B, np.bool_)
+        self._gauss = np.zeros(B)
         self._arange_b = np.arange(B)
         self._raw_table, self._sigma_table = kernels.ir_tables(self.model)
         self._started = False
@@ -139,7 +140,7 @@ class BatchEnv:
         self.initial_dirt[b] = layout.dirt_mask()
         self.dirt[b] = self.initial_dirt[b]
         self.dirty_initial[b] = self.dirty_remaining[b] = int(self.initial_dirt[b].sum())
-        rng = self._rngs[b] = np.random.RandomState(episode_seed(self.seed, b, k) if seed == "episode" else seed)
+        rng = np.random.RandomState(episode_seed(self.seed, b, k) if seed == "episode" else seed)
         poses = (random_start_poses(layout, _Dirt(self.initial_dirt[b]), self.n_robots, rng)
                  if self.start_poses is None else [(ix, iy, np.radians(h)) for ix, iy, h in self.start_poses])
         for i, (ix, iy, yaw) in enumerate(poses):
@@ -155,7 +156,7 @@ class BatchEnv:
         self.steps[b] = 0
         self.time[b] = 0.0
         self.done[b] = False
-        self._noise_used[b] = _NOISE_CHUNK
+        _, self._mt_key[b], self._mt_pos[b], self._has_gauss[b], self._gauss[b] = rng.get_state()
         scratch = np.zeros((self.n_arenas, self.n_robots), np.int64)  # the start tiles count no reward
         only = np.zeros(self.n_arenas, bool)
         only[b] = True
@@ -240,25 +241,23 @@ class BatchEnv:
 
     # --- observations and stats ----------------------------------------------------------------
     def _observe(self, b: np.ndarray | None = None) -> dict:
-        """Every entry of arenas ``b`` (default all), arrays (len(b), n, ...); each IR reading's noise is one
-        (n, 8) draw per observation from the arena's episode stream, drawn ahead in chunks (the same numbers)."""
+        """Every entry of arenas ``b`` (default all), arrays (len(b), n, ...); the IR noise is one (n, 8)
+        draw per observation from the arena's episode stream (``kernels.draw_normals``: the same numbers)."""
         b = self._arange_b if b is None else b
         n, (cols, rows), r = self.n_robots, self.shape, self.patch_radius
         tiles_b = self.tiles[b]
         if self.observation_mode == "paper":
             scale = np.maximum(np.array(self.shape) - 1, 1)
             return {"grid_position": (tiles_b / scale).astype(np.float32)}
-        if self.ir_noise:
-            used = self._noise_used
-            for k in b[used[b] >= _NOISE_CHUNK].tolist():
-                self._noise[k] = self._rngs[k].standard_normal((_NOISE_CHUNK, n, 8))
-                used[k] = 0
         proximity = np.empty((len(b), n, 8))
         local_map = np.empty((len(b), n, 2 * r + 1, 2 * r + 1), np.int8)
         position, heading = np.empty((len(b), n, 2)), np.empty((len(b), n, 2))
+        noise = np.empty((len(b), n * 8))
+        if self.ir_noise:
+            kernels.draw_normals(self._mt_key, self._mt_pos, self._has_gauss, self._gauss, b, noise)
         kernels.observe_local(b, self.grid, self.tiles, self.quarter, self.knowledge, r, self._raw_table,
-                              self._sigma_table, self._noise, self._noise_used, self.ir_noise, proximity, local_map,
-                              position, heading, float(self.tile_size), _SIN_COS)
+                              self._sigma_table, noise, self.ir_noise, proximity, local_map, position, heading,
+                              float(self.tile_size), _SIN_COS)
         inner = self.knowledge[:, :, r:r + cols, r:r + rows]
         return {"tile": tiles_b.astype(np.int32), "position": position, "heading": heading, "proximity": proximity,
                 "local_map": local_map, **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]}
@@ -292,6 +291,6 @@ def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius
     """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes)."""
     cols, rows = arena.cols, arena.rows
     r = patch_radius
-    per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8) + _NOISE_CHUNK * 8 * 8 + 400
-    per_arena = (cols + 2) * (rows + 2) + cols * rows * 3 + 200
+    per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8) + 400
+    per_arena = (cols + 2) * (rows + 2) + cols * rows * 3 + 624 * 4 + 200
     return int(n_arenas * (per_arena + n_robots * per_robot))

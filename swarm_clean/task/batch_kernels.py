@@ -15,6 +15,72 @@ from swarm_clean.sim.tiles import FREE, NEIGHBOURS
 
 _OBSTACLE, _DIRTY, _CLEAN = 3, 1, 2  # TileState values
 
+# numpy's legacy Gaussian (RandomState.standard_normal): MT19937 and the polar method, per arena, so a batch
+# draws each arena's IR noise from that arena's own stream exactly as its single env's RandomState would
+# (numpy's own costs ~20 ns a number, most of it per-call overhead at 16 numbers an arena).
+_N, _M = 624, 397
+_MATRIX_A, _UPPER, _LOWER = np.uint32(0x9908B0DF), np.uint32(0x80000000), np.uint32(0x7FFFFFFF)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _mt_refill(k):
+    for i in range(_N - _M):
+        y = (k[i] & _UPPER) | (k[i + 1] & _LOWER)
+        k[i] = k[i + _M] ^ (y >> np.uint32(1)) ^ (_MATRIX_A * (y & np.uint32(1)))
+    for i in range(_N - _M, _N - 1):
+        y = (k[i] & _UPPER) | (k[i + 1] & _LOWER)
+        k[i] = k[i + _M - _N] ^ (y >> np.uint32(1)) ^ (_MATRIX_A * (y & np.uint32(1)))
+    y = (k[_N - 1] & _UPPER) | (k[0] & _LOWER)
+    k[_N - 1] = k[_M - 1] ^ (y >> np.uint32(1)) ^ (_MATRIX_A * (y & np.uint32(1)))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _next32(k, p):
+    if p >= _N:
+        _mt_refill(k)
+        p = 0
+    y = k[p]
+    y ^= y >> np.uint32(11)
+    y ^= (y << np.uint32(7)) & np.uint32(0x9D2C5680)
+    y ^= (y << np.uint32(15)) & np.uint32(0xEFC60000)
+    y ^= y >> np.uint32(18)
+    return y, p + 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _next_double(k, p):
+    a, p = _next32(k, p)
+    c, p = _next32(k, p)
+    return ((a >> np.uint32(5)) * 67108864.0 + (c >> np.uint32(6))) / 9007199254740992.0, p
+
+
+@numba.njit(cache=True, nogil=True)
+def draw_normals(key, pos, has_gauss, gauss, arenas, out):
+    """``out[row]``'s numbers (flattened) from arena ``arenas[row]``'s stream: ``RandomState.standard_normal``'s
+    legacy Gaussian (MT19937, the polar method, its cached second value), state kept in the four arrays."""
+    count = out.shape[1]
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        k = key[b]
+        p = pos[b]
+        has, cached = has_gauss[b], gauss[b]
+        for j in range(count):
+            if has:
+                out[row, j] = cached
+                has, cached = False, 0.0
+                continue
+            while True:
+                u1, p = _next_double(k, p)
+                u2, p = _next_double(k, p)
+                x1, x2 = 2.0 * u1 - 1.0, 2.0 * u2 - 1.0
+                r2 = x1 * x1 + x2 * x2
+                if r2 < 1.0 and r2 != 0.0:
+                    break
+            f = np.sqrt(-2.0 * np.log(r2) / r2)
+            cached, has = f * x1, True
+            out[row, j] = f * x2
+        pos[b], has_gauss[b], gauss[b] = p, has, cached
+
 
 @numba.njit(cache=True, nogil=True)
 def enter(positions, live, last_entered, visits, dirt, dirty_remaining, cleaned_total, cleaned, new):
@@ -91,12 +157,12 @@ def end_step(tiles, start_tiles, contact, live, same_tile_steps, collisions, sha
 
 
 @numba.njit(cache=True, nogil=True)
-def observe_local(arenas, grid, tiles, quarter, knowledge, r, raw_table, sigma_table, noise, used, noisy,
+def observe_local(arenas, grid, tiles, quarter, knowledge, r, raw_table, sigma_table, noise, noisy,
                   proximity, local_map, position, heading, tile_size, sin_cos):
     """IR readings, private-map patches, positions and headings of robots in ``arenas`` (rows follow ``arenas``).
 
     IR: the raw reading of the neighbourhood's measured distance (``raw_table``), times
-    ``1 + sigma * N(0, 1)`` with the arena's next noise draw (``noise[b, used[b]]``) when ``noisy``.
+    ``1 + sigma * N(0, 1)`` with the arena's draws ``noise[row]`` ((n * 8,), ``draw_normals``) when ``noisy``.
     """
     n = tiles.shape[1]
     side = 2 * r + 1
@@ -117,13 +183,11 @@ def observe_local(arenas, grid, tiles, quarter, knowledge, r, raw_table, sigma_t
             for s in range(8):
                 raw = raw_table[code, s]
                 if noisy:
-                    raw = raw * (1.0 + sigma_table[code, s] * noise[b, used[b], i, s])
+                    raw = raw * (1.0 + sigma_table[code, s] * noise[row, i * 8 + s])
                 proximity[row, i, s] = min(max(raw, 0.0), 4095.0)
             for dx in range(side):
                 for dy in range(side):
                     local_map[row, i, dx, dy] = knowledge[b, i, x + dx, y + dy]
-        if noisy:
-            used[b] += 1
 
 
 def ir_tables(model) -> tuple[np.ndarray, np.ndarray]:
