@@ -63,6 +63,7 @@ nav:
   - Getting started: getting-started.md
   - Guide:
       - Simulation and sensors: simulation.md
+      - The tile backend: tile-backend.md
       - Features: features.md
       - Controllers and videos: controllers.md
       - Learners: learners.md

@@ -47,9 +47,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
       private_maps: False leaves ``private_map`` (the whole map per robot, which no learner's vector
         holds) out of the observations: a copy less per step for the vectorised batch.
       features, **built_in: as for ``make_env``; any feature makes the batch a ``LoopedBatchEnv``.
-      The other arguments are ``make_env``'s (discrete actions only).
 
-    The memory a request needs is estimated first: more than the machine has free is refused.
+    The other arguments are ``make_env``'s (discrete actions only). The memory a request needs is estimated first: more than the machine has free is refused.
     """
     arena = ArenaSpec() if arena is None else arena
     layout = check_settings("make_batch_env", arena=arena, n_robots=n_robots, action_mode="discrete",
