@@ -96,7 +96,7 @@ def evaluate_run(folder: Path) -> dict:
     return stored
 
 
-def jobs(names: list[str], seeds: int) -> list[tuple[str, str, int]]:
+def jobs(names: list[str], seeds: int, long_seeds: int | None = None) -> list[tuple[str, str, int]]:
     import yaml
 
     configs = sorted(HERE.glob("run*.yaml"))
@@ -107,9 +107,16 @@ def jobs(names: list[str], seeds: int) -> list[tuple[str, str, int]]:
     out = []
     for path in configs:
         base = int((yaml.safe_load(path.read_text()) or {}).get("seed", 0))
-        out += [(str(path), str(OUT / path.stem / f"seed_{base + k}"), base + k) for k in range(seeds)]
+        count = seeds if long_seeds is None or _steps(path) < 10_000 else long_seeds
+        out += [(str(path), str(OUT / path.stem / f"seed_{base + k}"), base + k) for k in range(count)]
     # the longest first, so it holds one process from the start
     return sorted(out, key=lambda job: -_budget(Path(job[0])))
+
+
+def _steps(path: Path) -> int:
+    import yaml
+
+    return int((yaml.safe_load(path.read_text()) or {}).get("steps", 1000))
 
 
 def _budget(path: Path) -> int:
@@ -161,12 +168,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--arenas", type=int, default=16, help="arenas per round (n_envs), default 16")
     parser.add_argument("--jobs", type=int, default=2, help="runs at once (processes)")
+    parser.add_argument("--long-seeds", type=int, help="seeds for the 50 000-step runs 5 and 8 (default: --seeds); "
+                        "their episodes run until the floor is clean, which a learner that stops cleaning never is")
     parser.add_argument("--report", action="store_true", help="only write the report of what is done")
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.arenas < 1 or args.jobs < 1:
         parser.error("--seeds, --arenas and --jobs must be at least 1")
     if not args.report:
-        planned = jobs(args.names, args.seeds)
+        planned = jobs(args.names, args.seeds, args.long_seeds)
         print(f"{len(planned)} run(s) into {OUT}, {args.jobs} process(es), {args.arenas} arenas per round",
               file=sys.stderr)
         start = time.perf_counter()

@@ -213,10 +213,10 @@ def test_swarm_clean_train_runs_on_the_tile_backend(tmp_path, capsys):
     assert "done: 2 episodes" in capsys.readouterr().out
     assert yaml.safe_load((out / "config.yaml").read_text())["backend"] == "tiles"
     assert isinstance(TrainConfig.from_run(out).make_env(seed=0).physics, TilePhysics)
-    assert main(["evaluate", "--policy", f"ppo:{out}", "--episodes", "1"]) == 0  # on the run's own backend
-    assert "backend tiles" in capsys.readouterr().out
-    assert main(["evaluate", "--policy", f"ppo:{out}", "--episodes", "1", "--backend", "physics"]) == 0
+    assert main(["evaluate", "--policy", f"ppo:{out}", "--episodes", "1"]) == 0  # in the physics, the judge
     assert "backend physics" in capsys.readouterr().out
+    assert main(["evaluate", "--policy", f"ppo:{out}", "--episodes", "1", "--backend", "tiles"]) == 0
+    assert "backend tiles" in capsys.readouterr().out
 
 
 def test_the_cli_refuses_a_bad_backend_in_one_line(tmp_path, capsys):

@@ -19,7 +19,7 @@ the demo's and ``experiments/run_all.py``'s evaluation.json) holds
 - ``"episodes"``: one record per episode, in seed order: ``{"seed", "steps", "team": {metric: value},
   "robots": [{metric: value}, …], "features": {feature: {stat: value}}}`` (the features' figures are
   the episode's ``task.stats()`` entries beside the core ones: ``comm``, ``battery`` …);
-- ``"backend"`` (``"physics"``), ``"version"`` (the swarm_clean package's) and, for a ``ppo:`` spec,
+- ``"backend"`` (``"physics"`` or ``"tiles"``), ``"version"`` (the swarm_clean package's) and, for a ``ppo:`` spec,
   ``"checkpoint": {"path", "sha256"}``: the folder evaluated and ``checkpoint_sha256`` of its files.
 ``audit_problems(entry)`` recomputes the means and stds from the episodes; ``swarm-clean runs check``
 runs it on a run folder's evaluation.json.
@@ -159,7 +159,7 @@ class Evaluation:
         summary = {"team": _aggregate([e.team_metrics() for e in self.episodes]),
                    "robots": [_aggregate([e.robot_metrics(r) for e in self.episodes]) for r in range(n_robots)],
                    "episodes": [e.record(n_robots) for e in self.episodes],
-                   "backend": "physics", "version": importlib.metadata.version("swarm_clean")}
+                   "backend": self.settings.backend, "version": importlib.metadata.version("swarm_clean")}
         if self.checkpoint is not None:
             summary["checkpoint"] = dict(self.checkpoint)
         return summary

@@ -15,6 +15,8 @@ the part of the spec that failed.
 
 from __future__ import annotations
 
+import dataclasses
+
 import importlib
 import importlib.util
 import re
@@ -178,7 +180,9 @@ def team_requirements(policies: list[Any]) -> tuple[str, str | None]:
 def implied_settings(spec: str):
     """The ``EnvSettings`` a spec implies (a PPO run's: arena, robots, steps, observation, radio), else None.
 
-    For a team, the first ``ppo:`` part in robot order decides.
+    For a team, the first ``ppo:`` part in robot order decides. The backend is always the physics,
+    the judge, whatever the run trained on (a tile-trained team is evaluated in MuJoCo unless
+    ``backend="tiles"`` is asked for).
     """
     parts = team_assignment(spec) if is_team_spec(spec) else {0: spec.strip()}
     for robot in sorted(parts):
@@ -189,7 +193,7 @@ def implied_settings(spec: str):
                 config = TrainConfig.from_run(run_dir)
             except ValueError as error:
                 raise ValueError(f"policy {parts[robot]!r}: {error}") from None
-            return config.env_settings()
+            return dataclasses.replace(config.env_settings(), backend="physics")
     return None
 
 

@@ -131,7 +131,9 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
             stats = round_stats[-1]
             bar.set_postfix(reward=f"{np.mean(stats['reward_per_robot']):.1f}",
                             tiles=sum(stats["cleaned_per_robot"]),
-                            steps_s=f"{state['env_steps'] / max(wall_time, 1e-9):.0f}", refresh=False)
+                            steps_s=f"{state['env_steps'] / max(wall_time, 1e-9):.0f}",
+                            robot_steps_s=f"{state['env_steps'] * config.robots / max(wall_time, 1e-9):.0f}",
+                            refresh=False)
             bar.update(len(episodes))
     except KeyboardInterrupt:
         interrupted = True

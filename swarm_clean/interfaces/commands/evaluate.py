@@ -42,7 +42,7 @@ def add_evaluation_arguments(parser) -> None:
                         help="radio for every team: off | ideal | random_error | rt_aloha, then CommConfig "
                              "fields, e.g. rt_aloha,p=0.3,range=2 (default: the PPO run's, else off)")
     add_marks_arguments(parser, default="the PPO run's, else off")
-    add_backend_argument(parser, default="the PPO run's, else physics")
+    add_backend_argument(parser, default="physics, the judge, also for a team trained on tiles")
     parser.add_argument("--episodes", type=integer(1), default=5, help="episodes per policy (default 5)")
     seed_argument(parser, default=0, help="episode k runs on seed SEED+k (default 0)")
     parser.add_argument("--deterministic", action="store_true",
