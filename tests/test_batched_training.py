@@ -110,3 +110,28 @@ def test_shared_and_independent_act_alike_for_the_same_weights():
     for x, y in zip(a, b):
         np.testing.assert_allclose(x, y, rtol=1e-6)
     assert np.array_equal(a[0], b[0])
+
+
+def test_ctrl_c_in_a_batched_round_keeps_the_finished_rounds_and_resume_is_exact(tmp_path, monkeypatch):
+    from swarm_clean.learn.loop import play_round
+
+    calls = []
+
+    def interrupted_in_round_2(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return play_round(*args, **kwargs)
+
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupted_in_round_2)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        train(tiles_config(checkpoint_every=100), out, progress=False)
+    run = RunDir(out)
+    assert run.latest_checkpoint().name == "episode_000003"  # the first round of 3 arenas, finished
+    assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2, 3]
+    monkeypatch.setattr("swarm_clean.learn.train.play_round", play_round)
+    train(tiles_config(checkpoint_every=100), out, resume=True, progress=False)
+    train(tiles_config(checkpoint_every=100), tmp_path / "straight", progress=False)
+    assert _comparable(run.read_metrics()) == _comparable(RunDir(tmp_path / "straight").read_metrics())
+    assert _weights(out) == _weights(tmp_path / "straight")
