@@ -29,6 +29,7 @@ from multiprocessing.util import Finalize
 from typing import NamedTuple
 
 import numpy as np
+import threadpoolctl
 import torch
 
 from swarm_clean.learn.acting import TeamActor
@@ -157,6 +158,7 @@ def _serve(connection, config, team: bytes) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     torch.set_num_threads(1)
+    threadpoolctl.threadpool_limits(1, user_api="blas")  # the acting matmuls are small (see learn.train)
     actor = TeamActor(pickle.loads(team))
     arena = ArenaRollout(config, actor)
     connection.send("ready")

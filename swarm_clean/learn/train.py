@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import threadpoolctl
 import torch
 from tqdm import tqdm
 
@@ -166,6 +167,9 @@ def _open(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool) ->
         stored = TrainConfig.from_run(run)
         _check_resumable(config, stored, run.path)
     torch.set_num_threads(config.torch_threads)
+    # The acting forward passes are small numpy matmuls: OpenBLAS's threads only wait on each other
+    # there, and on a loaded machine that costs 100x (30 ms instead of 0.25 ms for 2 robots x 16 arenas).
+    threadpoolctl.threadpool_limits(1, user_api="blas")
     learners, state = starting_point(config, run, resume)
     if config.episodes < state["episodes_done"]:
         raise ValueError(f"episodes={config.episodes} is fewer than the {state['episodes_done']} episodes "
