@@ -136,8 +136,9 @@ def report() -> str:
 
     lines = ["| run | seeds (tiles / physics) | tiles cleaned, tile-trained: in physics / on tiles / gap | "
              "physics-trained, in physics | Δ physics (tile- − physics-trained) | beyond the spread | "
-             "steps to 90 %: tile-trained in physics / physics-trained / grassfire | random in physics |",
-             "|---|---|---|---|---|---|---|---|"]
+             "steps to 90 %: tile-trained in physics / physics-trained / grassfire | random in physics | "
+             "tile-trained beyond random's spread |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for run in sorted(p for p in OUT.iterdir() if p.is_dir()) if OUT.is_dir() else []:
         tile = [json.loads(f.read_text()) for f in sorted(run.glob("seed_*/evaluation.json"))]
         physics = [json.loads(f.read_text()) for f in sorted((PHYSICS_OUT / run.name).glob("seed_*/evaluation.json"))]
@@ -158,8 +159,19 @@ def report() -> str:
                      f"{on_tiles['mean']:.1f} ± {on_tiles['std']:.1f} / {np.mean(gaps):+.1f} | "
                      + (f"{reference['mean']:.1f} ± {reference['std']:.1f}" if reference else "n/a")
                      + f" | {delta} | {verdict} | {steps} | "
-                     f"{_team(tile[0]['random'], 'tiles_cleaned')[0]:.1f} ± {_team(tile[0]['random'], 'tiles_cleaned')[1]:.1f} |")
+                     f"{_team(tile[0]['random'], 'tiles_cleaned')[0]:.1f} ± {_team(tile[0]['random'], 'tiles_cleaned')[1]:.1f} | "
+                     f"{_versus_random(in_physics, tile[0]['random'])} |")
     return "\n".join(lines)
+
+
+def _versus_random(trained: dict, random: dict) -> str:
+    from swarm_clean.analysis import spread
+
+    if trained["n"] < 2:
+        return "n/a (one seed)"
+    found = spread.difference(trained, spread.from_population(random["tiles_cleaned"]["mean"],
+                                                              random["tiles_cleaned"]["std"], EVAL_EPISODES))
+    return f"{spread.VERDICT[found['beyond_spread']]} (p = {spread.format_p(found['welch_p'])})"
 
 
 def main(argv: list[str] | None = None) -> int:

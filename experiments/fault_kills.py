@@ -1,0 +1,105 @@
+"""SIGKILL a batched tile run at many random moments, resume it after each, and compare with a run never stopped.
+
+    python experiments/fault_kills.py                    # 20 kills of a 64-arena, 2-robot run
+    python experiments/fault_kills.py --kills 5 --arenas 16
+
+The run (``backend: tiles``, ``n_envs`` arenas, 2 robots on the reference floor, short episodes,
+a checkpoint every round) trains in a child process; at each of ``--kills`` moments drawn from a
+seeded generator (uniform over the run's expected length) the child gets SIGKILL (no handler
+runs), and ``swarm-clean train --resume`` takes over. At the end the run's ``metrics.csv`` (wall
+times aside) and every robot's final weights are compared with an uninterrupted run of the same
+config. The figures go to ``results/fault_kills.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def _config(arenas: int, episodes: int, folder: Path) -> Path:
+    path = folder / "config.yaml"
+    path.write_text("\n".join([
+        "name: fault_kills", "robots: 2", "steps: 40", f"episodes: {episodes}", "update: episode",
+        f"n_envs: {arenas}", "backend: tiles", f"checkpoint_every: {arenas}", "seed: 3",
+        f"ppo: {{batch_size: {64 * arenas}, n_epochs: 2}}", ""]))
+    return path
+
+
+def _train(config: Path, out: Path, resume: bool) -> subprocess.Popen:
+    command = [sys.executable, "-m", "swarm_clean.interfaces.cli", "train", "--config", str(config), "--out",
+               str(out), "--quiet", *(["--resume"] if resume else [])]
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _comparable(path: Path) -> list[list[str]]:
+    rows = [line.split(",") for line in path.read_text().splitlines()]
+    wall = rows[0].index("wall_time")
+    return [row[:wall] + row[wall + 1:] for row in rows]
+
+
+def _weights(run: Path) -> dict:
+    latest = sorted((run / "checkpoints").glob("episode_*"))[-1]
+    out = {}
+    for robot in sorted(latest.glob("robot_*.zip")):
+        with zipfile.ZipFile(robot) as archive:
+            out[robot.name] = {n: archive.read(n) for n in archive.namelist() if n.endswith(".pth")}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    import numpy as np
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--kills", type=int, default=20)
+    parser.add_argument("--arenas", type=int, default=64)
+    parser.add_argument("--rounds", type=int, default=12, help="rounds of --arenas episodes (default 12)")
+    parser.add_argument("--seed", type=int, default=0, help="the kill moments' generator")
+    parser.add_argument("--out", default=str(HERE / "results" / "fault_kills.json"))
+    args = parser.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        config = _config(args.arenas, args.arenas * args.rounds, folder)
+        started = time.perf_counter()
+        straight = _train(config, folder / "straight", resume=False)
+        if straight.wait() != 0:
+            raise SystemExit(f"the uninterrupted run failed: {straight.stderr.read()}")
+        length = time.perf_counter() - started
+        run, kills, resumed = folder / "killed", [], False
+        while len(kills) < args.kills:
+            child = _train(config, run, resume=resumed)
+            moment = float(rng.uniform(0.5, max(1.0, length)))
+            try:
+                child.wait(timeout=moment)
+                break  # it finished before the kill: the remaining kills have nothing to stop
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+                checkpoints = sorted((run / "checkpoints").glob("episode_*")) if (run / "checkpoints").is_dir() else []
+                kills.append({"after_s": round(moment, 2), "newest_checkpoint": checkpoints[-1].name if checkpoints
+                              else None})
+                resumed = (run / "config.yaml").is_file()
+        final = _train(config, run, resume=(run / "config.yaml").is_file())
+        if final.wait() != 0:
+            raise SystemExit(f"the last resume failed: {final.stderr.read()}")
+        same_metrics = _comparable(run / "metrics.csv") == _comparable(folder / "straight" / "metrics.csv")
+        same_weights = _weights(run) == _weights(folder / "straight")
+    result = {"kills": kills, "arenas": args.arenas, "rounds": args.rounds, "uninterrupted_s": round(length, 1),
+              "metrics_identical": same_metrics, "weights_identical": same_weights}
+    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    print(f"{len(kills)} SIGKILLs, then resumed each time: metrics identical {same_metrics}, "
+          f"final weights identical {same_weights}; wrote {args.out}")
+    return 0 if same_metrics and same_weights else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
