@@ -150,7 +150,7 @@ def report() -> str:
         reference = spread.summary([e["ppo"]["tiles_cleaned"]["mean"] for e in physics]) if physics else None
         found = spread.difference(in_physics, reference) if reference and reference["n"] > 1 and in_physics["n"] > 1 \
             else None
-        verdict = spread.VERDICT[found["beyond_spread"]] if found else "n/a (one seed)"
+        verdict = _verdict(found) if found else "n/a (one seed)"
         delta = f"{in_physics['mean'] - reference['mean']:+.1f}" if reference else "n/a"
         steps = (f"{np.mean([e['ppo']['steps_to_90']['mean'] for e in tile]):.0f} / "
                  f"{np.mean([e['ppo']['steps_to_90']['mean'] for e in physics]):.0f} / "
@@ -171,7 +171,18 @@ def _versus_random(trained: dict, random: dict) -> str:
         return "n/a (one seed)"
     found = spread.difference(trained, spread.from_population(random["tiles_cleaned"]["mean"],
                                                               random["tiles_cleaned"]["std"], EVAL_EPISODES))
-    return f"{spread.VERDICT[found['beyond_spread']]} (p = {spread.format_p(found['welch_p'])})"
+    return _verdict(found)
+
+
+def _verdict(found: dict) -> str:
+    """yes / no, with the direction when beyond the spread, and Welch's p."""
+    from swarm_clean.analysis import spread
+
+    p = spread.format_p(found["welch_p"])
+    p = f"p {p}" if p.startswith("<") else f"p = {p}"
+    if found["beyond_spread"]:
+        return f"yes: {'better' if found['delta'] > 0 else 'worse'} ({p})"
+    return f"no ({p})"
 
 
 def main(argv: list[str] | None = None) -> int:
