@@ -82,6 +82,7 @@ nav:
       - Robot vacuum: experiments/reports/vacuum.md
       - Relational learners: experiments/reports/relational.md
       - Throughput: experiments/reports/throughput.md
+      - The suite on tiles: experiments/reports/tile_suite.md
   - API:
       - Overview: api/index.md
       - core and maps: api/maps.md
