@@ -4,9 +4,10 @@
     python experiments/fault_kills.py --kills 5 --arenas 16
 
 The run (``backend: tiles``, ``n_envs`` arenas, 2 robots on the reference floor, short episodes,
-a checkpoint every round) trains in a child process; at each of ``--kills`` moments drawn from a
-seeded generator (uniform over the run's expected length) the child gets SIGKILL (no handler
-runs), and ``swarm-clean train --resume`` takes over. At the end the run's ``metrics.csv`` (wall
+a checkpoint every round) trains in a child process; after a time drawn from a seeded generator
+(uniform over the first quarter of the uninterrupted run's length, so most kills land before the
+run can finish) the child gets SIGKILL (no handler runs), and ``swarm-clean train --resume``
+takes over, ``--kills`` times. At the end the run's ``metrics.csv`` (wall
 times aside) and every robot's final weights are compared with an uninterrupted run of the same
 config. The figures go to ``results/fault_kills.json``.
 """
@@ -77,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         run, kills, resumed = folder / "killed", [], False
         while len(kills) < args.kills:
             child = _train(config, run, resume=resumed)
-            moment = float(rng.uniform(0.5, max(1.0, length)))
+            moment = float(rng.uniform(0.5, max(1.0, length / 4)))  # a resume starts again: short lives
             try:
                 child.wait(timeout=moment)
                 break  # it finished before the kill: the remaining kills have nothing to stop
