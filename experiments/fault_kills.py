@@ -5,8 +5,8 @@
 
 The run (``backend: tiles``, ``n_envs`` arenas, 2 robots on the reference floor, short episodes,
 a checkpoint every round) trains in a child process; after a time drawn from a seeded generator
-(uniform over the first quarter of the uninterrupted run's length, so most kills land before the
-run can finish) the child gets SIGKILL (no handler runs), and ``swarm-clean train --resume``
+(uniform from when the uninterrupted run wrote its first checkpoint to a tenth of the rest
+of it, so every life makes some progress and most kills land before the run can finish) the child gets SIGKILL (no handler runs), and ``swarm-clean train --resume``
 takes over, ``--kills`` times. At the end the run's ``metrics.csv`` (wall
 times aside) and every robot's final weights are compared with an uninterrupted run of the same
 config. The figures go to ``results/fault_kills.json``.
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kills", type=int, default=20)
     parser.add_argument("--arenas", type=int, default=64)
-    parser.add_argument("--rounds", type=int, default=12, help="rounds of --arenas episodes (default 12)")
+    parser.add_argument("--rounds", type=int, default=60, help="rounds of --arenas episodes (default 60)")
     parser.add_argument("--seed", type=int, default=0, help="the kill moments' generator")
     parser.add_argument("--out", default=str(HERE / "results" / "fault_kills.json"))
     args = parser.parse_args(argv)
@@ -72,13 +72,19 @@ def main(argv: list[str] | None = None) -> int:
         config = _config(args.arenas, args.arenas * args.rounds, folder)
         started = time.perf_counter()
         straight = _train(config, folder / "straight", resume=False)
-        if straight.wait() != 0:
+        first = None  # when its first checkpoint appeared: the start-up (imports, compiled kernels) before it
+        while straight.poll() is None:
+            if first is None and any((folder / "straight" / "checkpoints").glob("episode_*")):
+                first = time.perf_counter() - started
+            time.sleep(0.05)
+        if straight.returncode != 0:
             raise SystemExit(f"the uninterrupted run failed: {straight.stderr.read()}")
         length = time.perf_counter() - started
+        first = length if first is None else first
         run, kills, resumed = folder / "killed", [], False
         while len(kills) < args.kills:
             child = _train(config, run, resume=resumed)
-            moment = float(rng.uniform(0.5, max(1.0, length / 4)))  # a resume starts again: short lives
+            moment = float(rng.uniform(first, first + (length - first) / 10))  # past the start-up, short lives
             try:
                 child.wait(timeout=moment)
                 break  # it finished before the kill: the remaining kills have nothing to stop
@@ -95,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         same_metrics = _comparable(run / "metrics.csv") == _comparable(folder / "straight" / "metrics.csv")
         same_weights = _weights(run) == _weights(folder / "straight")
     result = {"kills": kills, "arenas": args.arenas, "rounds": args.rounds, "uninterrupted_s": round(length, 1),
+              "first_checkpoint_s": round(first, 1),
               "metrics_identical": same_metrics, "weights_identical": same_weights}
     Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
     print(f"{len(kills)} SIGKILLs, then resumed each time: metrics identical {same_metrics}, "
