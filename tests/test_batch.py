@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import swarm_clean as sc
-from swarm_clean.task.batch import episode_seed, floor_spec
+from swarm_clean.task.batch import BatchEnv, episode_seed, floor_spec
 from swarm_clean.task.environment import make_env
 from swarm_clean.task.observations import flatten_observation
 
@@ -36,10 +36,12 @@ def _same(batch_obs, b, robots_obs):
     (2, sc.ArenaSpec(), {}),
     (3, sc.ArenaSpec(rows=6, cols=7, dirt=0.5, obstacles=3, seed=4), {"perception": "tile", "patch_radius": 1}),
     (1, sc.ArenaSpec(rows=5, cols=5, dirt="all", obstacles="none"), {"observation": "paper"}),
+    (2, sc.ArenaSpec(rows=6, cols=8, dirt=0.6, obstacles=4, seed=2), {"compass": True}),
 ])
 def test_batch_equals_separate_tile_envs_seed_for_seed_over_episodes(n_robots, arena, options):
     B, seed, max_steps = 3, 11, 25
     batch = sc.make_batch_env(arena, n_robots, n_arenas=B, seed=seed, max_steps=max_steps, **options)
+    assert isinstance(batch, BatchEnv)  # vectorised: the compass is the one feature it has
     rng = np.random.default_rng(5)
     actions = rng.integers(0, 3, size=(2 * max_steps + 4, B, n_robots))
     observation = batch.reset()

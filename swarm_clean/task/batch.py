@@ -12,13 +12,15 @@ Seeds: arena b's k-th episode is the first episode of
 ``make_env(floor, n_robots, seed=episode_seed(seed, b, k), backend="tiles")`` (with
 ``new_floors=True`` on ``floor = floor_spec(arena, seed, b, k)``), so each is reproducible on its own.
 
-With features (radio, marks, battery, LiDAR, compass or your own) the batch steps B single-arena
+The compass (``compass=True``, ``features.compass``) is vectorised too (``kernels.nearest_target``);
+with any other feature (radio, marks, battery, LiDAR or your own) the batch steps B single-arena
 tile environments in turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -49,7 +51,7 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 
 class BatchEnv:
-    """B arenas with ``n_robots`` each on the tile backend, the core task (no features).
+    """B arenas with ``n_robots`` each on the tile backend, the core task (no features but the compass).
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -64,7 +66,8 @@ class BatchEnv:
     def __init__(self, arena: ArenaSpec, n_robots: int, n_arenas: int, *, seed: int | None = None,
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
-                 ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True):
+                 ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
+                 compass: bool = False):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -74,6 +77,8 @@ class BatchEnv:
         self.model = tile_model.load()
         layout = arena.layout()
         self.shape = layout.shape
+        self.compass = compass  # the compass feature's nearest_target entry, scaled as TargetCompass scales it
+        self._compass_scales = float(max(layout.size)), float(sum(layout.shape))
         self.tile_size = arena.tile_size
         B, n, (cols, rows), r = n_arenas, n_robots, self.shape, patch_radius
         self.layouts = [layout] * B
@@ -259,9 +264,15 @@ class BatchEnv:
                               self._sigma_table, noise, self.ir_noise, proximity, local_map, position, heading,
                               float(self.tile_size), _SIN_COS)
         inner = self.knowledge[:, :, r:r + cols, r:r + rows]
-        return {"tile": tiles_b.astype(np.int32), "position": position, "heading": heading, "proximity": proximity,
-                "local_map": local_map, **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]}
-                                           if self.private_maps else {})}
+        observation = {"tile": tiles_b.astype(np.int32), "position": position, "heading": heading,
+                       "proximity": proximity, "local_map": local_map,
+                       **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]}
+                          if self.private_maps else {})}
+        if self.compass:
+            observation["nearest_target"] = target = np.empty((len(b), n, 4))
+            kernels.nearest_target(b, self.tiles, self.quarter, self.knowledge, r, _COS_Q, _SIN_Q,
+                                   float(self.tile_size), *self._compass_scales, target)
+        return observation
 
     def stats(self, b: int) -> dict:
         """Arena ``b``'s episode so far, as ``task.stats()`` gives it."""
@@ -278,6 +289,7 @@ class BatchEnv:
 
 _YAW = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])  # TilePhysics' yaw per heading quarter
 _SIN_COS = np.stack([np.sin(_YAW), np.cos(_YAW)], axis=1)  # the local observation's heading per quarter
+_COS_Q, _SIN_Q = (np.array([f(float(yaw)) for yaw in _YAW]) for f in (math.cos, math.sin))  # the compass's math.cos/sin
 
 
 class _Dirt:

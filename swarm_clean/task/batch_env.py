@@ -46,7 +46,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
         "off" (it stands still until ``reset``; a trainer's round).
       private_maps: False leaves ``private_map`` (the whole map per robot, which no learner's vector
         holds) out of the observations: a copy less per step for the vectorised batch.
-      features, **built_in: as for ``make_env``; any feature makes the batch a ``LoopedBatchEnv``.
+      features, **built_in: as for ``make_env``; any feature but ``compass=True`` makes the batch a
+        ``LoopedBatchEnv`` (the compass alone stays vectorised).
 
     The other arguments are ``make_env``'s (discrete actions only). The memory a request needs is estimated first: more than the machine has free is refused.
     """
@@ -71,7 +72,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
                          f"about {need / 2 ** 30:.1f} GiB, more than the {free / 2 ** 30:.1f} GiB free; "
                          "use fewer arenas")
     wanted = {name: value for name, value in built_in.items() if value not in (None, False)}
-    if features or wanted or backend == "physics":
+    compass = wanted.get("compass") is True  # the one feature the vectorised batch has
+    if features or set(wanted) - {"compass"} or (wanted and not compass) or backend == "physics":
         options = dict(observation=observation, reward=reward, max_steps=max_steps, patch_radius=patch_radius,
                        perception=perception, start_poses=start_poses, features=features, backend=backend,
                        **built_in)
@@ -82,4 +84,5 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
     start_poses = _validate_start_poses(start_poses, layout, n_robots)
     return BatchEnv(arena, n_robots, int(n_arenas), seed=seed, observation=observation, reward=reward,
                     max_steps=max_steps, patch_radius=patch_radius, perception=perception, new_floors=new_floors,
-                    ir_noise=ir_noise, autoreset=autoreset, start_poses=start_poses, private_maps=private_maps)
+                    ir_noise=ir_noise, autoreset=autoreset, start_poses=start_poses, private_maps=private_maps,
+                    compass=compass)

@@ -3,7 +3,8 @@
 Each kernel is the single-arena rule it names, run for every arena of a batch in one pass over
 memory: ``enter`` is ``TileMaps.enter`` as ``StepTracker`` calls it (robot by robot, in index
 order), ``perceive`` is ``TileMaps.perceive``, ``observe_local`` builds ``LocalObservation``'s
-IR readings (the measured table, ``epuck.ir_raw``'s noise) and private-map patch.
+IR readings (the measured table, ``epuck.ir_raw``'s noise) and private-map patch, ``nearest_target``
+is the compass feature's reading.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 
 from swarm_clean.sim.tiles import FREE, NEIGHBOURS
 
-_OBSTACLE, _DIRTY, _CLEAN = 3, 1, 2  # TileState values
+_UNKNOWN, _DIRTY, _CLEAN, _OBSTACLE, _FREE_STATE = 0, 1, 2, 3, 4  # TileState values
 
 # numpy's legacy Gaussian (RandomState.standard_normal): MT19937 and the polar method, per arena, so a batch
 # draws each arena's IR noise from that arena's own stream exactly as its single env's RandomState would
@@ -188,6 +189,37 @@ def observe_local(arenas, grid, tiles, quarter, knowledge, r, raw_table, sigma_t
             for dx in range(side):
                 for dy in range(side):
                     local_map[row, i, dx, dy] = knowledge[b, i, x + dx, y + dy]
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_target(arenas, tiles, quarter, knowledge, r, cos_q, sin_q, tile_size, length_scale, distance_scale, out):
+    """``features.compass.TargetCompass.observe`` for robots in ``arenas`` (rows follow ``arenas``): the nearest
+    tile (Manhattan, lowest (ix, iy) on ties) its private map holds DIRTY, UNKNOWN or FREE, as (forward, left,
+    distance, found) in the robot's frame; all 0.0 where there is none. ``cos_q``/``sin_q``: per heading quarter."""
+    n = tiles.shape[1]
+    cols, rows = knowledge.shape[2] - 2 * r, knowledge.shape[3] - 2 * r
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        for i in range(n):
+            tx, ty = tiles[b, i, 0], tiles[b, i, 1]
+            best, bx, by = -1, 0, 0
+            for x in range(cols):
+                for y in range(rows):
+                    state = knowledge[b, i, x + r, y + r]
+                    if state == _DIRTY or state == _UNKNOWN or state == _FREE_STATE:
+                        d = abs(x - tx) + abs(y - ty)
+                        if best < 0 or d < best:
+                            best, bx, by = d, x - tx, y - ty
+            if best < 0:
+                for k in range(4):
+                    out[row, i, k] = 0.0
+                continue
+            q = quarter[b, i]
+            ox, oy = bx * tile_size, by * tile_size
+            out[row, i, 0] = (cos_q[q] * ox + sin_q[q] * oy) / length_scale
+            out[row, i, 1] = (-sin_q[q] * ox + cos_q[q] * oy) / length_scale
+            out[row, i, 2] = best / distance_scale
+            out[row, i, 3] = 1.0
 
 
 def ir_tables(model) -> tuple[np.ndarray, np.ndarray]:
