@@ -105,7 +105,7 @@ def test_parse_cli_tile_values():
 @pytest.mark.parametrize("kwargs, named", [
     (dict(tile_size=float("inf")), "tile_size"),
     (dict(tile_size=float("nan")), "tile_size"),
-    (dict(rows=1000, cols=1000), "rows"),
+    (dict(rows=10 ** 6, cols=10 ** 6), "arena 1000000 x 1000000 needs about"),
 ])
 def test_edge_sizes_are_refused_before_building(kwargs, named):
     with pytest.raises(ValueError, match=named):

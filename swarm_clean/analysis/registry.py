@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
+from swarm_clean.core.memory import require_memory
 from swarm_clean.learn.config import TrainConfig
 from swarm_clean.policies.base import Policy
 from swarm_clean.policies.baselines import BoustrophedonPolicy, BraitenbergPolicy, GrassfirePolicy, RandomPolicy
@@ -42,7 +43,9 @@ BUILTIN_POLICIES: dict[str, Callable[[], Policy]] = {
     "cep": CEPPolicy,
 }
 
-MAX_TEAM = 10_000  # robot ids a team spec may name when the team size is not known yet
+# A team spec's ids expand to a dict entry each before the team size is known: tracemalloc's peak for
+# team_assignment("0-N=random") was 155 B an id at N = 1e5 and 129 B at N = 1e6; rounded up.
+BYTES_PER_TEAM_ID = 160
 _ASSIGNMENT = re.compile(r"^\s*(\d+)\s*(?:-\s*(\d+)\s*)?=(.*)$")
 _FORMS = "a built-in name (" + ", ".join(BUILTIN_POLICIES) + "), module:Class, path/to/file.py:Class or ppo:RUN_DIR"
 
@@ -65,10 +68,10 @@ def is_team_spec(spec: str) -> bool:
 def team_assignment(spec: str, n_robots: int | None = None) -> dict[int, str]:
     """Robot id -> single spec for a team spec like ``0=ppo:runs/x,1-2=grassfire``.
 
-    Ranges are checked against ``n_robots`` (else MAX_TEAM) before they are expanded.
+    Ranges are checked against ``n_robots`` (else against the machine's free memory) before they are expanded.
     """
-    limit = MAX_TEAM if n_robots is None else n_robots
     assignment: dict[int, str] = {}
+    named = 0
     for part in spec.split(","):
         match = _ASSIGNMENT.match(part)
         if not match or not match.group(3).strip():
@@ -78,12 +81,14 @@ def team_assignment(spec: str, n_robots: int | None = None) -> dict[int, str]:
         last = int(match.group(2)) if match.group(2) is not None else first
         if last < first:
             raise ValueError(f"policy {spec!r}: robot range {first}-{last} is empty; write FIRST-LAST with FIRST <= LAST")
-        if last >= limit:
-            beyond = max(first, limit)
+        if n_robots is not None and last >= n_robots:
+            beyond = max(first, n_robots)
             ids = list(range(beyond, last + 1)) if last - beyond < 10 else f"{beyond}..{last}"
-            team = f"the team has {n_robots} (ids 0..{n_robots - 1})" if n_robots is not None else \
-                f"a team has at most {MAX_TEAM}"
-            raise ValueError(f"policy {spec!r} assigns robot(s) {ids}, but {team}; change --robots or the spec")
+            raise ValueError(f"policy {spec!r} assigns robot(s) {ids}, but the team has {n_robots} "
+                             f"(ids 0..{n_robots - 1}); change --robots or the spec")
+        named += last - first + 1
+        require_memory(f"policy {spec!r}: a team of {named} robot ids", named * BYTES_PER_TEAM_ID,
+                       "name fewer robots")
         for robot in range(first, last + 1):
             if robot in assignment:
                 raise ValueError(f"policy {spec!r}: robot {robot} is assigned twice")

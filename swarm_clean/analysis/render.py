@@ -46,6 +46,7 @@ from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
 from swarm_clean.analysis.evaluate import EpisodeResult, run_episode, team_list
+from swarm_clean.core.memory import HeldFrames
 from swarm_clean.core.plain import parse_pair
 from swarm_clean.policies.base import Policy
 from swarm_clean.sim import _gl
@@ -292,7 +293,8 @@ def _open_video(path: Path, fps: int):
 def _video_writer(path: Path, fps: int):
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
-        return imageio.get_writer(path, mode="I", duration=1000 / fps, loop=0)
+        return HeldFrames(imageio.get_writer(path, mode="I", duration=1000 / fps, loop=0),
+                          "write an .mp4 (streamed to disk), or raise --speed or lower --max-steps or --episodes")
     return imageio.get_writer(path, format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p",
                               macro_block_size=2, quality=None, ffmpeg_log_level="error",
                               ffmpeg_params=["-preset", "veryfast", "-crf", "23"])

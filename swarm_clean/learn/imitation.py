@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 
+from swarm_clean.core.memory import require_memory
 from swarm_clean.learn.config import TrainConfig
 from swarm_clean.learn.learner import RobotLearner, distinct
 from swarm_clean.policies.base import EnvSpec
@@ -82,6 +83,16 @@ class ExpertMemory:
     def state(self) -> dict:
         """Plain data for a checkpoint; ``ExpertMemory(**state)`` restores it."""
         return {"capacity": self.capacity, "observations": self.observations, "actions": self.actions}
+
+
+def check_memory(config: TrainConfig, learners: list[RobotLearner]) -> None:
+    """Refuses, in one line and before the run starts, an ``imitation.memory`` larger than the machine's free memory."""
+    networks = len(distinct(learners))
+    values = int(np.prod(learners[0].model.observation_space.shape))
+    # A pair is float32 observation values and an int64 action; ``ExpertMemory.add`` holds the old and new arrays at once.
+    need = 2 * networks * config.imitation.memory * (4 * values + 8)
+    require_memory(f"imitation.memory={config.imitation.memory} pairs of {values} values for {networks} network(s)",
+                   need, "lower imitation.memory")
 
 
 def actor_logits(policy: ActorCriticPolicy, observations: torch.Tensor) -> torch.Tensor:

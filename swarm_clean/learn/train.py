@@ -31,7 +31,7 @@ from swarm_clean.learn.checkpoints import (
 )
 from swarm_clean.learn.config import TrainConfig
 from swarm_clean.learn.curriculum import Curriculum
-from swarm_clean.learn.imitation import ExpertMemory, imitation_round
+from swarm_clean.learn.imitation import ExpertMemory, check_memory, imitation_round
 from swarm_clean.learn.learner import RobotLearner, distinct
 from swarm_clean.learn.batched import BatchArenas
 from swarm_clean.learn.loop import Arenas, LockstepArenas, Timings, evaluation_episode, play_round
@@ -171,6 +171,8 @@ def _open(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool) ->
     # there, and on a loaded machine that costs 100x (30 ms instead of 0.25 ms for 2 robots x 16 arenas).
     threadpoolctl.threadpool_limits(1, user_api="blas")
     learners, state = starting_point(config, run, resume)
+    if config.imitation is not None:
+        check_memory(config, learners)
     if config.episodes < state["episodes_done"]:
         raise ValueError(f"episodes={config.episodes} is fewer than the {state['episodes_done']} episodes "
                          f"{run.path} has done; episodes is the run's total, so give at least that")

@@ -13,13 +13,21 @@ from typing import Any, Mapping, Sequence, Union
 import numpy as np
 
 from swarm_clean.core import epuck
+from swarm_clean.core.memory import require_memory
 from swarm_clean.core.plain import check_number, from_mapping, parse_pair, to_dict
 from swarm_clean.maps.floorplan import FloorPlan, base_heading, parse_map
 
 Tile = tuple[int, int]
 TileSpec = Union[str, int, float, Sequence[Sequence[int]]]
 
-MAX_TILES_PER_SIDE = 200  # a 200 x 200 floor builds in seconds; 1000 x 1000 took minutes and 15 GB
+# What a floor costs in memory, measured as the peak RSS (ru_maxrss) of a process that builds the spec, its
+# layout and a one-robot physics env, resets it and steps once, less the peak before: 10 .. 1000 tiles a
+# side, dirt 0.3, no obstacles, gave 150 B a tile (300 -> 500 a side), 194 B (500 -> 1000); an obstacle or
+# a tile geom (``build_mjcf(tile_geoms=True)``, ``swarm-clean arena``) is an MJCF element, compiled:
+# 17.8 KB an obstacle (900 -> 3600 on 60 -> 120 a side), 15.3 KB a tile geom (3600 -> 14400).
+# The estimate rounds them up: 1000 x 1000 tiles about 200 MB, with a geom per tile 16 GB.
+BYTES_PER_TILE = 200
+BYTES_PER_GEOM = 18_000
 MAX_TILE_SIZE = 10.0  # m
 
 # The reference's fixed obstacle tiles ("Single-Agent to Swarm: PPO-Based Reinforcement Learning for Autonomous Tile Cleaning").
@@ -58,7 +66,7 @@ class ArenaSpec:
         if self.map is not None:
             self._take_map()
         for name in ("rows", "cols"):
-            check_number("ArenaSpec", name, getattr(self, name), minimum=1, maximum=MAX_TILES_PER_SIDE, integer=True)
+            check_number("ArenaSpec", name, getattr(self, name), minimum=1, integer=True)
         check_number("ArenaSpec", "tile_size", self.tile_size, minimum=0, exclusive_minimum=True,
                      maximum=MAX_TILE_SIZE)
         if self.tile_size < 2.2 * epuck.BODY_RADIUS:
@@ -67,6 +75,7 @@ class ArenaSpec:
                 f"({2 * epuck.BODY_RADIUS:.3f} m across); use at least {2.2 * epuck.BODY_RADIUS:.3f}")
         if self.seed is not None:
             check_number("ArenaSpec", "seed", self.seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
+        require_memory(f"arena {self.cols} x {self.rows}", estimated_bytes(self), "choose a smaller floor")
         self.layout()  # validates dirt and obstacles
 
     @classmethod
@@ -273,6 +282,22 @@ class ArenaLayout:
     def in_grid(self, ix: int, iy: int) -> bool:
         """True when (ix, iy) is a tile of this arena."""
         return 0 <= ix < self.spec.cols and 0 <= iy < self.spec.rows
+
+
+def estimated_bytes(spec: ArenaSpec, *, tile_geoms: bool = False) -> int:
+    """The memory a floor takes, its layout, tile maps and MJCF physics model (bytes; see BYTES_PER_TILE).
+
+    ``tile_geoms`` counts a geom per tile as well (the MJCF ``swarm-clean arena`` writes).
+    """
+    tiles = int(spec.rows) * int(spec.cols)
+    obstacles = spec.obstacles
+    if isinstance(obstacles, (list, tuple, frozenset, set)):
+        geoms = len(obstacles)
+    elif isinstance(obstacles, (int, np.integer)) and not isinstance(obstacles, bool):
+        geoms = int(obstacles)
+    else:  # "none", or "reference": at most the 8 tiles of the 20 x 20 pattern
+        geoms = 0 if obstacles == "none" else max(map(len, _REFERENCE_OBSTACLES.values()))
+    return tiles * BYTES_PER_TILE + (tiles if tile_geoms else min(geoms, tiles)) * BYTES_PER_GEOM
 
 
 def parse_tiles_arg(value: str, name: str) -> TileSpec:

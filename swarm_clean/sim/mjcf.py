@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 from dm_control import mjcf
 
-from swarm_clean.maps.arena import ArenaLayout
+from swarm_clean.core.memory import require_memory
+from swarm_clean.maps.arena import ArenaLayout, estimated_bytes
 from swarm_clean.maps.floorplan import merged_rectangles
 
 OBSTACLE_HEIGHT = 0.04  # m, the reference's 0.2 x 0.2 x 0.04 m red boxes
@@ -59,6 +60,9 @@ def build_mjcf(layout: ArenaLayout, n_robots: int = 0, *, tile_geoms: bool = Fal
     adds flat visual-only tiles (dirty dark, clean light) for viewing the file in other tools.
     """
     spec = layout.spec
+    if tile_geoms:
+        require_memory(f"the MJCF of arena {spec.cols} x {spec.rows} with a geom per tile",
+                       estimated_bytes(spec, tile_geoms=True), "choose a smaller floor")
     w, h = layout.size
     ts = spec.tile_size
     root = mjcf.RootElement(model=f"swarm_clean_{spec.cols}x{spec.rows}")

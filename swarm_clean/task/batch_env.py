@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from swarm_clean.core.memory import require_memory
 from swarm_clean.core.plain import check_number
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.task.batch import BatchEnv, estimated_bytes
@@ -13,18 +14,6 @@ from swarm_clean.task.rewards import RewardConfig
 
 AUTORESET = ("next_step", "same_step", "off")
 DEVICES = ("cpu",)
-
-
-def available_bytes() -> int | None:
-    """The machine's available memory (``MemAvailable`` of /proc/meminfo), or None where it cannot be read."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        return None
-    return None
 
 
 def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arenas: int = 1, backend: str = "tiles",
@@ -66,11 +55,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
         check_number("make_batch_env", "seed", seed, minimum=0, maximum=2 ** 32 - 1, integer=True)
     if isinstance(reward, Mapping):
         reward = RewardConfig.from_dict(reward)
-    need, free = estimated_bytes(arena, n_robots, n_arenas, patch_radius), available_bytes()
-    if free is not None and need > free:
-        raise ValueError(f"make_batch_env: {n_arenas} arenas of {arena.cols}x{arena.rows} with {n_robots} robots need "
-                         f"about {need / 2 ** 30:.1f} GiB, more than the {free / 2 ** 30:.1f} GiB free; "
-                         "use fewer arenas")
+    require_memory(f"make_batch_env: {n_arenas} arenas of {arena.cols} x {arena.rows} tiles with {n_robots} robots",
+                   estimated_bytes(arena, n_robots, n_arenas, patch_radius), "use fewer arenas")
     wanted = {name: value for name, value in built_in.items() if value not in (None, False)}
     compass = wanted.get("compass") is True  # the one feature the vectorised batch has
     if features or set(wanted) - {"compass"} or (wanted and not compass) or backend == "physics":
