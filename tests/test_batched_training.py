@@ -48,10 +48,12 @@ def test_a_batch_learns_update_for_update_as_its_arenas_stepped_one_by_one(tmp_p
     assert _weights(tmp_path / "batched") == _weights(tmp_path / "one_by_one")
 
 
-def test_a_batched_run_resumes_exactly(tmp_path):
-    train(tiles_config(), tmp_path / "straight", progress=False)
-    train(tiles_config(episodes=3), tmp_path / "resumed", progress=False)
-    train(tiles_config(), tmp_path / "resumed", resume=True, progress=False)
+@pytest.mark.parametrize("changes", [{}, {"ppo": PPOConfig(n_epochs=2, batch_size=8, normalize_reward=True),
+                                          "update": "every:5", "sharing": "shared"}])
+def test_a_batched_run_resumes_exactly(tmp_path, changes):
+    train(tiles_config(**changes), tmp_path / "straight", progress=False)
+    train(tiles_config(episodes=3, **changes), tmp_path / "resumed", progress=False)
+    train(tiles_config(**changes), tmp_path / "resumed", resume=True, progress=False)
     assert _comparable(RunDir(tmp_path / "resumed").read_metrics()) == \
         _comparable(RunDir(tmp_path / "straight").read_metrics())
     assert _weights(tmp_path / "resumed") == _weights(tmp_path / "straight")

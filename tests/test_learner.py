@@ -91,3 +91,27 @@ def test_save_and_load_keep_the_policy_and_the_optimiser(tmp_path):
     state, loaded_state = robot.model.policy.optimizer.state_dict(), loaded.model.policy.optimizer.state_dict()
     assert torch.equal(state["state"][0]["exp_avg"], loaded_state["state"][0]["exp_avg"])
     assert loaded.epsilon == 0.0
+
+
+def test_normalize_reward_scales_by_the_running_return_std_and_is_saved_with_the_model(tmp_path):
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    robot = learner(normalize_reward=True, gamma=0.5)
+    scaler = robot.model.reward_scaler
+    # Returns run on along a trajectory, restart where an episode starts, and carry into the next update.
+    assert scaler.returns_of(7, np.array([1.0, 1.0, 2.0]), np.array([True, False, True])).tolist() == [1.0, 1.5, 2.0]
+    assert scaler.returns_of(7, np.array([4.0]), np.array([False])).tolist() == [5.0]
+    scaler.returns.clear()
+    gather(robot, 16, np.random.default_rng(2), reward=3.0)
+    batch = robot.batch([0.0], terminated=[True])
+    expected = RunningMeanStd(shape=())
+    expected.update(np.array([3.0 * sum(0.5 ** j for j in range(k + 1)) for k in range(16)]))
+    assert scaler.rms.var == pytest.approx(expected.var) and scaler.rms.count == pytest.approx(expected.count)
+    # The last transition is terminal: its return is its (scaled) reward alone.
+    assert float(batch.returns[-1]) == pytest.approx(3.0 / np.sqrt(expected.var + 1e-8), rel=1e-5)
+    assert 3.0 / np.sqrt(expected.var + 1e-8) != pytest.approx(3.0)
+    robot.update([0.0], terminated=[True])
+    robot.save(tmp_path / "robot.zip")
+    loaded = RobotLearner.load(tmp_path / "robot.zip").model.reward_scaler
+    assert (loaded.rms.count, loaded.rms.var, loaded.gamma) == (scaler.rms.count, scaler.rms.var, 0.5)
+    assert not hasattr(learner().model, "reward_scaler")

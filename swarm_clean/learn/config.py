@@ -81,6 +81,7 @@ class PPOConfig:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
+    normalize_reward: bool = False  # rewards / running std of the discounted return (SB3 VecNormalize's), learn.learner
     target_kl: float | None = None
     policy: str = "mlp"  # see POLICY_TYPES and swarm_clean.learn.networks / swarm_clean.learn.encoders
     conv_channels: tuple[int, ...] = (16, 32)
@@ -107,8 +108,9 @@ class PPOConfig:
         check_number(owner, "gae_lambda", self.gae_lambda, minimum=0, maximum=1)
         check_number(owner, "vf_coef", self.vf_coef, minimum=0)
         check_number(owner, "max_grad_norm", self.max_grad_norm, minimum=0, exclusive_minimum=True)
-        if not isinstance(self.normalize_advantage, bool):
-            raise ValueError(f"ppo.normalize_advantage must be true or false, got {self.normalize_advantage!r}")
+        for flag in ("normalize_advantage", "normalize_reward"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ValueError(f"ppo.{flag} must be true or false, got {getattr(self, flag)!r}")
         if self.target_kl is not None:
             check_number(owner, "target_kl", self.target_kl, minimum=0, exclusive_minimum=True)
         layers = self.net_arch

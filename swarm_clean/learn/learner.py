@@ -38,6 +38,41 @@ def _silent_logger() -> Logger:
     return Logger(folder=None, output_formats=[])
 
 
+class ReturnScaler:
+    """``ppo.normalize_reward``: a learner's rewards divided by the running std of the discounted return.
+
+    Stable-Baselines3's ``VecNormalize(norm_reward=True)`` maths (``RunningMeanStd`` of the return
+    ``R = gamma * R + r``, reset where an episode starts; rewards / sqrt(var + 1e-8), clipped to
+    [-10, 10]) applied when an update gathers its transitions: each trajectory's returns run on from
+    the last update, and the statistics take in all of the update's returns at once, then scale them.
+    It lives on the SB3 model (``model.reward_scaler``), so a checkpoint saves and loads it; the
+    metrics keep the env's own rewards.
+    """
+
+    def __init__(self, gamma: float, epsilon: float = 1e-8, clip: float = 10.0):
+        from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+        self.rms = RunningMeanStd(shape=())
+        self.gamma, self.epsilon, self.clip = float(gamma), float(epsilon), float(clip)
+        self.returns: dict[int, float] = {}
+
+    def returns_of(self, trajectory: int, rewards: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
+        """The running discounted returns along one trajectory's new rewards (kept for its next ones)."""
+        running = self.returns.get(trajectory, 0.0)
+        out = np.empty(len(rewards))
+        for k, (reward, start) in enumerate(zip(rewards.tolist(), episode_starts.tolist())):
+            running = (0.0 if start else running) * self.gamma + reward
+            out[k] = running
+        self.returns[trajectory] = running
+        return out
+
+    def scale(self, rewards: list[np.ndarray], returns: list[np.ndarray]) -> list[np.ndarray]:
+        """Updates the statistics with every return, then scales every trajectory's rewards."""
+        self.rms.update(np.concatenate(returns))
+        std = np.sqrt(self.rms.var + self.epsilon)
+        return [np.clip(r / std, -self.clip, self.clip).astype(np.float32) for r in rewards]
+
+
 class _Transitions:
     """One trajectory's transitions since its learner's last update."""
 
@@ -84,6 +119,8 @@ class RobotLearner:
                         gae_lambda=ppo.gae_lambda, vf_coef=ppo.vf_coef, max_grad_norm=ppo.max_grad_norm,
                         normalize_advantage=ppo.normalize_advantage, target_kl=ppo.target_kl,
                         policy_kwargs=policy_kwargs, device="cpu", verbose=0)
+        if ppo.normalize_reward:
+            model.reward_scaler = ReturnScaler(ppo.gamma)  # saved and loaded with the model's other attributes
         return cls(model)
 
     @classmethod
@@ -166,9 +203,15 @@ class RobotLearner:
         """
         model = self.model
         observations, actions, values, log_probs, advantages, returns = [], [], [], [], [], []
-        for trajectory, t in sorted(self._trajectories.items()):
+        trajectories = sorted(self._trajectories.items())
+        rewards = [np.array(t.rewards, dtype=np.float32) for _, t in trajectories]
+        scaler = getattr(model, "reward_scaler", None)
+        if scaler is not None:
+            rewards = scaler.scale(rewards, [scaler.returns_of(k, r, np.array(t.episode_starts))
+                                             for (k, t), r in zip(trajectories, rewards)])
+        for (trajectory, t), trajectory_rewards in zip(trajectories, rewards):
             trajectory_advantages, trajectory_returns = gae(
-                np.array(t.rewards, dtype=np.float32), np.array(t.values, dtype=np.float32),
+                trajectory_rewards, np.array(t.values, dtype=np.float32),
                 np.array(t.episode_starts, dtype=np.float32), last_values[trajectory], bool(terminated[trajectory]),
                 model.gamma, model.gae_lambda)
             observations += t.observations
