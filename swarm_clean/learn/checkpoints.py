@@ -6,13 +6,16 @@ curriculum's and the imitation memories' states, and both global random generato
 resumed run replays no finished episode and skips none, bit for bit. ``EpisodeEnd`` keeps the run
 as the last finished episode left it, for the checkpoint a Ctrl-C or SIGTERM writes at any moment
 (the episode in flight, its update included, is never part of one); while it is written a second
-signal is ignored.
+signal is ignored. A checkpoint is written to a temporary folder and renamed once whole: a write
+that fails (a full disk) removes its partial files and leaves the older checkpoints as they were.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
+import shutil
 import signal
 import threading
 import warnings
@@ -21,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from swarm_clean.core.memory import format_bytes
 from swarm_clean.learn.config import TrainConfig
 from swarm_clean.learn.learner import RobotLearner, create_learners
 from swarm_clean.runs.folder import RunDir
@@ -38,7 +42,32 @@ def save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> P
             learner.save(folder / f"robot_{i}.zip")
         torch.save({**state, **_rng_state()}, folder / "state.pt")
 
-    return run.write_checkpoint(state["episodes_done"], write)
+    return write_checkpoint(run, state["episodes_done"], write)
+
+
+def write_checkpoint(run: RunDir, episodes_done: int, write) -> Path:
+    """``run.write_checkpoint``, its partial files removed when ``write`` fails; a full disk is one line saying
+    what to do."""
+    def write_or_remove(folder: Path) -> None:
+        try:
+            write(folder)
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
+
+    try:
+        return run.write_checkpoint(episodes_done, write_or_remove)
+    except OSError as error:
+        if error.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        newest = run.latest_checkpoint()
+        kept = (f"{newest.name} is intact" if newest is not None
+                else "no earlier one was written (a resume begins at episode 1)")
+        raise OSError(error.errno, f"no space left on the disk that holds {run.path} "
+                      f"({format_bytes(shutil.disk_usage(run.path).free)} free): checkpoint "
+                      f"{run.checkpoint_path(episodes_done).name} was not written (its partial files are removed); "
+                      f"{kept}: free some space, then continue with swarm-clean train --out {run.path} --resume"
+                      ) from None
 
 
 class EpisodeEnd:
@@ -71,7 +100,7 @@ class EpisodeEnd:
                 (folder / f"robot_{i}.zip").write_bytes(data)
             torch.save(self.state, folder / "state.pt")
 
-        return run.write_checkpoint(episodes_done, write)
+        return write_checkpoint(run, episodes_done, write)
 
 
 @contextlib.contextmanager

@@ -13,6 +13,7 @@ one is due (``checkpoints``).
 from __future__ import annotations
 
 import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -145,13 +146,18 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
                 episode_end.save(run)
         raise
     finally:
+        failing = sys.exc_info()[1]  # an error on its way out (a full disk): a failing summary must not hide it
         if arenas is not None:
             arenas.close()
         bar.close()
         metrics.close()
         for learner in distinct(learners):
             learner.close()
-        summary = _write_summary(run, config, state, timings, curriculum, interrupted)
+        try:
+            summary = _write_summary(run, config, state, timings, curriculum, interrupted)
+        except OSError:
+            if failing is None:
+                raise
     summary["run_dir"] = str(run.path)
     return summary
 
