@@ -1,15 +1,24 @@
-"""SIGKILL a batched tile run at many random moments, resume it after each, and compare with a run never stopped.
+"""SIGKILL a training run at many random moments, resume it after each, and compare with a run never stopped.
 
-    python experiments/fault_kills.py                    # 20 kills of a 64-arena, 2-robot run
+    python experiments/fault_kills.py                    # 20 kills of a 64-arena, 2-robot tile run
     python experiments/fault_kills.py --kills 5 --arenas 16
+    python experiments/fault_kills.py --run curriculum   # 20 kills of a curriculum run with imitation
 
-The run (``backend: tiles``, ``n_envs`` arenas, 2 robots on the reference floor, short episodes,
-a checkpoint every round) trains in a child process; after a time drawn from a seeded generator
-(uniform from when the uninterrupted run wrote its first checkpoint to a tenth of the rest
-of it, so every life makes some progress and most kills land before the run can finish) the child gets SIGKILL (no handler runs), and ``swarm-clean train --resume``
-takes over, ``--kills`` times. At the end the run's ``metrics.csv`` (wall
-times aside) and every robot's final weights are compared with an uninterrupted run of the same
-config. The figures go to ``results/fault_kills.json``.
+``--run tiles`` (``backend: tiles``, ``n_envs`` arenas, 2 robots on the reference floor, short
+episodes, a checkpoint every round) writes ``results/fault_kills.json``. ``--run curriculum`` is a
+small ``vacuum_curriculum_small.yaml``: 1 robot with a battery on the curriculum's rooms of levels
+0-2, its first episodes and then 30 % of the rest driven by grassfire+return and cloned into the
+actor (the expert memory is part of each checkpoint), PPO in the others, a checkpoint every
+episode; its threshold is 0, so the levels unlock on schedule (at episodes 8 and 16) and the kills
+land on every level; it writes ``results/fault_kills_curriculum.json``.
+
+The run trains in a child process; after a time drawn from a seeded generator (uniform from when
+the uninterrupted run wrote its first checkpoint to a tenth of the rest of it, so most lives make
+some progress and most kills land before the run can finish; on a loaded machine some lives die
+before their first checkpoint, which the resume must survive too) the child gets SIGKILL (no handler
+runs), and ``swarm-clean train --resume`` takes over, ``--kills`` times. At the end the run's
+``metrics.csv`` (wall times aside), every robot's final weights and (curriculum) ``curriculum.csv``
+are compared with an uninterrupted run of the same config.
 """
 
 from __future__ import annotations
@@ -32,6 +41,18 @@ def _config(arenas: int, episodes: int, folder: Path) -> Path:
         "name: fault_kills", "robots: 2", "steps: 40", f"episodes: {episodes}", "update: episode",
         f"n_envs: {arenas}", "backend: tiles", f"checkpoint_every: {arenas}", "seed: 3",
         f"ppo: {{batch_size: {64 * arenas}, n_epochs: 2}}", ""]))
+    return path
+
+
+def _curriculum_config(episodes: int, folder: Path) -> Path:
+    path = folder / "config.yaml"
+    path.write_text("\n".join([
+        "name: fault_kills_curriculum", "robots: 1", "steps: 60", f"episodes: {episodes}", "update: every:64",
+        "observation: local", "battery: {}", "patch_radius: 3",
+        "curriculum: {levels: [0, 1, 2], maps_per_level: 2, held_out: 1, threshold: 0.0, eval_every: 8,"
+        " min_clean: 0.8, deterministic: true}",
+        "imitation: {expert: grassfire+return, episodes: 6, mix: 0.3, epochs: 2, memory: 1024}",
+        "ppo: {batch_size: 64, n_epochs: 2}", "checkpoint_every: 1", "seed: 11", ""]))
     return path
 
 
@@ -60,16 +81,21 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", choices=("tiles", "curriculum"), default="tiles")
     parser.add_argument("--kills", type=int, default=20)
-    parser.add_argument("--arenas", type=int, default=64)
-    parser.add_argument("--rounds", type=int, default=60, help="rounds of --arenas episodes (default 60)")
+    parser.add_argument("--arenas", type=int, default=64, help="tiles: arenas in the batch")
+    parser.add_argument("--rounds", type=int, default=60, help="tiles: rounds of --arenas episodes (default 60)")
+    parser.add_argument("--episodes", type=int, default=80, help="curriculum: episodes (default 80)")
     parser.add_argument("--seed", type=int, default=0, help="the kill moments' generator")
-    parser.add_argument("--out", default=str(HERE / "results" / "fault_kills.json"))
+    parser.add_argument("--out", help="default results/fault_kills.json, results/fault_kills_curriculum.json")
     args = parser.parse_args(argv)
+    out = args.out or str(HERE / "results" / ("fault_kills.json" if args.run == "tiles" else
+                                              "fault_kills_curriculum.json"))
     rng = np.random.default_rng(args.seed)
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        config = _config(args.arenas, args.arenas * args.rounds, folder)
+        config = (_config(args.arenas, args.arenas * args.rounds, folder) if args.run == "tiles"
+                  else _curriculum_config(args.episodes, folder))
         started = time.perf_counter()
         straight = _train(config, folder / "straight", resume=False)
         first = None  # when its first checkpoint appeared: the start-up (imports, compiled kernels) before it
@@ -100,13 +126,35 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"the last resume failed: {final.stderr.read()}")
         same_metrics = _comparable(run / "metrics.csv") == _comparable(folder / "straight" / "metrics.csv")
         same_weights = _weights(run) == _weights(folder / "straight")
-    result = {"kills": kills, "arenas": args.arenas, "rounds": args.rounds, "uninterrupted_s": round(length, 1),
-              "first_checkpoint_s": round(first, 1),
-              "metrics_identical": same_metrics, "weights_identical": same_weights}
-    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
-    print(f"{len(kills)} SIGKILLs, then resumed each time: metrics identical {same_metrics}, "
-          f"final weights identical {same_weights}; wrote {args.out}")
-    return 0 if same_metrics and same_weights else 1
+        same_curriculum = (args.run == "tiles" or (run / "curriculum.csv").read_text()
+                           == (folder / "straight" / "curriculum.csv").read_text())
+        levels = sorted({row[0] for row in _columns(run / "metrics.csv", "curriculum_level")}) \
+            if args.run == "curriculum" else None
+        imitation = sum(row[0] == "1" for row in _columns(run / "metrics.csv", "imitation")) \
+            if args.run == "curriculum" else None
+    size = ({"arenas": args.arenas, "rounds": args.rounds} if args.run == "tiles" else
+            {"episodes": args.episodes, "levels_played": levels, "imitation_episodes": imitation})
+    result = {"run": args.run, "kills": kills, **size, "uninterrupted_s": round(length, 1),
+              "first_checkpoint_s": round(first, 1), "metrics_identical": same_metrics,
+              "weights_identical": same_weights, "curriculum_identical": same_curriculum if args.run != "tiles"
+              else None, "cpu_s": round(_children_cpu(), 1)}
+    Path(out).write_text(json.dumps(result, indent=2) + "\n")
+    print(f"{len(kills)} SIGKILLs of the {args.run} run, then resumed each time: metrics identical {same_metrics}, "
+          f"final weights identical {same_weights}, curriculum record identical {same_curriculum}; wrote {out}")
+    return 0 if same_metrics and same_weights and same_curriculum else 1
+
+
+def _columns(path: Path, *names: str) -> list[list[str]]:
+    rows = [line.split(",") for line in path.read_text().splitlines()]
+    at = [rows[0].index(name) for name in names]
+    return [[row[i] for i in at] for row in rows[1:]]
+
+
+def _children_cpu() -> float:
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
-"""Faults a run survives: a disk that fills during a checkpoint of a batched run."""
+"""Faults a run survives: a disk that fills during a checkpoint of a batched run, SIGKILLs of a curriculum run."""
 
 import errno
 import io
+import json
 
 import torch
 
@@ -74,3 +75,13 @@ def test_a_disk_that_fills_during_a_checkpoint_keeps_the_older_one_and_resume_is
     assert _metrics(cut) == _metrics(tmp_path / "whole")
     for resumed, whole in zip(_weights(cut), _weights(tmp_path / "whole")):
         assert all(torch.equal(resumed[k], whole[k]) for k in whole)
+
+
+def test_sigkills_of_a_curriculum_run_with_imitation_resume_exactly(experiment_script, tmp_path):
+    fault_kills = experiment_script("fault_kills")
+    out = tmp_path / "kills.json"
+    assert fault_kills.main(["--run", "curriculum", "--kills", "2", "--episodes", "20", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert len(result["kills"]) == 2 and result["levels_played"] == ["0", "1", "2"]
+    assert result["imitation_episodes"] >= 6
+    assert result["metrics_identical"] and result["weights_identical"] and result["curriculum_identical"]
