@@ -207,3 +207,24 @@ def test_the_built_ins_flatten_in_the_order_trained_policies_saw():
 def test_streams_keep_the_built_ins_numbers_and_other_names_a_stable_hash():
     assert [stream_key(name) for name in ("comm", "battery", "lidar", "marks")] == [1, 2, 3, 4]
     assert stream_key("dirt_left") == 13214189798163162051  # SHA-256's first 8 bytes, the same on every machine
+
+
+def test_ego_map_is_the_private_map_patch_turned_to_the_heading():
+    import swarm_clean as sc
+    from swarm_clean.task.tilemaps import TileState
+
+    env = sc.make_env(sc.ArenaSpec(rows=6, cols=6, dirt="all", obstacles="none"), 1, seed=0, ego_map=True,
+                      backend="tiles", start_poses=[(0, 2, 90)])  # facing +y, the outer wall to its right (-x)
+    observation = env.reset().observation[0]
+    ego, world = observation["ego_map"], observation["local_map"]
+    r = 2
+    assert ego[r + 1, r] == world[r, r + 1]  # ahead: +y
+    assert ego[r, r + 1] == world[r - 1, r] == TileState.OBSTACLE  # left of a robot facing +y is -x: off-grid
+    assert ego[r, r - 1] == world[r + 1, r] == TileState.DIRTY  # to its right, +x: perceived, dirty
+    for _ in range(2):  # turn to face -y: ahead is then -y, and the wall lies to its right
+        observation = env.step([sc.TURN_LEFT]).observation[0]
+    ego, world = observation["ego_map"], observation["local_map"]
+    # Facing -y: the cell f ahead and l to the left is world offset (l, -f).
+    expected = np.array([[world[r + left, r - ahead] for left in range(-r, r + 1)] for ahead in range(-r, r + 1)])
+    assert np.array_equal(ego, expected)
+    assert ego[r, r - 1] == TileState.OBSTACLE  # the wall (-x) now to its right

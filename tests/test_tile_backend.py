@@ -89,6 +89,7 @@ CASES = {
     "battery": dict(battery=BatteryConfig(), reward=sc.RewardConfig.vacuum()),
     "lidar": dict(lidar=LidarConfig(noise=0.0)),
     "compass": dict(compass=True),
+    "ego_map": dict(ego_map=True),
 }
 
 

@@ -12,8 +12,9 @@ Seeds: arena b's k-th episode is the first episode of
 ``make_env(floor, n_robots, seed=episode_seed(seed, b, k), backend="tiles")`` (with
 ``new_floors=True`` on ``floor = floor_spec(arena, seed, b, k)``), so each is reproducible on its own.
 
-The compass (``compass=True``, ``features.compass``) is vectorised too (``kernels.nearest_target``);
-with any other feature (radio, marks, battery, LiDAR or your own) the batch steps B single-arena
+The compass (``compass=True``, ``features.compass``) and the egocentric patch (``ego_map=True``,
+``features.egocentric``) are vectorised too (``kernels.nearest_target``, ``kernels.ego_map``); with any
+other feature (radio, marks, battery, LiDAR or your own) the batch steps B single-arena
 tile environments in turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
 """
 
@@ -28,6 +29,7 @@ from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.sim import tile_model, tiles
 from swarm_clean.task import batch_kernels as kernels
 from swarm_clean.task.cleaning import random_start_poses
+from swarm_clean.task.features.egocentric import ego_indices
 from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
 from swarm_clean.task.stats import EpisodeStats
 from swarm_clean.task.tilemaps import PERCEPTION, TileState
@@ -51,7 +53,7 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 
 class BatchEnv:
-    """B arenas with ``n_robots`` each on the tile backend, the core task (no features but the compass).
+    """B arenas with ``n_robots`` each on the tile backend, the core task (no features but the compass and ego_map).
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -67,7 +69,7 @@ class BatchEnv:
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
                  ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
-                 compass: bool = False):
+                 compass: bool = False, ego_map: bool = False):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -79,6 +81,7 @@ class BatchEnv:
         self.shape = layout.shape
         self.compass = compass  # the compass feature's nearest_target entry, scaled as TargetCompass scales it
         self._compass_scales = float(max(layout.size)), float(sum(layout.shape))
+        self._ego_index = ego_indices(patch_radius) if ego_map else None  # the ego_map feature's cells
         self.tile_size = arena.tile_size
         B, n, (cols, rows), r = n_arenas, n_robots, self.shape, patch_radius
         self.layouts = [layout] * B
@@ -272,6 +275,10 @@ class BatchEnv:
             observation["nearest_target"] = target = np.empty((len(b), n, 4))
             kernels.nearest_target(b, self.tiles, self.quarter, self.knowledge, r, _COS_Q, _SIN_Q,
                                    float(self.tile_size), *self._compass_scales, target)
+        if self._ego_index is not None:
+            side = 2 * r + 1
+            observation["ego_map"] = ego = np.empty((len(b), n, side, side), np.int8)
+            kernels.ego_map(b, self.tiles, self.quarter, self.knowledge, self._ego_index, ego)
         return observation
 
     def stats(self, b: int) -> dict:

@@ -4,7 +4,7 @@ Each kernel is the single-arena rule it names, run for every arena of a batch in
 memory: ``enter`` is ``TileMaps.enter`` as ``StepTracker`` calls it (robot by robot, in index
 order), ``perceive`` is ``TileMaps.perceive``, ``observe_local`` builds ``LocalObservation``'s
 IR readings (the measured table, ``epuck.ir_raw``'s noise) and private-map patch, ``nearest_target``
-is the compass feature's reading.
+is the compass feature's reading and ``ego_map`` the egocentric patch's.
 """
 
 from __future__ import annotations
@@ -220,6 +220,21 @@ def nearest_target(arenas, tiles, quarter, knowledge, r, cos_q, sin_q, tile_size
             out[row, i, 1] = (-sin_q[q] * ox + cos_q[q] * oy) / length_scale
             out[row, i, 2] = best / distance_scale
             out[row, i, 3] = 1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def ego_map(arenas, tiles, quarter, knowledge, index, out):
+    """``features.egocentric.EgoMap.observe`` for robots in ``arenas``: the private-map patch in the robot's
+    frame, ``out[row, i, f, l] = knowledge[b, i, x + index[q, 0, f, l], y + index[q, 1, f, l]]`` (the
+    knowledge is padded by the patch radius, so ``index`` holds the world patch's [dx, dy] of each ego cell)."""
+    n, side = tiles.shape[1], index.shape[2]
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        for i in range(n):
+            x, y, q = tiles[b, i, 0], tiles[b, i, 1], quarter[b, i]
+            for f in range(side):
+                for l in range(side):
+                    out[row, i, f, l] = knowledge[b, i, x + index[q, 0, f, l], y + index[q, 1, f, l]]
 
 
 def ir_tables(model) -> tuple[np.ndarray, np.ndarray]:
