@@ -91,12 +91,19 @@ def run_trial(config_path: str, params: dict, seed: int, episodes: int | None, a
 
 
 def sweep(config_path: Path, trials: int, jobs: int, episodes: int | None, arenas: int | None, validation: int,
-          seed_base: int, sampler_seed: int) -> dict:
+          seed_base: int, sampler_seed: int, enqueue: list[dict], out: Path) -> dict:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=sampler_seed))
+    for params in enqueue:  # points to try first (e.g. another sweep's best), then TPE's proposals
+        study.enqueue_trial(params)
     done, start = [], time.perf_counter()
+    plan = dict(config=_shown(config_path), space={k: list(v) for k, v in SPACE.items()}, episodes=episodes,
+                arenas=arenas, validation_seeds=[VALIDATION_SEED, VALIDATION_SEED + validation - 1],
+                objective="team steps to 90 % of the dirt, mean over the validation episodes (tiles), minimised",
+                sampler=f"TPESampler(seed={sampler_seed})", enqueued=enqueue, jobs=jobs)
+    out.mkdir(parents=True, exist_ok=True)
     with concurrent.futures.ProcessPoolExecutor(jobs) as pool:
         pending = {}
         asked = 0
@@ -114,22 +121,26 @@ def sweep(config_path: Path, trials: int, jobs: int, episodes: int | None, arena
                 result = future.result()
                 study.tell(trial, result["value"])
                 done.append({"trial": trial.number, **result})
+                best = min(done, key=lambda t: t["value"])
+                partial = {**plan, "wall_s": time.perf_counter() - start, "best_trial": best["trial"],
+                           "best": best["params"], "finished": asked >= trials and not pending,
+                           "trials": sorted(done, key=lambda t: t["trial"])}
+                (out / "sweep.json").write_text(json.dumps(partial, indent=2) + "\n")  # kept after each trial
                 print(f"trial {trial.number}: steps to 90 % {result['value']:.1f} "
                       f"(100 % in {result['reached_100']:.0%}) with {result['params']} "
                       f"[{(time.perf_counter() - start) / 60:.1f} min]", file=sys.stderr, flush=True)
-    done.sort(key=lambda t: t["trial"])
-    best = min(done, key=lambda t: t["value"])
-    return {"config": str(config_path.relative_to(HERE.parent.parent)) if config_path.is_relative_to(HERE.parent.parent)
-            else str(config_path), "space": {k: list(v) for k, v in SPACE.items()},
-            "episodes": episodes, "arenas": arenas, "validation_seeds": [VALIDATION_SEED, VALIDATION_SEED + validation - 1],
-            "objective": "team steps to 90 % of the dirt, mean over the validation episodes (tiles), minimised",
-            "sampler": f"TPESampler(seed={sampler_seed})", "jobs": jobs, "wall_s": time.perf_counter() - start,
-            "best_trial": best["trial"], "best": best["params"], "trials": done}
+    return json.loads((out / "sweep.json").read_text())
+
+
+def _shown(path: Path) -> str:
+    root = HERE.parent.parent
+    return str(path.resolve().relative_to(root)) if path.resolve().is_relative_to(root) else str(path)
 
 
 def report(result: dict) -> str:
     names = list(SPACE)
-    lines = [f"Sweep of `{result['config']}`: {len(result['trials'])} trials, objective: {result['objective']}; "
+    lines = [f"Sweep of `{result['config']}`: {len(result['trials'])} trials"
+             f"{'' if result.get('finished', True) else ' (stopped before the end)'}, objective: {result['objective']}; "
              f"validation seeds {result['validation_seeds'][0]}..{result['validation_seeds'][1]}; "
              f"{result['wall_s'] / 60:.0f} min on {result['jobs']} process(es).", "",
              "| trial | " + " | ".join(names) + " | steps to 90 % | steps to 100 % | reached 100 % | train s |",
@@ -171,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--validation", type=int, default=20, help="validation episodes per trial (default 20)")
     parser.add_argument("--seed-base", type=int, default=1000, help="trial k trains with seed SEED_BASE + k")
     parser.add_argument("--sampler-seed", type=int, default=0)
+    parser.add_argument("--enqueue", type=json.loads, action="append", default=[], metavar="JSON",
+                        help="parameters to try first, e.g. another sweep's best (a JSON object of SPACE's names)")
     parser.add_argument("--out", type=Path, help="folder for the results (default experiments/results/learners/<name>)")
     parser.add_argument("--report", action="store_true", help="only print the table of the stored sweep")
     args = parser.parse_args(argv)
@@ -189,10 +202,11 @@ def main(argv: list[str] | None = None) -> int:
         import optuna  # noqa: F401
     except ImportError:
         parser.error("the sweep needs Optuna: pip install '.[tune]' (or pip install optuna)")
+    for params in args.enqueue:
+        if set(params) != set(SPACE):
+            parser.error(f"--enqueue needs exactly the parameters {list(SPACE)}, got {sorted(params)}")
     result = sweep(args.config, args.trials, args.jobs, args.episodes, args.arenas, args.validation, args.seed_base,
-                   args.sampler_seed)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "sweep.json").write_text(json.dumps(result, indent=2) + "\n")
+                   args.sampler_seed, args.enqueue, out)
     (out / "sweep.md").write_text(report(result))
     (out / "best.yaml").write_text(best_yaml(args.config, result["best"]))
     print(report(result), end="")
