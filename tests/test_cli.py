@@ -69,7 +69,8 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(monkeypatch, capsys):
 
     monkeypatch.setattr(cli, "build_parser", interrupted)
     assert cli.main(["arena", "--out", "x.xml"]) == 130
-    assert capsys.readouterr().err.strip() == "swarm-clean: interrupted"
+    assert capsys.readouterr().err.strip() == ("swarm-clean: interrupted while starting, before it did anything; "
+                                               "run it again with swarm-clean arena --out x.xml")
 
 
 def test_ctrl_c_while_the_package_still_imports_is_one_line_and_exit_130():
@@ -87,7 +88,8 @@ sys.exit(swarm_clean_cli.main())
 """
     result = subprocess.run([sys.executable, "-c", script, "--help"], capture_output=True, text=True)
     assert result.returncode == 130
-    assert result.stderr == "swarm-clean: interrupted\n" and result.stdout == ""
+    assert result.stderr == ("swarm-clean: interrupted while starting, before it did anything; run it again with "
+                             "swarm-clean --help\n") and result.stdout == ""
 
 
 @pytest.mark.parametrize("argv, named", [

@@ -4,6 +4,7 @@ import errno
 import io
 import json
 
+import pytest
 import torch
 
 from swarm_clean.interfaces.cli import main
@@ -53,7 +54,14 @@ def test_a_disk_that_fills_during_a_checkpoint_keeps_the_older_one_and_resume_is
             raise OSError(errno.ENOSPC, "No space left on device", str(f))
         return real_save(obj, f, *args, **kwargs)
 
+    def summary_on_a_full_disk(run, summary):
+        if failed:
+            raise OSError(errno.ENOSPC, "No space left on device", str(run.summary_path))
+        real_summary(run, summary)
+
+    real_summary = RunDir.write_summary
     monkeypatch.setattr(torch, "save", disk_fills_in_episode_24s_state)
+    monkeypatch.setattr(RunDir, "write_summary", summary_on_a_full_disk)  # the disk stays full after the checkpoint
     cut = tmp_path / "cut"
     capsys.readouterr()
     assert _train_cli(config_path, cut) == 2 and failed
@@ -63,7 +71,7 @@ def test_a_disk_that_fills_during_a_checkpoint_keeps_the_older_one_and_resume_is
     assert err.startswith(f"swarm-clean train: error: no space left on the disk that holds {cut} ("), err
     assert (f"checkpoint episode_000024 was not written (its partial files are removed); episode_000016 is intact: "
             f"free some space, then continue with swarm-clean train --out {cut} --resume\n") in err, err
-    monkeypatch.setattr(torch, "save", real_save)
+    monkeypatch.undo()
 
     run = RunDir(cut)
     assert [c.name for c in run.checkpoints()] == ["episode_000008", "episode_000016"]
@@ -85,3 +93,66 @@ def test_sigkills_of_a_curriculum_run_with_imitation_resume_exactly(experiment_s
     assert len(result["kills"]) == 2 and result["levels_played"] == ["0", "1", "2"]
     assert result["imitation_episodes"] >= 6
     assert result["metrics_identical"] and result["weights_identical"] and result["curriculum_identical"]
+
+
+def test_sigint_and_sigterm_at_start_up_and_in_an_update_then_the_advice_give_the_same_run(experiment_script,
+                                                                                           tmp_path):
+    fault_signals = experiment_script("fault_signals")
+    out = tmp_path / "signals.json"
+    assert fault_signals.main(["--runs", "one", "--moments", "2", "--seed", "1", "--out", str(out)]) == 0
+    cases = json.loads(out.read_text())["runs"]["one"]["cases"]
+    assert [c["signal"] for c in cases] == ["SIGINT", "SIGTERM"] and all(c["rc"] == 130 for c in cases)
+    assert cases[0]["at_s"] < 10 and "after_round_s" in cases[1]  # one in the first seconds, one in an update
+    assert cases[1]["message"].startswith("interrupted: episodes 1-")  # the finished episodes kept
+    assert all(c["advice"] and c["identical"] and c["untrue"] is None for c in cases)
+
+
+@pytest.mark.parametrize("stop", [
+    "os.kill(os.getpid(), signal.SIGTERM)",  # before swarm_clean_cli's handler it ended the process without a word
+    # a Ctrl-C inside a pybind11 module's initialisation (mujoco's) reaches Python as this ImportError
+    "raise ImportError('initialization failed') from KeyboardInterrupt()",
+])
+def test_a_stop_while_the_package_still_imports_is_one_line_with_the_command_to_run_again(stop):
+    import subprocess
+    import sys
+
+    # The stop lands where swarm_clean probes its OpenGL backend at import, as the console script runs.
+    script = f"""
+import os, signal, sys
+class Stop:
+    def find_spec(self, name, path=None, target=None):
+        if name == "swarm_clean.sim._gl":
+            {stop}
+sys.meta_path.insert(0, Stop())
+import swarm_clean_cli
+sys.exit(swarm_clean_cli.main())
+"""
+    result = subprocess.run([sys.executable, "-c", script, "train", "--out", "x"], capture_output=True, text=True)
+    assert result.returncode == 130
+    assert result.stderr == ("swarm-clean: interrupted while starting, before it did anything; run it again with "
+                             "swarm-clean train --out x\n")
+
+
+def test_a_ctrl_c_inside_an_extensions_import_while_train_starts_prints_the_advice(tmp_path, monkeypatch, capsys):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def interrupted_torch(name, *args, **kwargs):
+        if name == "swarm_clean.learn.train":
+            raise ImportError("initialization failed") from KeyboardInterrupt()
+        return real_import(name, *args, **kwargs)
+
+    config_path = tmp_path / "config.yaml"
+    config_path.write_text(batched_config().to_yaml())
+    monkeypatch.setattr(builtins, "__import__", interrupted_torch)
+    assert _train_cli(config_path, tmp_path / "run") == 130
+    assert capsys.readouterr().err == (f"interrupted before the run began: nothing was saved in {tmp_path / 'run'}; "
+                                       f"start it again with swarm-clean train --config {config_path} --out "
+                                       f"{tmp_path / 'run'} --quiet\n")
+    monkeypatch.undo()
+    from swarm_clean.interfaces.cli import interrupted
+
+    wrapped = ImportError("initialization failed")
+    wrapped.__cause__ = KeyboardInterrupt()
+    assert interrupted(wrapped) and not interrupted(ImportError("No module named 'x'"))  # a real one stays one

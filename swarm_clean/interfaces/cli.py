@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
+import shlex
 import sys
 import warnings
 
@@ -42,9 +43,17 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     print(f"swarm-clean: warning: {message}", file=sys.stderr if file is None else file)
 
 
+def interrupted(error: BaseException | None) -> bool:
+    """Whether ``error`` is a Ctrl-C (or SIGTERM), or an extension's failed import caused by one: pybind11
+    modules (mujoco's) turn an exception in their initialisation into ``ImportError: initialization failed``."""
+    while error is not None and not isinstance(error, KeyboardInterrupt):
+        error = error.__cause__ or error.__context__
+    return error is not None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``swarm-clean`` console script."""
-    command = "swarm-clean"
+    command, running = "swarm-clean", False
     try:
         warnings.showwarning = _one_line_warning
         parser = build_parser()
@@ -57,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         command = f"swarm-clean {args.command}"
         args.command_line = list(sys.argv[1:] if argv is None else argv)  # to print the command again
+        running = True
         return int(args.run(args) or 0)
     except ValueError as error:
         print(f"{command}: error: {error}", file=sys.stderr)
@@ -65,8 +75,12 @@ def main(argv: list[str] | None = None) -> int:
         where = f": {error.filename}" if error.filename else ""
         print(f"{command}: error: {error.strerror or error}{where}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{command}: interrupted", file=sys.stderr)
+    except (KeyboardInterrupt, ImportError) as error:
+        if not interrupted(error):
+            raise
+        again = "" if running else ("while starting, before it did anything; run it again with "
+                                    + shlex.join(["swarm-clean", *(sys.argv[1:] if argv is None else argv)]))
+        print(f"{command}: interrupted {again}".rstrip(), file=sys.stderr)
         return 130
 
 

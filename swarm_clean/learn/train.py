@@ -13,7 +13,6 @@ one is due (``checkpoints``).
 from __future__ import annotations
 
 import shutil
-import sys
 import time
 from pathlib import Path
 
@@ -93,7 +92,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         memories = [ExpertMemory(**saved) for saved in state.get("imitation_memory", [])] or [
             ExpertMemory(config.imitation.memory) for _ in distinct(learners)]
     arenas = None
-    interrupted = False
+    interrupted = failed = False
     episode_end = None
     try:
         # Tiles: one batch (a curriculum's rooms change per episode: single envs); physics: K = 1 here, K > 1 workers.
@@ -145,8 +144,10 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
             with signals_deferred():  # a second signal is ignored until the checkpoint is written
                 episode_end.save(run)
         raise
+    except BaseException:
+        failed = True  # an error on its way out (a full disk): a summary that fails as well must not hide it
+        raise
     finally:
-        failing = sys.exc_info()[1]  # an error on its way out (a full disk): a failing summary must not hide it
         if arenas is not None:
             arenas.close()
         bar.close()
@@ -156,7 +157,7 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         try:
             summary = _write_summary(run, config, state, timings, curriculum, interrupted)
         except OSError:
-            if failing is None:
+            if not (failed or interrupted):
                 raise
     summary["run_dir"] = str(run.path)
     return summary

@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from swarm_clean.interfaces.cli import interrupted
 from swarm_clean.interfaces.commands._args import (
     add_arena_arguments,
     add_backend_argument,
@@ -79,13 +80,15 @@ def run(args) -> int:
         return 0
     if args.video:
         check_output(args.video, "--video", VIDEO_SUFFIXES)
-    from swarm_clean.learn.train import train  # torch and SB3 load only when training
+    try:  # a Ctrl-C or SIGTERM from here on (torch's import included) says what was saved and what goes on
+        from swarm_clean.learn.train import train  # torch and SB3 load only when training
 
-    print(f"training {config.robots} robot(s) on {config.arena.cols}x{config.arena.rows}, {config.steps} steps x "
-          f"{config.episodes} episodes, update {config.update} -> {out}", file=sys.stderr)
-    try:
+        print(f"training {config.robots} robot(s) on {config.arena.cols}x{config.arena.rows}, {config.steps} steps "
+              f"x {config.episodes} episodes, update {config.update} -> {out}", file=sys.stderr)
         summary = train(config, out, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ImportError) as error:
+        if not interrupted(error):
+            raise
         print(interrupted_advice(out, args.command_line), file=sys.stderr)
         return 130
     team = summary["team"]
