@@ -38,12 +38,12 @@ def _same(batch_obs, b, robots_obs):
     (1, sc.ArenaSpec(rows=5, cols=5, dirt="all", obstacles="none"), {"observation": "paper"}),
     (2, sc.ArenaSpec(rows=6, cols=8, dirt=0.6, obstacles=4, seed=2), {"compass": True}),
     (3, sc.ArenaSpec(rows=7, cols=5, dirt=0.7, obstacles=3, seed=3), {"compass": True, "ego_map": True,
-                                                                      "patch_radius": 3}),
+                                                                      "blocked": True, "patch_radius": 3}),
 ])
 def test_batch_equals_separate_tile_envs_seed_for_seed_over_episodes(n_robots, arena, options):
     B, seed, max_steps = 3, 11, 25
     batch = sc.make_batch_env(arena, n_robots, n_arenas=B, seed=seed, max_steps=max_steps, **options)
-    assert isinstance(batch, BatchEnv)  # vectorised: the compass and ego_map are the features it has
+    assert isinstance(batch, BatchEnv)  # vectorised: the compass, ego_map and blocked are the features it has
     rng = np.random.default_rng(5)
     actions = rng.integers(0, 3, size=(2 * max_steps + 4, B, n_robots))
     observation = batch.reset()

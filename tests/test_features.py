@@ -228,3 +228,16 @@ def test_ego_map_is_the_private_map_patch_turned_to_the_heading():
     expected = np.array([[world[r + left, r - ahead] for left in range(-r, r + 1)] for ahead in range(-r, r + 1)])
     assert np.array_equal(ego, expected)
     assert ego[r, r - 1] == TileState.OBSTACLE  # the wall (-x) now to its right
+
+
+@pytest.mark.parametrize("backend", ["tiles", "physics"])
+def test_blocked_reads_one_after_a_step_that_ended_in_a_contact(backend):
+    env = sc.make_env(sc.ArenaSpec(rows=4, cols=4, dirt="all", obstacles="none"), 1, seed=0, blocked=True,
+                      backend=backend, start_poses=[(0, 0, 180)])  # facing the outer wall (-x)
+    assert env.reset().observation[0]["blocked"].tolist() == [0.0]
+    assert env.step([FORWARD]).observation[0]["blocked"].tolist() == [1.0]  # into the wall: stays on (0, 0)
+    assert env.step([TURN_LEFT]).observation[0]["blocked"].tolist() == [0.0]
+    assert env.step([FORWARD]).observation[0]["blocked"].tolist() == [1.0]  # facing -y: the wall again
+    env.step([TURN_LEFT])
+    timestep = env.step([FORWARD])  # facing +x: a free tile
+    assert timestep.observation[0]["blocked"].tolist() == [0.0] and timestep.observation[0]["tile"].tolist() == [1, 0]

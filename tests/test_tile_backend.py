@@ -90,6 +90,7 @@ CASES = {
     "lidar": dict(lidar=LidarConfig(noise=0.0)),
     "compass": dict(compass=True),
     "ego_map": dict(ego_map=True),
+    "blocked": dict(blocked=True),
 }
 
 

@@ -12,9 +12,9 @@ Seeds: arena b's k-th episode is the first episode of
 ``make_env(floor, n_robots, seed=episode_seed(seed, b, k), backend="tiles")`` (with
 ``new_floors=True`` on ``floor = floor_spec(arena, seed, b, k)``), so each is reproducible on its own.
 
-The compass (``compass=True``, ``features.compass``) and the egocentric patch (``ego_map=True``,
-``features.egocentric``) are vectorised too (``kernels.nearest_target``, ``kernels.ego_map``); with any
-other feature (radio, marks, battery, LiDAR or your own) the batch steps B single-arena
+The compass (``compass=True``, ``features.compass``), the egocentric patch (``ego_map=True``,
+``features.egocentric``) and the blocked sensor (``blocked=True``, ``features.blocked``) are vectorised
+too (``kernels.nearest_target``, ``kernels.ego_map``, the step's contacts); with any other feature (radio, marks, battery, LiDAR or your own) the batch steps B single-arena
 tile environments in turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
 """
 
@@ -53,7 +53,7 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 
 class BatchEnv:
-    """B arenas with ``n_robots`` each on the tile backend, the core task (no features but the compass and ego_map).
+    """B arenas with ``n_robots`` each on the tile backend, the core task (no features but the compass, ego_map and blocked).
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -69,7 +69,7 @@ class BatchEnv:
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
                  ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
-                 compass: bool = False, ego_map: bool = False):
+                 compass: bool = False, ego_map: bool = False, blocked: bool = False):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -82,6 +82,7 @@ class BatchEnv:
         self.compass = compass  # the compass feature's nearest_target entry, scaled as TargetCompass scales it
         self._compass_scales = float(max(layout.size)), float(sum(layout.shape))
         self._ego_index = ego_indices(patch_radius) if ego_map else None  # the ego_map feature's cells
+        self.blocked_sensor = blocked  # the blocked feature: the last step ended in a contact
         self.tile_size = arena.tile_size
         B, n, (cols, rows), r = n_arenas, n_robots, self.shape, patch_radius
         self.layouts = [layout] * B
@@ -105,6 +106,7 @@ class BatchEnv:
         self.dirty_remaining = np.zeros(B, np.int64)
         self.time = np.zeros(B)
         self.done = np.ones(B, bool)
+        self._blocked = np.zeros((B, n))
         # Each arena's RandomState (start poses, then IR noise), its MT19937 state kept as arrays for the kernel.
         self._mt_key = np.zeros((B, 624), np.uint32)
         self._mt_pos = np.zeros(B, np.int64)
@@ -164,6 +166,7 @@ class BatchEnv:
         self.steps[b] = 0
         self.time[b] = 0.0
         self.done[b] = False
+        self._blocked[b] = 0.0
         _, self._mt_key[b], self._mt_pos[b], self._has_gauss[b], self._gauss[b] = rng.get_state()
         scratch = np.zeros((self.n_arenas, self.n_robots), np.int64)  # the start tiles count no reward
         only = np.zeros(self.n_arenas, bool)
@@ -197,6 +200,7 @@ class BatchEnv:
             self._enter(np.where(crossed[:, :, None], entered, new_tiles), cleaned, new, live)
         self._enter(new_tiles, cleaned, new, live)
         self.tiles, self.quarter = new_tiles, new_quarter
+        self._blocked = ((contact != 0) & live[:, None]).astype(np.float64)  # the blocked feature's reading
         wall, obstacle, robot = (contact & tiles.CONTACT_WALL) > 0, (contact & tiles.CONTACT_OBSTACLE) > 0, \
             (contact & tiles.CONTACT_ROBOT) > 0
         shared, near, finished = np.empty((B, n), bool), np.empty((B, n), bool), np.empty(B, bool)
@@ -279,6 +283,8 @@ class BatchEnv:
             side = 2 * r + 1
             observation["ego_map"] = ego = np.empty((len(b), n, side, side), np.int8)
             kernels.ego_map(b, self.tiles, self.quarter, self.knowledge, self._ego_index, ego)
+        if self.blocked_sensor:
+            observation["blocked"] = self._blocked[b][:, :, None]
         return observation
 
     def stats(self, b: int) -> dict:

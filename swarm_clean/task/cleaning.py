@@ -38,9 +38,8 @@ class CleaningTask(base.Task):
                  perception: str = "cross", start_poses=None, features: tuple[Feature, ...] = (),
                  random: np.random.RandomState | int | None = None):
         super().__init__(random=random)
-        self.layout, self.n_robots, self.start_poses = layout, n_robots, start_poses
-        self.action_mode, self.observation_mode = action_mode, observation
-        self.reward_config, self.motion = reward, motion
+        self.layout, self.n_robots, self.start_poses, self.motion = layout, n_robots, start_poses, motion
+        self.action_mode, self.observation_mode, self.reward_config = action_mode, observation, reward
         self.actions = ACTION_MODES[action_mode](n_robots, motion, wheel_period)
         self.observing = OBSERVATIONS[observation]()
         self.features = tuple(features)
@@ -128,6 +127,8 @@ class CleaningTask(base.Task):
         return [one] * self.n_robots
 
     # --- queries ------------------------------------------------------------------------------
+    step_events = property(lambda self: self.tracker.events, doc="This step's StepEvents so far (contacts once moved).")
+
     @property
     def tiles(self) -> np.ndarray:
         """(n, 2) int array: the tile (ix, iy) under each robot's centre."""

@@ -96,6 +96,10 @@ class TaskView(Protocol):
     def feature(self, name: str) -> "Feature | None":
         """The task's feature called ``name``, or None."""
 
+    @property
+    def step_events(self) -> "StepEvents":
+        """What happened to each robot in the step under way (its contacts once the motion has run)."""
+
 
 class Feature:
     """Base class of the task's optional parts; ``name`` keys its stats and must be unique."""

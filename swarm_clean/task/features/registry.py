@@ -1,12 +1,12 @@
 """The built-in features by name, and a user's own features named by their class.
 
 ``FEATURES`` lists the built-ins in the order a task runs them: the compass, the egocentric map
-patch and the battery read nothing the others write, the LiDAR maps what it sees before the radio sends the maps, and
+patch, the blocked sensor and the battery read nothing the others write, the LiDAR maps what it sees before the radio sends the maps, and
 marks read the maps last. Each name is a ``make_env`` keyword (``comm=``, ``marks=`` …), a field
 of ``EnvSettings`` and ``TrainConfig`` (``with_feature_fields`` adds one per built-in) and a YAML
 key; its value is the feature's setting (``Feature.setting``), None or false for off. A
 learner's flat vector holds the entries in the same order: the robot's own, then the compass's,
-the egocentric patch's, the battery's, the LiDAR's and the marks' (``swarm_clean.task.observations``).
+the egocentric patch's, the blocked sensor's, the battery's, the LiDAR's and the marks' (``swarm_clean.task.observations``).
 
 A user's own feature is a ``Feature`` subclass anywhere: pass instances to
 ``make_env(features=[...])``, or name the class in settings and YAML as a ``FeatureSpec``, so
@@ -34,14 +34,15 @@ from typing import Any, Iterable, Mapping
 from swarm_clean.core.plain import plain
 from swarm_clean.task.feature import Feature, FeatureSetup
 from swarm_clean.task.features.battery import Battery
+from swarm_clean.task.features.blocked import BlockedSensor
 from swarm_clean.task.features.compass import TargetCompass
 from swarm_clean.task.features.egocentric import EgoMap
 from swarm_clean.task.features.lidar import Lidar
 from swarm_clean.task.features.marks import Marks
 from swarm_clean.task.features.radio import RadioChannel
 
-FEATURES: dict[str, type[Feature]] = {kind.name: kind for kind in (TargetCompass, EgoMap, Battery, Lidar, RadioChannel,
-                                                                   Marks)}
+FEATURES: dict[str, type[Feature]] = {kind.name: kind for kind in (TargetCompass, EgoMap, BlockedSensor, Battery, Lidar,
+                                                                   RadioChannel, Marks)}
 SPEC_FORM = "'module:Class', 'path/to/file.py:Class' or {class: ..., config: {...}}"
 
 
