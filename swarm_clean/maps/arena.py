@@ -25,7 +25,7 @@ TileSpec = Union[str, int, float, Sequence[Sequence[int]]]
 # side, dirt 0.3, no obstacles, gave 150 B a tile (300 -> 500 a side), 194 B (500 -> 1000); an obstacle or
 # a tile geom (``build_mjcf(tile_geoms=True)``, ``swarm-clean arena``) is an MJCF element, compiled:
 # 17.8 KB an obstacle (900 -> 3600 on 60 -> 120 a side), 15.3 KB a tile geom (3600 -> 14400).
-# The estimate rounds them up: 1000 x 1000 tiles about 200 MB, with a geom per tile 16 GB.
+# The estimate rounds them up: 1000 x 1000 tiles about 200 MB, with a geom per tile 18 GB.
 BYTES_PER_TILE = 200
 BYTES_PER_GEOM = 18_000
 MAX_TILE_SIZE = 10.0  # m
