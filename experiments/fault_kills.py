@@ -24,6 +24,7 @@ are compared with an uninterrupted run of the same config.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import subprocess
 import sys
@@ -69,11 +70,28 @@ def _comparable(path: Path) -> list[list[str]]:
 
 
 def _weights(run: Path) -> dict:
+    """Every robot's final weights and optimiser state, as plain values (equal values compare equal).
+
+    Compared loaded rather than as bytes: a run resumed from a checkpoint taken before its first PPO
+    update (imitation only) writes the same optimiser values in another storage layout.
+    """
+    import torch
+
+    def plain(value):
+        if torch.is_tensor(value):
+            return (str(value.dtype), tuple(value.shape), value.cpu().numpy().tobytes())
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        return value
+
     latest = sorted((run / "checkpoints").glob("episode_*"))[-1]
     out = {}
     for robot in sorted(latest.glob("robot_*.zip")):
         with zipfile.ZipFile(robot) as archive:
-            out[robot.name] = {n: archive.read(n) for n in archive.namelist() if n.endswith(".pth")}
+            out[robot.name] = {n: plain(torch.load(io.BytesIO(archive.read(n)), weights_only=False))
+                               for n in archive.namelist() if n.endswith(".pth")}
     return out
 
 

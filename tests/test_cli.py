@@ -95,7 +95,7 @@ sys.exit(swarm_clean_cli.main())
 @pytest.mark.parametrize("argv, named", [
     (["demo", "--scale", "inf"], "--scale"),
     (["arena", "--tile-size", "inf", "--out", "{tmp}/a.xml"], "--tile-size"),
-    (["arena", "--rows", "1000", "--cols", "1000", "--out", "{tmp}/a.xml"], "rows"),
+    (["arena", "--rows", "1000000", "--cols", "1000000", "--out", "{tmp}/a.xml"], "arena 1000000 x 1000000 needs"),
     (["render", "--policy", "random", "--speed", "1e-9", "--out", "{tmp}/v.mp4"], "--speed"),
     (["render", "--policy", "random", "--speed", "nan", "--out", "{tmp}/v.mp4"], "--speed"),
     (["train", "--dry-run", "--seed", "99999999999999999999"], "--seed"),
