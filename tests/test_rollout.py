@@ -191,3 +191,19 @@ def test_sigterm_to_the_whole_group_mid_round_keeps_the_finished_round_and_leave
     assert run.latest_checkpoint().name == "episode_000002"
     assert [r["episode"] for r in run.read_metrics() if r["robot"] == 0] == [1, 2]
     assert json.loads((out / "summary.json").read_text())["interrupted"] is True
+
+
+def test_a_stop_while_a_worker_starts_waits_for_the_start_then_interrupts():
+    from swarm_clean.learn.rollout import held_signals
+
+    before = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
+    finished = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        with pytest.raises(KeyboardInterrupt):
+            with held_signals():
+                os.kill(os.getpid(), number)
+                finished.append(number)  # the block runs to its end despite the signal
+    assert finished == [signal.SIGINT, signal.SIGTERM]
+    with held_signals():
+        pass  # no signal: nothing raised
+    assert {number: signal.getsignal(number) for number in before} == before  # the handlers given back

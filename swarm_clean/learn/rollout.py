@@ -22,6 +22,7 @@ import contextlib
 import multiprocessing
 import pickle
 import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -188,6 +189,28 @@ def _serve(connection, config, team: bytes) -> None:
             return
 
 
+@contextlib.contextmanager
+def held_signals():
+    """Ctrl-C and SIGTERM wait for the block to finish, then raise KeyboardInterrupt.
+
+    A worker's ``start()`` sends the forkserver what the new process needs; a signal in the middle
+    left a half-started worker that printed an ``UnpicklingError`` traceback after the run's
+    one-line message. (Outside the main thread, where no handler can be set, the block just runs.)
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+    if caught:
+        raise KeyboardInterrupt
+
+
 def _context():
     """forkserver where there is one (workers fork from a server that has imported the package once), else spawn.
 
@@ -239,7 +262,8 @@ class ArenaWorkers:
             for arena in range(n_arenas):
                 parent, child = context.Pipe()
                 worker = context.Process(target=_serve, args=(child, config, team), name=f"arena-{arena}", daemon=True)
-                worker.start()
+                with held_signals():  # never half-started: a stop waits for start() to return
+                    worker.start()
                 child.close()  # the worker holds the only other end: its death reads as EOF here, and ours there
                 self._connections.append(parent)
                 self._workers.append(worker)
