@@ -157,20 +157,26 @@ def report(out: Path) -> str:
     zero = [json.loads(p.read_text()) for p in sorted(out.glob("seed_*/zero_shot.json"))]
     if zero:
         lines += ["", "Zero-shot in the physics (the team unchanged; seeds 10000..; mean ± std over seeds; planners "
-                  "over the episodes): steps to 90 % / share of the dirt cleaned.", "",
+                  "over the episodes): steps to 90 % / share of the dirt cleaned / floors clean.", "",
                   "| floor | learner | grassfire | boustrophedon |", "|---|---|---|---|"]
         for test in zero[0]:
-            cells = []
-            s90, share = _per_seed([z[test] for z in zero], "steps_to_90"), _share([z[test] for z in zero])
-            cells.append(f"{np.mean(s90):.0f} ± {np.std(s90):.0f} / {np.mean(share):.0%}")
+            entries = [z[test] for z in zero]
+            s90, share = spread.summary(_per_seed(entries, "steps_to_90")), _share(entries)
+            cells = [f"{s90['mean']:.0f} ± {s90['std']:.0f} / {np.mean(share):.0%} / {_clean(entries)}"]
             for planner in PLANNERS:
                 entry = planners.get(f"{test}/{planner}")
                 cells.append("n/a" if entry is None else
                              f"{np.mean([e['team']['steps_to_90'] for e in entry['episodes']]):.0f} / "
-                             f"{np.mean(_share([entry])):.0%}")
+                             f"{np.mean(_share([entry])):.0%} / {_clean([entry])}")
             lines.append(f"| {test} ({len(zero)} seeds x {len(zero[0][test]['episodes'])} episodes) | "
                          + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _clean(entries: list[dict]) -> str:
+    """How many of the entries' episodes ended with the floor clean, as 'k of n'."""
+    episodes = [e for entry in entries for e in entry["episodes"]]
+    return f"{sum(int(e['team']['reached_100']) for e in episodes)} of {len(episodes)}"
 
 
 def _share(entries: list[dict]) -> list[float]:
