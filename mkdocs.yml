@@ -83,6 +83,7 @@ nav:
       - Relational learners: experiments/reports/relational.md
       - Throughput: experiments/reports/throughput.md
       - The suite on tiles: experiments/reports/tile_suite.md
+      - Learners that aim at the planners: experiments/reports/learners.md
   - API:
       - Overview: api/index.md
       - core and maps: api/maps.md
