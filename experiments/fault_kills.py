@@ -63,13 +63,14 @@ def _train(config: Path, out: Path, resume: bool) -> subprocess.Popen:
     return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def _comparable(path: Path) -> list[list[str]]:
+def comparable_rows(path: Path) -> list[list[str]]:
+    """metrics.csv's rows without the wall time (the one column a resumed run may change)."""
     rows = [line.split(",") for line in path.read_text().splitlines()]
     wall = rows[0].index("wall_time")
     return [row[:wall] + row[wall + 1:] for row in rows]
 
 
-def _weights(run: Path) -> dict:
+def final_weights(run: Path) -> dict:
     """Every robot's final weights and optimiser state, as plain values (equal values compare equal).
 
     Compared loaded rather than as bytes: a run resumed from a checkpoint taken before its first PPO
@@ -142,8 +143,8 @@ def main(argv: list[str] | None = None) -> int:
         final = _train(config, run, resume=(run / "config.yaml").is_file())
         if final.wait() != 0:
             raise SystemExit(f"the last resume failed: {final.stderr.read()}")
-        same_metrics = _comparable(run / "metrics.csv") == _comparable(folder / "straight" / "metrics.csv")
-        same_weights = _weights(run) == _weights(folder / "straight")
+        same_metrics = comparable_rows(run / "metrics.csv") == comparable_rows(folder / "straight" / "metrics.csv")
+        same_weights = final_weights(run) == final_weights(folder / "straight")
         same_curriculum = (args.run == "tiles" or (run / "curriculum.csv").read_text()
                            == (folder / "straight" / "curriculum.csv").read_text())
         levels = sorted({row[0] for row in _columns(run / "metrics.csv", "curriculum_level")}) \

@@ -23,7 +23,6 @@ to ``results/fault_signals.json``.
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import re
 import resource
@@ -33,10 +32,11 @@ import subprocess
 import sys
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # experiments/: fault_kills' comparisons of two runs
+from fault_kills import comparable_rows, final_weights  # noqa: E402
 SCRIPT = Path(sys.executable).with_name("swarm-clean")  # the console script of this environment
 FIRST_SECONDS = 10.0
 # n_envs, rounds, the rest of the config: every update is one minibatch size x 300 epochs (~1 s a robot)
@@ -69,38 +69,6 @@ def _rows(path: Path) -> int:
         return max(len(path.read_text().splitlines()) - 1, 0) // 2
     except OSError:
         return 0
-
-
-def _comparable(path: Path) -> list[list[str]]:
-    rows = [line.split(",") for line in path.read_text().splitlines()]
-    wall = rows[0].index("wall_time")
-    return [row[:wall] + row[wall + 1:] for row in rows]
-
-
-def _weights(run: Path) -> dict:
-    """Every robot's final weights and optimiser state, as plain values (equal values compare equal).
-
-    Compared loaded rather than as bytes: a run resumed from a checkpoint taken before its first PPO
-    update (imitation only) writes the same optimiser values in another storage layout.
-    """
-    import torch
-
-    def plain(value):
-        if torch.is_tensor(value):
-            return (str(value.dtype), tuple(value.shape), value.cpu().numpy().tobytes())
-        if isinstance(value, dict):
-            return {k: plain(v) for k, v in value.items()}
-        if isinstance(value, (list, tuple)):
-            return [plain(v) for v in value]
-        return value
-
-    latest = sorted((run / "checkpoints").glob("episode_*"))[-1]
-    out = {}
-    for robot in sorted(latest.glob("robot_*.zip")):
-        with zipfile.ZipFile(robot) as archive:
-            out[robot.name] = {n: plain(torch.load(io.BytesIO(archive.read(n)), weights_only=False))
-                               for n in archive.namelist() if n.endswith(".pth")}
-    return out
 
 
 def _reference(command: list[str], out: Path) -> dict:
@@ -177,8 +145,8 @@ def _case(command: list[str], out: Path, signum: int, moment: float, after_rows:
             case["advice_error"] = err.strip().splitlines()[-1:]
             case["identical"] = False
             return case
-    case["identical"] = (_comparable(out / "metrics.csv") == _comparable(reference / "metrics.csv")
-                         and _weights(out) == _weights(reference))
+    case["identical"] = (comparable_rows(out / "metrics.csv") == comparable_rows(reference / "metrics.csv")
+                         and final_weights(out) == final_weights(reference))
     return case
 
 
