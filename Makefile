@@ -13,7 +13,7 @@ demo: $(STAMP)
 	$(VENV)/bin/swarm-clean demo
 
 $(TEST_STAMP): pyproject.toml .ci/install
-	VENV=$(VENV) SWARM_CLEAN_EXTRAS="test,ray,clients,docs" bash .ci/install
+	VENV=$(VENV) SWARM_CLEAN_EXTRAS="test,ray,tune,clients,docs" bash .ci/install
 	touch $(STAMP) $(TEST_STAMP)
 
 test: $(TEST_STAMP)

@@ -205,6 +205,12 @@ def main(argv: list[str] | None = None) -> int:
     for params in args.enqueue:
         if set(params) != set(SPACE):
             parser.error(f"--enqueue needs exactly the parameters {list(SPACE)}, got {sorted(params)}")
+        for name, (kind, *bounds) in SPACE.items():
+            value = params[name]
+            inside = (bounds[0] <= value <= bounds[1]) if kind == "log" else value in bounds[0]
+            if not inside:
+                parser.error(f"--enqueue {name}={value!r} lies outside the search space "
+                             f"({'between %g and %g' % tuple(bounds) if kind == 'log' else 'one of %s' % bounds[0]})")
     result = sweep(args.config, args.trials, args.jobs, args.episodes, args.arenas, args.validation, args.seed_base,
                    args.sampler_seed, args.enqueue, out)
     (out / "sweep.md").write_text(report(result))
