@@ -32,4 +32,9 @@ def main() -> int:
         print("swarm-clean: interrupted while starting, before it did anything; run it again with "
               f"{shlex.join(['swarm-clean', *sys.argv[1:]])}", file=sys.stderr)
         return 130
-    return cli_main()
+    code = cli_main()
+    # The command is done and has said so: a stop from here on could only cut into the interpreter's
+    # teardown (atexit handlers, threads being joined), which printed "KeyboardInterrupt:" after it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    return code

@@ -156,3 +156,23 @@ def test_a_ctrl_c_inside_an_extensions_import_while_train_starts_prints_the_advi
     wrapped = ImportError("initialization failed")
     wrapped.__cause__ = KeyboardInterrupt()
     assert interrupted(wrapped) and not interrupted(ImportError("No module named 'x'"))  # a real one stays one
+
+
+def test_a_stop_after_the_command_has_finished_is_ignored_not_a_traceback():
+    import subprocess
+    import sys
+
+    # A SIGTERM that lands once the command has returned (its work done and said) used to raise inside the
+    # interpreter's teardown and print "KeyboardInterrupt:" after the command's own last line.
+    script = """
+import os, signal, sys, time
+import swarm_clean_cli
+code = swarm_clean_cli.main()
+os.kill(os.getpid(), signal.SIGTERM)
+time.sleep(0.2)
+print("torn down", file=sys.stderr)
+sys.exit(code)
+"""
+    result = subprocess.run([sys.executable, "-c", script, "train", "--dry-run"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.endswith("torn down\n") and "KeyboardInterrupt" not in result.stderr
