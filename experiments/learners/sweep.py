@@ -54,18 +54,25 @@ def suggest(trial) -> dict:
     return params
 
 
+def applied(values: dict, params: dict) -> dict:
+    """Plain config ``values`` (a YAML file's or ``TrainConfig.to_dict()``'s) with ``params`` set in them."""
+    ppo = {**(values.get("ppo") or {}), "learning_rate": float(params["learning_rate"]),
+           "ent_coef": float(params["ent_coef"]), "gamma": float(params["gamma"]), "n_epochs": int(params["n_epochs"])}
+    reward = {**(values.get("reward") or {}), "step": float(params["step_reward"])}
+    return {**values, "ppo": ppo, "reward": reward, "update": f"every:{params['update_every']}"}
+
+
 def configured(base, params: dict, seed: int, episodes: int | None, arenas: int | None):
     """The base TrainConfig with ``params`` applied (and the trial's seed, episodes and arenas)."""
-    ppo = dataclasses.replace(base.ppo, learning_rate=params["learning_rate"], ent_coef=params["ent_coef"],
-                              gamma=params["gamma"], n_epochs=params["n_epochs"])
-    reward = dataclasses.replace(base.reward, step=params["step_reward"])
-    changes = dict(ppo=ppo, reward=reward, update=f"every:{params['update_every']}", seed=seed, torch_threads=1,
-                   checkpoint_every=10 ** 9)
+    from swarm_clean.learn.config import TrainConfig
+
+    config = TrainConfig.from_dict(applied(base.to_dict(), params))
+    changes = dict(seed=seed, torch_threads=1, checkpoint_every=10 ** 9)
     if episodes:
         changes["episodes"] = episodes
     if arenas:
         changes["n_envs"] = arenas
-    return dataclasses.replace(base, **changes)
+    return dataclasses.replace(config, **changes)
 
 
 def run_trial(config_path: str, params: dict, seed: int, episodes: int | None, arenas: int | None,
@@ -159,13 +166,7 @@ def report(result: dict) -> str:
 def best_yaml(config_path: Path, params: dict) -> str:
     import yaml
 
-    values = yaml.safe_load(config_path.read_text())
-    ppo = dict(values.get("ppo") or {})
-    ppo.update(learning_rate=float(params["learning_rate"]), ent_coef=float(params["ent_coef"]),
-               gamma=float(params["gamma"]), n_epochs=int(params["n_epochs"]))
-    values["ppo"] = ppo
-    values["reward"] = {**(values.get("reward") or {}), "step": float(params["step_reward"])}
-    values["update"] = f"every:{params['update_every']}"
+    values = applied(yaml.safe_load(config_path.read_text()), params)
     values["name"] = f"{values['name']}_tuned"
     values["description"] = f"{values.get('description', '')}; hyper-parameters from sweep.py's best trial"
     return (f"# {config_path.name} with the best trial of experiments/learners/sweep.py "

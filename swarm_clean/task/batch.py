@@ -53,7 +53,7 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 
 class BatchEnv:
-    """B arenas with ``n_robots`` each on the tile backend, the core task (no features but the compass, ego_map and blocked).
+    """B arenas with ``n_robots`` each on the tile backend: the core task and the on/off features of ``FEATURES``.
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -65,11 +65,13 @@ class BatchEnv:
     just ended, before its reset) in ``task.stats()``'s form.
     """
 
+    FEATURES = ("compass", "ego_map", "blocked")  # the built-in features it computes itself (``features=``)
+
     def __init__(self, arena: ArenaSpec, n_robots: int, n_arenas: int, *, seed: int | None = None,
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
                  ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
-                 compass: bool = False, ego_map: bool = False, blocked: bool = False):
+                 features=()):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -79,10 +81,13 @@ class BatchEnv:
         self.model = tile_model.load()
         layout = arena.layout()
         self.shape = layout.shape
-        self.compass = compass  # the compass feature's nearest_target entry, scaled as TargetCompass scales it
-        self._compass_scales = float(max(layout.size)), float(sum(layout.shape))
-        self._ego_index = ego_indices(patch_radius) if ego_map else None  # the ego_map feature's cells
-        self.blocked_sensor = blocked  # the blocked feature: the last step ended in a contact
+        unknown = set(features) - set(self.FEATURES)
+        if unknown:
+            raise ValueError(f"BatchEnv computes the features {list(self.FEATURES)}, not {sorted(unknown)}: "
+                             "make_batch_env steps single envs for the others")
+        self.features = frozenset(features)
+        self._compass_scales = float(max(layout.size)), float(sum(layout.shape))  # as TargetCompass scales it
+        self._ego_index = ego_indices(patch_radius) if "ego_map" in self.features else None  # the ego cells
         self.tile_size = arena.tile_size
         B, n, (cols, rows), r = n_arenas, n_robots, self.shape, patch_radius
         self.layouts = [layout] * B
@@ -200,7 +205,8 @@ class BatchEnv:
             self._enter(np.where(crossed[:, :, None], entered, new_tiles), cleaned, new, live)
         self._enter(new_tiles, cleaned, new, live)
         self.tiles, self.quarter = new_tiles, new_quarter
-        self._blocked = ((contact != 0) & live[:, None]).astype(np.float64)  # the blocked feature's reading
+        if "blocked" in self.features:  # the blocked feature's reading: the step ended in a contact
+            self._blocked = ((contact != 0) & live[:, None]).astype(np.float64)
         wall, obstacle, robot = (contact & tiles.CONTACT_WALL) > 0, (contact & tiles.CONTACT_OBSTACLE) > 0, \
             (contact & tiles.CONTACT_ROBOT) > 0
         shared, near, finished = np.empty((B, n), bool), np.empty((B, n), bool), np.empty(B, bool)
@@ -275,7 +281,7 @@ class BatchEnv:
                        "proximity": proximity, "local_map": local_map,
                        **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]}
                           if self.private_maps else {})}
-        if self.compass:
+        if "compass" in self.features:
             observation["nearest_target"] = target = np.empty((len(b), n, 4))
             kernels.nearest_target(b, self.tiles, self.quarter, self.knowledge, r, _COS_Q, _SIN_Q,
                                    float(self.tile_size), *self._compass_scales, target)
@@ -283,7 +289,7 @@ class BatchEnv:
             side = 2 * r + 1
             observation["ego_map"] = ego = np.empty((len(b), n, side, side), np.int8)
             kernels.ego_map(b, self.tiles, self.quarter, self.knowledge, self._ego_index, ego)
-        if self.blocked_sensor:
+        if "blocked" in self.features:
             observation["blocked"] = self._blocked[b][:, :, None]
         return observation
 

@@ -35,8 +35,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
         "off" (it stands still until ``reset``; a trainer's round).
       private_maps: False leaves ``private_map`` (the whole map per robot, which no learner's vector
         holds) out of the observations: a copy less per step for the vectorised batch.
-      features, **built_in: as for ``make_env``; any feature but ``compass=True``, ``ego_map=True`` and
-        ``blocked=True`` makes the batch a ``LoopedBatchEnv`` (those three stay vectorised).
+      features, **built_in: as for ``make_env``; any feature but those of ``BatchEnv.FEATURES`` (``compass``,
+        ``ego_map``, ``blocked``, each True) makes the batch a ``LoopedBatchEnv``.
 
     The other arguments are ``make_env``'s (discrete actions only). The memory a request needs is estimated first: more than the machine has free is refused.
     """
@@ -58,7 +58,7 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
     require_memory(f"make_batch_env: {n_arenas} arenas of {arena.cols} x {arena.rows} tiles with {n_robots} robots",
                    estimated_bytes(arena, n_robots, n_arenas, patch_radius), "use fewer arenas")
     wanted = {name: value for name, value in built_in.items() if value not in (None, False)}
-    vectorised = {name for name in ("compass", "ego_map", "blocked") if wanted.get(name) is True}  # the batch's own features
+    vectorised = {name for name in BatchEnv.FEATURES if wanted.get(name) is True}  # what the batch computes itself
     if features or set(wanted) - vectorised or backend == "physics":
         options = dict(observation=observation, reward=reward, max_steps=max_steps, patch_radius=patch_radius,
                        perception=perception, start_poses=start_poses, features=features, backend=backend,
@@ -71,5 +71,4 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
     return BatchEnv(arena, n_robots, int(n_arenas), seed=seed, observation=observation, reward=reward,
                     max_steps=max_steps, patch_radius=patch_radius, perception=perception, new_floors=new_floors,
                     ir_noise=ir_noise, autoreset=autoreset, start_poses=start_poses, private_maps=private_maps,
-                    compass="compass" in vectorised, ego_map="ego_map" in vectorised,
-                    blocked="blocked" in vectorised)
+                    features=vectorised)
