@@ -39,6 +39,8 @@ def _same(batch_obs, b, robots_obs):
     (2, sc.ArenaSpec(rows=6, cols=8, dirt=0.6, obstacles=4, seed=2), {"compass": True}),
     (3, sc.ArenaSpec(rows=7, cols=5, dirt=0.7, obstacles=3, seed=3), {"compass": True, "ego_map": True,
                                                                       "blocked": True, "patch_radius": 3}),
+    (2, sc.ArenaSpec(rows=5, cols=14, dirt=0.5, obstacles=3, seed=6), {"observation": "portable", "compass": True,
+                                                                       "ego_map": True, "blocked": True}),
 ])
 def test_batch_equals_separate_tile_envs_seed_for_seed_over_episodes(n_robots, arena, options):
     B, seed, max_steps = 3, 11, 25
@@ -73,10 +75,15 @@ def test_batch_equals_separate_tile_envs_seed_for_seed_over_episodes(n_robots, a
         _same(observation_after, b, observations[0])
 
 
-def test_batch_observations_equal_the_single_envs_step_by_step():
+@pytest.mark.parametrize("arena, options", [
+    (sc.ArenaSpec(), {}),
+    (sc.ArenaSpec(rows=5, cols=14, dirt=0.5, obstacles=3, seed=6), {"observation": "portable", "compass": True}),
+])
+def test_batch_observations_equal_the_single_envs_step_by_step(arena, options):
     B, n, seed = 4, 2, 3
-    batch = sc.make_batch_env(n_robots=n, n_arenas=B, seed=seed)
-    singles = [make_env(n_robots=n, seed=episode_seed(seed, b, 0), backend="tiles") for b in range(B)]
+    batch = sc.make_batch_env(arena, n_robots=n, n_arenas=B, seed=seed, **options)
+    singles = [make_env(arena, n_robots=n, seed=episode_seed(seed, b, 0), backend="tiles", **options)
+               for b in range(B)]
     observation = batch.reset()
     timesteps = [env.reset() for env in singles]
     rng = np.random.default_rng(0)

@@ -1,5 +1,6 @@
 """The whole-map summary: the way to the nearest tile a robot believes unfinished; the finish reward."""
 
+import numpy as np
 import pytest
 
 import swarm_clean as sc
@@ -48,3 +49,41 @@ def test_finish_reward_is_paid_to_every_robot_when_the_last_dirt_goes():
 def test_compass_must_be_a_flag():
     with pytest.raises(ValueError, match="compass"):
         sc.make_env(compass="yes")
+
+
+def test_portable_observation_leaves_out_the_position_and_reads_the_same_sensors():
+    arena = sc.ArenaSpec(rows=6, cols=7, dirt=0.5, obstacles=3, seed=2)
+    local = sc.make_env(arena, 2, ego_map=True, seed=3)
+    portable = sc.make_env(arena, 2, observation="portable", ego_map=True, seed=3)
+    assert "position" not in portable.observation_spec()[0] and "position" in local.observation_spec()[0]
+    for a, b in [(local.reset(), portable.reset())] + [
+            (local.step(actions), portable.step(actions)) for actions in ([0, 1], [0, 0], [2, 0], [0, 0])]:
+        for robot in range(2):
+            expected = {key: value for key, value in a.observation[robot].items() if key != "position"}
+            assert list(b.observation[robot]) == list(expected)  # the same entries, in the same order
+            for key, value in expected.items():
+                assert np.array_equal(b.observation[robot][key], value), key  # IR noise: the same draws
+    gym = sc.gym_env(arena=arena, observation="portable", seed=0)
+    assert gym.observation_space.shape[0] == sc.gym_env(arena=arena, seed=0).observation_space.shape[0] - 2
+
+
+def test_portable_compass_measures_in_tiles_and_clips_far_targets():
+    arena = sc.ArenaSpec(rows=3, cols=30, dirt=[(29, 1)], obstacles="none")
+    floor = sc.make_env(arena, 1, start_poses=[(0, 1, 0)], compass=True, seed=0)
+    portable = sc.make_env(arena, 1, start_poses=[(0, 1, 0)], compass=True, observation="portable", seed=0)
+    for env in (floor, portable):
+        env.reset()
+        env.task.maps.knowledge[0] = TileState.CLEAN
+        env.task.maps.knowledge[0][5, 1] = TileState.DIRTY  # 5 tiles straight ahead
+    forward, left, distance, found = floor.task.get_observation(floor.physics)[0]["nearest_target"]
+    assert forward == pytest.approx(5 / 30, abs=1e-3) and distance == pytest.approx(5 / 33)  # scaled by the floor
+    forward, left, distance, found = portable.task.get_observation(portable.physics)[0]["nearest_target"]
+    assert forward == pytest.approx(5 / 10, abs=1e-3) and distance == pytest.approx(5 / 20) and found == 1.0
+    portable.task.maps.knowledge[0][5, 1] = TileState.CLEAN
+    portable.task.maps.knowledge[0][29, 1] = TileState.DIRTY  # 29 tiles ahead: beyond the unit, clipped
+    forward, left, distance, found = portable.task.get_observation(portable.physics)[0]["nearest_target"]
+    assert forward == 1.0 and distance == 1.0 and left == pytest.approx(0.0, abs=1e-2)
+    square = sc.ArenaSpec(rows=10, cols=10, dirt=0.5, obstacles=4, seed=1)  # the reference floor's side: no change
+    a = sc.make_env(square, 2, compass=True, seed=4).reset().observation
+    b = sc.make_env(square, 2, compass=True, observation="portable", seed=4).reset().observation
+    assert all(np.array_equal(a[i]["nearest_target"], b[i]["nearest_target"]) for i in range(2))

@@ -101,7 +101,7 @@ def baselines(config_path: Path, out: Path, zero_shot: int) -> dict:
     target = out / "baselines.json"
     stored = json.loads(target.read_text()) if target.is_file() else {}
     config = _config(config_path, 0, None)
-    settings = dataclasses.replace(config.env_settings(), backend="physics")
+    settings = dataclasses.replace(config.env_settings(), backend="physics", observation=None)  # each its own
     for planner in PLANNERS:
         if planner not in stored:
             stored[planner] = _summary(evaluate(planner, episodes=EVAL_EPISODES, seed=EVAL_SEED, settings=settings))

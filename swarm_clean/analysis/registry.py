@@ -169,7 +169,7 @@ def team_requirements(policies: list[Any]) -> tuple[str, str | None]:
     """(action_mode, observation) the policies declare; observation None when none asks for one.
 
     A policy declares them as attributes ``action_mode`` ("discrete" default, or "wheels") and
-    ``observation`` ("local" or "paper"). Raises ValueError when team members disagree.
+    ``observation`` ("local", "portable" or "paper"). Raises ValueError when team members disagree.
     """
     modes = {getattr(p, "action_mode", "discrete") for p in policies}
     if len(modes) > 1:

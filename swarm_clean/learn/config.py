@@ -302,16 +302,17 @@ class TrainConfig:
             raise ValueError(f"sharing={self.sharing!r} is not one of {list(SHARING)}")
         if self.imitation is not None and not isinstance(self.imitation, ImitationConfig):
             object.__setattr__(self, "imitation", from_mapping(ImitationConfig, self.imitation, "imitation"))
-        if self.imitation is not None and self.observation != "local":
-            raise ValueError(f"imitation's experts plan on the private map, which only observation 'local' gives "
-                             f"(got {self.observation!r})")
+        if self.imitation is not None and self.observation == "paper":
+            raise ValueError(f"imitation's experts plan on the private map, which only observations 'local' and "
+                             f"'portable' give (got {self.observation!r})")
         if self.imitation is not None and self.imitation.expert.endswith("+return") and self.battery is None:
             raise ValueError(f"imitation.expert={self.imitation.expert!r} goes home on its battery: add battery: {{}} "
                              "(or use a plain expert)")
         self.env_settings()  # checks the observation and that the robots fit the arena
-        if self.ppo.policy in ("cnn", "relational") and self.observation != "local":
+        if self.ppo.policy in ("cnn", "relational") and self.observation == "paper":
             raise ValueError(f"ppo.policy={self.ppo.policy!r} reads the robot's map patch, which only "
-                             f"observation 'local' gives (got {self.observation!r}); use ppo.policy 'mlp'")
+                             f"observations 'local' and 'portable' give (got {self.observation!r}); use "
+                             "ppo.policy 'mlp'")
 
     @property
     def update_interval(self) -> int | None:

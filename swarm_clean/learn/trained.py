@@ -80,7 +80,7 @@ class PPOPolicy:
     @classmethod
     def from_checkpoint(cls, path: str | Path, *, observation: str, deterministic: bool = False,
                         epsilon: float = 0.0) -> "PPOPolicy":
-        """Loads one robot's SB3 zip; ``observation`` is the preset it was trained on ('local' or 'paper')."""
+        """Loads one robot's SB3 zip; ``observation`` is the preset it was trained on ('local', 'portable' or 'paper')."""
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"PPO checkpoint {path} not found")

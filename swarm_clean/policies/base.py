@@ -14,7 +14,7 @@ class EnvSpec:
 
     n_robots: int
     action_mode: str  # "discrete" or "wheels"
-    observation: str  # "local" or "paper"
+    observation: str  # "local", "portable" or "paper"
     layout: ArenaLayout
     max_steps: int
     observation_spec: Any  # one robot's OrderedDict of dm_env specs

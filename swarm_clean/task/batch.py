@@ -29,6 +29,7 @@ from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.sim import tile_model, tiles
 from swarm_clean.task import batch_kernels as kernels
 from swarm_clean.task.cleaning import random_start_poses
+from swarm_clean.task.features.compass import scales as compass_scales
 from swarm_clean.task.features.egocentric import ego_indices
 from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
 from swarm_clean.task.stats import EpisodeStats
@@ -86,7 +87,7 @@ class BatchEnv:
             raise ValueError(f"BatchEnv computes the features {list(self.FEATURES)}, not {sorted(unknown)}: "
                              "make_batch_env steps single envs for the others")
         self.features = frozenset(features)
-        self._compass_scales = float(max(layout.size)), float(sum(layout.shape))  # as TargetCompass scales it
+        self._compass_scales = compass_scales(layout, observation)  # as TargetCompass scales it
         self._ego_index = ego_indices(patch_radius) if "ego_map" in self.features else None  # the ego cells
         self.tile_size = arena.tile_size
         B, n, (cols, rows), r = n_arenas, n_robots, self.shape, patch_radius
@@ -277,8 +278,9 @@ class BatchEnv:
                               self._sigma_table, noise, self.ir_noise, proximity, local_map, position, heading,
                               float(self.tile_size), _SIN_COS)
         inner = self.knowledge[:, :, r:r + cols, r:r + rows]
-        observation = {"tile": tiles_b.astype(np.int32), "position": position, "heading": heading,
-                       "proximity": proximity, "local_map": local_map,
+        observation = {"tile": tiles_b.astype(np.int32),
+                       **({} if self.observation_mode == "portable" else {"position": position}),
+                       "heading": heading, "proximity": proximity, "local_map": local_map,
                        **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]}
                           if self.private_maps else {})}
         if "compass" in self.features:

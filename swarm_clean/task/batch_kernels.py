@@ -195,7 +195,8 @@ def observe_local(arenas, grid, tiles, quarter, knowledge, r, raw_table, sigma_t
 def nearest_target(arenas, tiles, quarter, knowledge, r, cos_q, sin_q, tile_size, length_scale, distance_scale, out):
     """``features.compass.TargetCompass.observe`` for robots in ``arenas`` (rows follow ``arenas``): the nearest
     tile (Manhattan, lowest (ix, iy) on ties) its private map holds DIRTY, UNKNOWN or FREE, as (forward, left,
-    distance, found) in the robot's frame; all 0.0 where there is none. ``cos_q``/``sin_q``: per heading quarter."""
+    distance, found) in the robot's frame, clipped to [-1, 1]; all 0.0 where there is none.
+    ``cos_q``/``sin_q``: per heading quarter."""
     n = tiles.shape[1]
     cols, rows = knowledge.shape[2] - 2 * r, knowledge.shape[3] - 2 * r
     for row in range(arenas.shape[0]):
@@ -216,9 +217,9 @@ def nearest_target(arenas, tiles, quarter, knowledge, r, cos_q, sin_q, tile_size
                 continue
             q = quarter[b, i]
             ox, oy = bx * tile_size, by * tile_size
-            out[row, i, 0] = (cos_q[q] * ox + sin_q[q] * oy) / length_scale
-            out[row, i, 1] = (-sin_q[q] * ox + cos_q[q] * oy) / length_scale
-            out[row, i, 2] = best / distance_scale
+            out[row, i, 0] = min(max((cos_q[q] * ox + sin_q[q] * oy) / length_scale, -1.0), 1.0)
+            out[row, i, 1] = min(max((-sin_q[q] * ox + cos_q[q] * oy) / length_scale, -1.0), 1.0)
+            out[row, i, 2] = min(best / distance_scale, 1.0)
             out[row, i, 3] = 1.0
 
 

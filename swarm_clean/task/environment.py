@@ -272,8 +272,9 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
       action_mode: "discrete" (0 FORWARD, 1 TURN_LEFT, 2 TURN_RIGHT per robot) or "wheels"
         ((n, 2) wheel speeds in rad/s held for ``wheel_period`` seconds; speeds beyond the
         e-puck's limit are clipped to it, with one warning per env).
-      observation: "local" (tile, position, heading, IR, private-map patch) or "paper" (the
-        reference's normalised grid position).
+      observation: "local" (tile, position, heading, IR, private-map patch), "portable" (the same
+        without the position: nothing that grows with the floor, for policies meant for any floor
+        size) or "paper" (the reference's normalised grid position).
       start_poses: [(ix, iy, heading_deg), ...] or None for random free tiles and headings (or where
         a feature puts them: a battery starts the robots on their bases, facing into the room).
       seed: seeds every random choice (start poses, sensor noise, each feature's stream);
@@ -325,7 +326,7 @@ def make_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, action_mode: 
     check_backend("make_env", backend, action_mode)
     if ir_noise not in (True, False):
         raise ValueError(f"ir_noise must be true or false, got {ir_noise!r}")
-    setup = FeatureSetup(n_robots, layout, perception, patch_radius)
+    setup = FeatureSetup(n_robots, layout, perception, patch_radius, observation)
     built = build_features(built_in, features, setup, "make_env")
     if start_poses is None:
         start_poses = next((poses for f in built if (poses := f.start_poses()) is not None), None)

@@ -75,6 +75,7 @@ class FeatureSetup(NamedTuple):
     layout: ArenaLayout
     perception: str  # "cross" or "tile" (swarm_clean.task.tilemaps.PERCEPTION)
     patch_radius: int  # the local map patch is (2r+1) x (2r+1) tiles
+    observation: str = "local"  # the observation mode (swarm_clean.task.observing); "portable": no floor-size scales
 
 
 class TaskView(Protocol):

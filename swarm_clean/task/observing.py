@@ -3,6 +3,9 @@
 - ``LocalObservation`` ("local"): the tile (ix, iy), position (m), heading as (sin, cos), the 8
   raw IR readings (with the e-puck's noise, unless ``ir_noise`` is off) and its private map,
   whole and as a (2r+1)^2 patch ``[dx, dy]`` around it (off-grid: OBSTACLE).
+- ``PortableObservation`` ("portable"): the local mode without the position, so that no entry
+  depends on the floor's size and a policy runs unchanged on a larger floor; the compass then
+  measures in tiles too (``features.compass``).
 - ``PaperObservation`` ("paper"): the reference's normalised grid position, tile / (shape - 1).
 
 A mode declares its observation entries (how a learner flattens and scales them, see
@@ -79,6 +82,26 @@ class LocalObservation(ObservationMode):
         return observations
 
 
+class PortableObservation(LocalObservation):
+    """The local mode less the position (metres from the floor's centre, which grows with the floor)."""
+
+    mode = "portable"
+
+    def spec(self, maps: TileMaps) -> collections.OrderedDict:
+        """One robot's specs: tile, heading, proximity, local_map, private_map."""
+        spec = super().spec(maps)
+        del spec["position"]
+        return spec
+
+    def observe(self, physics, tiles: list[tuple[int, int]], maps: TileMaps,
+                random: np.random.RandomState) -> list[collections.OrderedDict]:
+        """The local mode's observations (the same IR draws) without the position."""
+        observations = super().observe(physics, tiles, maps, random)
+        for obs in observations:
+            del obs["position"]
+        return observations
+
+
 class PaperObservation(ObservationMode):
     """The reference's observation: where the robot is on the grid, in [0, 1] per axis."""
 
@@ -97,4 +120,5 @@ class PaperObservation(ObservationMode):
         return [collections.OrderedDict(grid_position=(np.array(tile) / scale).astype(np.float32)) for tile in tiles]
 
 
-OBSERVATIONS: dict[str, type[ObservationMode]] = {mode.mode: mode for mode in (LocalObservation, PaperObservation)}
+OBSERVATIONS: dict[str, type[ObservationMode]] = {mode.mode: mode for mode in (LocalObservation, PortableObservation,
+                                                                               PaperObservation)}

@@ -11,6 +11,10 @@ DIRTY or whose dirt it has never sensed (UNKNOWN, or FREE: seen by a LiDAR), as 
 - ``distance``: the Manhattan distance in tiles, divided by cols + rows;
 - ``found``: 1.0, or all four 0.0 when the robot believes every tile is done.
 
+With ``observation="portable"`` nothing may depend on the floor's size: the offsets are then in
+units of ``PORTABLE_TILES`` (10) tiles and the distance in twice that, each clipped to [-1, 1] —
+on a 10 x 10 floor the same numbers as the floor-scaled compass.
+
 Ties are broken by the lowest (ix, iy). It uses no radio and no randomness.
 """
 
@@ -26,6 +30,16 @@ from swarm_clean.task.feature import Feature, FeatureSetup
 from swarm_clean.task.tilemaps import TileState
 
 
+PORTABLE_TILES = 10  # the portable compass's unit: the reference floor's side, in tiles
+
+
+def scales(layout, observation: str) -> tuple[float, float]:
+    """(length scale in metres, distance scale in tiles) of the compass for this floor and observation mode."""
+    if observation == "portable":
+        return PORTABLE_TILES * layout.spec.tile_size, 2.0 * PORTABLE_TILES
+    return float(max(layout.size)), float(sum(layout.shape))
+
+
 class TargetCompass(Feature):
     """Adds ``nearest_target`` (forward, left, distance, found) to every robot's observation."""
 
@@ -33,18 +47,17 @@ class TargetCompass(Feature):
     config = bool  # make_env(compass=True)
     entries = (ObservationEntry("nearest_target"),)
 
-    def __init__(self, layout):
+    def __init__(self, layout, observation: str = "local"):
         cols, rows = layout.shape
         ix, iy = np.meshgrid(np.arange(cols), np.arange(rows), indexing="ij")
         self._ix, self._iy = ix.ravel(), iy.ravel()
         self._tile_size = layout.spec.tile_size
-        self._length_scale = max(layout.size)
-        self._distance_scale = float(cols + rows)
+        self._length_scale, self._distance_scale = scales(layout, observation)
 
     @classmethod
     def build(cls, setting: bool, setup: FeatureSetup) -> "TargetCompass":
-        """The compass ``make_env(compass=True)`` installs."""
-        return cls(setup.layout)
+        """The compass ``make_env(compass=True)`` installs (in tiles with the portable observation)."""
+        return cls(setup.layout, setup.observation)
 
     def observation_spec(self, task) -> dict:
         """One (4,) float entry; offsets lie in [-1, 1], distance and found in [0, 1]."""
@@ -65,4 +78,5 @@ class TargetCompass(Feature):
         ox, oy = dx[k] * self._tile_size, dy[k] * self._tile_size
         forward = (math.cos(yaw) * ox + math.sin(yaw) * oy) / self._length_scale
         left = (-math.sin(yaw) * ox + math.cos(yaw) * oy) / self._length_scale
-        return {"nearest_target": np.array([forward, left, distance[k] / self._distance_scale, 1.0])}
+        reading = np.array([forward, left, distance[k] / self._distance_scale, 1.0])
+        return {"nearest_target": np.clip(reading, -1.0, 1.0)}
