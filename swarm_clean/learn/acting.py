@@ -49,8 +49,11 @@ class TeamActor:
             raise ValueError("TeamActor needs every robot's network to have the same shape")
         n = len(policies)
         pairs = self._pairs(policies[0])
-        self._layers = [(np.zeros((n, pi.in_features + (0 if k == 0 else vf.in_features),
-                                   pi.out_features + vf.out_features), dtype=np.float32),
+        # The first layer reads one input for both (a centralised critic reads more of it: the actor's
+        # rows past its own inputs stay 0); deeper layers are block-diagonal.
+        rows = [max(pi.in_features, vf.in_features) if k == 0 else pi.in_features + vf.in_features
+                for k, (pi, vf) in enumerate(pairs)]
+        self._layers = [(np.zeros((n, rows[k], pi.out_features + vf.out_features), dtype=np.float32),
                          np.zeros((n, 1, pi.out_features + vf.out_features), dtype=np.float32))
                         for k, (pi, vf) in enumerate(pairs)]
         self.n_actions = pairs[-1][0].out_features

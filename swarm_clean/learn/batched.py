@@ -8,7 +8,8 @@ envs replaced by one batch: arena k of a round plays episode ``episodes[k]`` fro
 numpy's global generator, an arena whose floor is clean waits (``autoreset="off"``) — so the
 transitions, and therefore every update, are those of ``LockstepArenas`` over B tile envs, bit for
 bit (``tests/test_batched_training.py``). Learners get them as trajectories robot * B + arena, as
-from any other ``Arenas``.
+from any other ``Arenas``. With ``ppo.critic: central`` each robot's vector is its observation
+followed by its arena's global state (``state()``), which only the critic reads.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ class BatchArenas:
         self.env = None
         self._observations = None  # (robots, arenas, obs)
         self._episode_start: list[bool] = []
+        self._central = config.ppo.critic == "central"
 
     @property
     def round_size(self) -> int:
@@ -66,7 +68,7 @@ class BatchArenas:
         cpu = {"simulation": 0.0, "acting": 0.0}
         env, n_robots = self.env, self.config.robots
         if self._observations is None:
-            self._observations = np.ascontiguousarray(flatten_batch(env.begin(self._seeds)).transpose(1, 0, 2))
+            self._observations = np.ascontiguousarray(self._vectors(env.begin(self._seeds)).transpose(1, 0, 2))
             self._episode_start = [True] * env.n_arenas
             cpu["simulation"] += time.process_time() - started
         # Full-width records, one per env step: an arena's transitions are the first rows of its column
@@ -91,7 +93,7 @@ class BatchArenas:
             full[running] = actions.T
             observation, reward, term, trunc = env.step(full)
             rewards_earned.append(reward.T.astype(np.float64))
-            self._observations[:, running] = flatten_batch(observation)[running].transpose(1, 0, 2)
+            self._observations[:, running] = self._vectors(observation)[running].transpose(1, 0, 2)
             steps_played[running] += 1
             ended = running[(term | trunc)[running]]
             terminated[ended], truncated[ended] = term[ended], trunc[ended]
@@ -115,6 +117,14 @@ class BatchArenas:
             segments.append(Segment(obs, act, val, logp, rew, episode_start, self._observations[:, arena].copy(), done,
                                     bool(terminated[arena]), stats.get(arena), {**shares, "total": total}))
         return segments
+
+    def _vectors(self, observation: dict) -> np.ndarray:
+        """(arenas, robots, D) learner vectors: the flat observations, then (central critic) the arena's state."""
+        flat = flatten_batch(observation)
+        if not self._central:
+            return flat
+        state = self.env.state()
+        return np.concatenate([flat, np.broadcast_to(state[:, None, :], flat.shape[:2] + state.shape[1:])], axis=2)
 
     def close(self) -> None:
         if self.env is not None and hasattr(self.env, "close"):

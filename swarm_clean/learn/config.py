@@ -54,6 +54,7 @@ class RelationalConfig:
             raise ValueError(f"ppo.relational.width={self.width} must be a multiple of heads={self.heads}")
 
 
+CRITICS = ("local", "central")
 MAX_WORKER_ARENAS = 64  # physics: one worker process per arena
 MAX_BATCHED_ARENAS = 1 << 20  # tiles: one batch (its memory is checked when it is built)
 
@@ -67,6 +68,10 @@ class PPOConfig:
     ``swarm_clean.learn.encoders``), "cnn" (a CNN over the map patch plus the robot's scalar inputs) or
     "relational" (the CNN's cells as entities for ``relational``'s attention blocks); see
     ``swarm_clean.learn.networks``. ``conv_channels``: the "cnn" and "relational" CNN's 3 x 3 layers.
+    ``critic``: what the critic reads, "local" (the robot's observation, as the actor: the reference)
+    or "central" (MAPPO's centralised critic, Yu et al. 2022: the observation and its arena's global
+    state, ``swarm_clean.task.observations.global_state``; the actor still reads the observation only,
+    so the trained team acts without it). "central" needs ``backend: tiles`` and ``policy: mlp``.
     """
 
     learning_rate: float = 3e-4
@@ -86,11 +91,16 @@ class PPOConfig:
     policy: str = "mlp"  # see POLICY_TYPES and swarm_clean.learn.networks / swarm_clean.learn.encoders
     conv_channels: tuple[int, ...] = (16, 32)
     relational: RelationalConfig = field(default_factory=RelationalConfig)
+    critic: str = "local"  # or "central": the critic also reads the arena's global state (MAPPO)
 
     def __post_init__(self):
         owner = "ppo"
         if self.policy not in POLICY_TYPES:
             raise ValueError(f"ppo.policy={self.policy!r} is not one of {list(POLICY_TYPES)}")
+        if self.critic not in CRITICS:
+            raise ValueError(f"ppo.critic={self.critic!r} is not one of {list(CRITICS)}")
+        if self.critic == "central" and self.policy != "mlp":
+            raise ValueError(f"ppo.critic='central' runs with ppo.policy 'mlp' only (got {self.policy!r})")
         channels = self.conv_channels
         if (not isinstance(channels, (list, tuple)) or not channels
                 or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in channels)):
@@ -309,6 +319,9 @@ class TrainConfig:
             raise ValueError(f"imitation.expert={self.imitation.expert!r} goes home on its battery: add battery: {{}} "
                              "(or use a plain expert)")
         self.env_settings()  # checks the observation and that the robots fit the arena
+        if self.ppo.critic == "central" and (self.backend != "tiles" or self.curriculum is not None):
+            raise ValueError("ppo.critic='central' reads each arena's global state, which the batched tile trainer "
+                             "gives: set backend: tiles (without a curriculum), or ppo.critic: local")
         if self.ppo.policy in ("cnn", "relational") and self.observation == "paper":
             raise ValueError(f"ppo.policy={self.ppo.policy!r} reads the robot's map patch, which only "
                              f"observations 'local' and 'portable' give (got {self.observation!r}); use "

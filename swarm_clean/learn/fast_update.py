@@ -110,6 +110,7 @@ class MlpGradients:
         position = {id(p): i for i, p in enumerate(params)}
         self.slots = [position[id(p)] for layer in actor + critic for p in (layer.weight, layer.bias)]
         self.n_params = len(params)
+        self.actor_inputs = actor[0].in_features  # a centralised critic's actor reads the observation part only
         self._constants: dict[tuple, tuple] = {}
 
     @classmethod
@@ -172,7 +173,7 @@ class MlpGradients:
     def __call__(self, policy, params, batch: Batch, coefficients: Coefficients):
         """As ``loss.autograd_gradients``: the gradients in ``params``' order and the minibatch's ``Figures``."""
         n = batch.actions.shape[0]
-        actor_outputs = self._forward(self.actor, batch.observations)
+        actor_outputs = self._forward(self.actor, batch.observations[:, :self.actor_inputs])
         critic_outputs = self._forward(self.critic, batch.observations)
         logits, values = actor_outputs[-1], critic_outputs[-1].flatten()
         epsilon = policy.epsilon

@@ -23,7 +23,7 @@ from swarm_clean.learn.legacy import old_module_names
 from swarm_clean.learn.loss import Batch
 from swarm_clean.learn.mixture import MixturePolicy
 from swarm_clean.learn.update import gae, ppo_update
-from swarm_clean.task.observations import flat_entries, flat_observation_space, robot_action_space
+from swarm_clean.task.observations import flat_entries, flat_observation_space, robot_action_space, state_space
 
 
 class SpacesEnv(gymnasium.Env):
@@ -103,13 +103,14 @@ class RobotLearner:
 
     @classmethod
     def create(cls, observation_space: gymnasium.Space, action_space: gymnasium.Space,
-               ppo: PPOConfig, layout=None) -> "RobotLearner":
+               ppo: PPOConfig, layout=None, actor_inputs: int | None = None) -> "RobotLearner":
         """A fresh learner (weights drawn from torch's global generator).
 
         ``layout``: the observation layout (``swarm_clean.task.observations.flat_entries`` of the env's spec), which
-        every ``ppo.policy`` but "mlp" splits the flat observation with.
+        every ``ppo.policy`` but "mlp" splits the flat observation with. ``actor_inputs``: a centralised
+        critic's learner, whose ``observation_space`` is the observation then the global state.
         """
-        policy_kwargs = networks.policy_kwargs(ppo, layout)
+        policy_kwargs = networks.policy_kwargs(ppo, layout, actor_inputs)
         with warnings.catch_warnings():
             # n_steps only sizes SB3's own buffer, which is never used.
             warnings.filterwarnings("ignore", message=".*mini-batch size.*")
@@ -255,6 +256,13 @@ def create_learners(config: TrainConfig) -> list[RobotLearner]:
     env = config.make_env(seed=0)
     observation_space, action_space = flat_observation_space(env), robot_action_space(env)
     layout = flat_entries(env.observation_spec()[0])
+    actor_inputs = None
+    if config.ppo.critic == "central":  # the vector: the robot's observation, then its arena's global state
+        actor_inputs, state = observation_space.shape[0], state_space(env)
+        observation_space = gymnasium.spaces.Box(np.concatenate([observation_space.low, state.low]),
+                                                 np.concatenate([observation_space.high, state.high]),
+                                                 dtype=np.float32)
     if config.sharing == "shared":
-        return [RobotLearner.create(observation_space, action_space, config.ppo, layout)] * config.robots
-    return [RobotLearner.create(observation_space, action_space, config.ppo, layout) for _ in range(config.robots)]
+        return [RobotLearner.create(observation_space, action_space, config.ppo, layout, actor_inputs)] * config.robots
+    return [RobotLearner.create(observation_space, action_space, config.ppo, layout, actor_inputs)
+            for _ in range(config.robots)]

@@ -14,12 +14,46 @@ from __future__ import annotations
 import torch
 from stable_baselines3.common.distributions import Distribution
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import MlpExtractor
+
+
+class SplitMlpExtractor(MlpExtractor):
+    """SB3's MlpExtractor whose actor reads only the first ``actor_inputs`` features and whose critic reads
+    them all: a centralised critic (the observation, then the global state) beside a decentralised actor."""
+
+    def __init__(self, feature_dim: int, actor_inputs: int, net_arch, activation_fn, device="auto"):
+        super().__init__(feature_dim, net_arch, activation_fn, device)
+        self.actor_inputs = int(actor_inputs)
+        self.policy_net = MlpExtractor(self.actor_inputs, net_arch, activation_fn, device).policy_net
+
+    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+    def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
+        return self.policy_net(features[..., :self.actor_inputs])
 
 
 class MixturePolicy(ActorCriticPolicy):
-    """SB3's actor-critic (extractor: swarm_clean.learn.networks); actions from (1 - epsilon) * pi + epsilon * uniform."""
+    """SB3's actor-critic (extractor: swarm_clean.learn.networks); actions from (1 - epsilon) * pi + epsilon * uniform.
+
+    ``actor_inputs`` (``ppo.critic: central``): the actor reads the first ``actor_inputs`` entries of the
+    vector (the robot's observation) and the critic all of it (``SplitMlpExtractor``); None: both read all.
+    """
 
     epsilon: float = 0.0
+
+    def __init__(self, *args, actor_inputs: int | None = None, **kwargs):
+        object.__setattr__(self, "actor_inputs", actor_inputs)  # read by _build_mlp_extractor, inside __init__
+        super().__init__(*args, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        if self.actor_inputs is None:
+            return super()._build_mlp_extractor()
+        self.mlp_extractor = SplitMlpExtractor(self.features_dim, self.actor_inputs, self.net_arch,
+                                               self.activation_fn, self.device)
+
+    def _get_constructor_parameters(self) -> dict:
+        return dict(super()._get_constructor_parameters(), actor_inputs=self.actor_inputs)
 
     def _get_action_dist_from_latent(self, latent_pi: torch.Tensor) -> Distribution:
         """The (mixed) categorical distribution over the robot's discrete actions."""

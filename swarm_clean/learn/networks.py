@@ -170,14 +170,15 @@ class RelationalExtractor(BaseFeaturesExtractor):
         return entities.max(dim=1).values
 
 
-def policy_kwargs(ppo, layout: Layout | None) -> dict:
+def policy_kwargs(ppo, layout: Layout | None, actor_inputs: int | None = None) -> dict:
     """SB3 ``policy_kwargs`` for a ``PPOConfig``: its network type and the actor/critic layers.
 
     ``layout``: the observation layout (``flat_entries``), needed by "cnn" and "relational".
+    ``actor_inputs``: with ``ppo.critic: central``, the observation's length (the vector's state follows it).
     """
     kwargs = dict(net_arch=dict(pi=list(ppo.net_arch), vf=list(ppo.critic_layers)), activation_fn=nn.ReLU)
     if ppo.policy == "mlp":
-        return kwargs
+        return kwargs if actor_inputs is None else dict(kwargs, actor_inputs=int(actor_inputs))
     if layout is None:
         raise ValueError(f"ppo.policy={ppo.policy!r} needs the observation layout (swarm_clean.task.observations.flat_entries)")
     layout = [(str(key), tuple(int(n) for n in shape), int(offset)) for key, shape, offset in layout]

@@ -110,7 +110,8 @@ class PPOPolicy:
             raise ValueError(f"PPO robot {robot_id} was trained on observation={self.observation!r}, the env "
                              f"gives {env_spec.observation!r}; make the env with observation={self.observation!r}")
         size = sum(int(np.prod(shape)) for _, shape, _ in flat_entries(env_spec.observation_spec))
-        expected = self.model.observation_space.shape[0]
+        # A centralised critic's vector holds the global state after the observation; the actor reads the observation.
+        expected = getattr(self.model.policy, "actor_inputs", None) or self.model.observation_space.shape[0]
         if size != expected:
             raise ValueError(f"PPO robot {robot_id} expects {expected} observation values, the env gives {size} "
                              "(a different patch_radius?)")

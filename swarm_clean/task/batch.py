@@ -90,6 +90,7 @@ class BatchEnv:
         self._compass_scales = compass_scales(layout, observation)  # as TargetCompass scales it
         self._ego_index = ego_indices(patch_radius) if "ego_map" in self.features else None  # the ego cells
         self.tile_size = arena.tile_size
+        self._half = np.array(layout.size) / 2
         B, n, (cols, rows), r = n_arenas, n_robots, self.shape, patch_radius
         self.layouts = [layout] * B
         self.grid = np.empty((B, cols + 2, rows + 2), np.int8)
@@ -294,6 +295,21 @@ class BatchEnv:
         if "blocked" in self.features:
             observation["blocked"] = self._blocked[b][:, :, None]
         return observation
+
+    def state(self) -> np.ndarray:
+        """Every arena's global state (B, S) float32, ``observations.global_state`` of its single env: the
+        ground-truth tiles [ix, iy] / 3, then per robot x / (width / 2), y / (height / 2), sin and cos of its
+        yaw (the features this batch computes add no part)."""
+        truth = np.where(self.dirt, np.int8(TileState.DIRTY), np.int8(TileState.CLEAN))
+        truth[self.grid[:, 1:-1, 1:-1] != tiles.FREE] = TileState.OBSTACLE
+        B, n = self.n_arenas, self.n_robots
+        ts, (hx, hy) = self.tile_size, self._half
+        poses = np.empty((B, n, 4))
+        poses[..., 0] = ((self.tiles[..., 0] + 0.5) * ts - hx) / hx
+        poses[..., 1] = ((self.tiles[..., 1] + 0.5) * ts - hy) / hy
+        poses[..., 2:] = _SIN_COS[self.quarter]
+        parts = np.concatenate([truth.reshape(B, -1) / float(TileState.OBSTACLE), poses.reshape(B, -1)], axis=1)
+        return np.clip(parts, -1.0, 1.0).astype(np.float32)
 
     def stats(self, b: int) -> dict:
         """Arena ``b``'s episode so far, as ``task.stats()`` gives it."""

@@ -12,6 +12,7 @@ import numpy as np
 
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.task.batch import episode_seed, floor_spec
+from swarm_clean.task.observations import global_state
 
 
 class LoopedBatchEnv:
@@ -111,6 +112,10 @@ class LoopedBatchEnv:
             self.first = self.done.copy()
             self.done[:] = False
         return _stack(self._last), rewards, terminated, truncated
+
+    def state(self) -> np.ndarray:
+        """Every arena's ``observations.global_state``, (B, S) float32."""
+        return np.stack([global_state(env) for env in self.envs])
 
     def stats(self, b: int) -> dict:
         """Arena ``b``'s episode so far (``task.stats()``)."""
