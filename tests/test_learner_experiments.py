@@ -61,3 +61,31 @@ def test_run_trains_on_tiles_and_judges_each_seed_in_the_physics_beside_the_plan
     assert set(planners) == {"grassfire", "boustrophedon"}
     report = (out / "report.md").read_text()
     assert "| learner |" in report and "| grassfire |" in report and "Goal" in report
+
+
+def _results(folder, per_seed_steps, planner_steps):
+    """A run.py results folder: seeds with ten evaluation episodes each, and the planners' episodes."""
+    def entry(steps):
+        return {"episodes": [{"team": {"steps_to_90": s, "steps_to_100": s + 10, "reached_100": 1.0}} for s in steps]}
+
+    for k, steps in enumerate(per_seed_steps):
+        (folder / f"seed_{k}").mkdir(parents=True)
+        (folder / f"seed_{k}" / "evaluation.json").write_text(json.dumps(entry(steps)))
+    (folder / "baselines.json").write_text(json.dumps({p: entry(planner_steps) for p in ("grassfire", "boustrophedon")}))
+
+
+def test_compare_marks_what_lies_beyond_the_seed_spread_against_the_first_config(tmp_path):
+    first, close, far = tmp_path / "first", tmp_path / "close", tmp_path / "far"
+    _results(first, [[70, 72], [68, 70], [75, 71]], [60, 62, 58])
+    _results(close, [[71, 69], [73, 70], [69, 74]], [60, 62, 58])
+    _results(far, [[120, 118], [125, 121], [119, 122]], [60, 62, 58])
+    done = _script("compare", first, close, far, "--out", tmp_path / "table.md")
+    assert done.returncode == 0, done.stderr
+    rows = {line.split(" | ")[0].strip("| "): line for line in (tmp_path / "table.md").read_text().splitlines()
+            if line.startswith("| ") and " | 3 | " in line}
+    assert rows["first"].split(" | ")[5] == "—"  # the reference of the Δ column
+    assert "**" not in rows["close"].split(" | ")[5]  # within the spread
+    assert rows["far"].split(" | ")[5].startswith("**+") and "p < 0.001" in rows["far"]  # beyond it, worse
+    assert "**+" in rows["first"].split(" | ")[6]  # the learners are slower than grassfire beyond the spread
+    missing = _script("compare", tmp_path / "nothing")
+    assert missing.returncode == 2 and "run.py" in missing.stderr.strip().splitlines()[-1]
