@@ -1,0 +1,34 @@
+# ego_compass_blocked_shared_6robots_20x20_tuned.yaml with the portable observation (no position,
+# the compass in units of 10 tiles): the team for the zero-shot 30 x 30 floor with 10 robots, whose
+# density is nearer 6 on 20 x 20 than 2 on 10 x 10. Same seeds, so the runs pair up.
+name: portable_shared_6robots_20x20_tuned
+description: 6 robots, 20x20 reference floor (run 7's), the tuned learner with the blocked
+  sensor and the portable observation (no position, the compass in tiles), 2048 episodes
+robots: 6
+arena:
+  rows: 20
+  cols: 20
+  dirt: reference
+  obstacles: reference
+steps: 1000
+episodes: 2048
+update: every:128
+sharing: shared
+epsilon: null
+observation: portable
+compass: true
+ego_map: true
+blocked: true
+backend: tiles
+n_envs: 64
+torch_threads: 1
+checkpoint_every: 1024
+seed: 600
+ppo:
+  batch_size: 4096
+  n_epochs: 8
+  learning_rate: 0.0008781679291162114
+  ent_coef: 0.0017451842382799475
+  gamma: 0.95
+reward:
+  step: -1.0
