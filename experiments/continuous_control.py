@@ -101,9 +101,11 @@ def floor_arena(floor: str | None) -> dict:
             "obstacles": "reference" if min(rows, cols) >= 6 else "none"}
 
 
-def setting(arena: dict, episode_seconds: float, eval_episodes: int, n_steps: int, workers: int) -> dict:
+def setting(arena: dict, episode_seconds: float, eval_episodes: int, n_steps: int, workers: int,
+            log_std_init: float | None = None) -> dict:
     """Everything a seed's result depends on but the seed and the budget, as stored in its config.json."""
-    return {"arena": arena, "wheel_period": WHEEL_PERIOD, "episode_seconds": float(episode_seconds),
+    policy = {} if log_std_init is None else {"policy_kwargs": {"log_std_init": float(log_std_init)}}
+    return {**policy, "arena": arena, "wheel_period": WHEEL_PERIOD, "episode_seconds": float(episode_seconds),
             "episode_steps": wheel_steps(episode_seconds), "reward": REWARD, "workers": workers,
             "ppo": {**PPO_SETTINGS, "n_steps": n_steps, "batch_size": min(PPO_SETTINGS["batch_size"],
                                                                           n_steps * max(workers, 1))},
@@ -162,7 +164,8 @@ def train_seed(seed: int, timesteps: int, config: dict, folder: Path) -> dict:
                            monitor_kwargs={"info_keywords": INFO_KEYS})
     load, start, cpu = os.getloadavg(), time.perf_counter(), _cpu_seconds()
     try:
-        model = PPO("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **config["ppo"])
+        model = PPO("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **config["ppo"],
+                    policy_kwargs=config.get("policy_kwargs"))
         model.set_logger(configure(str(folder), ["csv"]))
         model.learn(total_timesteps=timesteps)
         model.save(folder / "model.zip")
@@ -440,7 +443,8 @@ def _seed_folders(out: Path, seeds: int) -> list[Path]:
 
 
 def plot_learning(folders: list[Path], path: Path) -> None:
-    """Tiles cleaned and return per training episode against timesteps, one line per seed."""
+    """Tiles cleaned and return per training episode against timesteps, one line per seed (the episodes
+    that ended together averaged, then a running mean of 2 such points)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -451,13 +455,15 @@ def plot_learning(folders: list[Path], path: Path) -> None:
         with (folder / "metrics.csv").open() as file:
             rows = list(csv.DictReader(file))
         steps = np.array([int(r["timesteps"]) for r in rows])
+        ends = np.unique(steps)  # the arenas' episodes that ended at the same timestep, averaged
         for axis, key in zip(axes, ("tiles_cleaned", "return")):
             values = np.array([float(r[key]) for r in rows])
-            window = min(4, len(values))
-            smooth = np.convolve(values, np.ones(window) / window, mode="valid")
-            axis.plot(steps[window - 1:], smooth, label=folder.name.replace("_", " "))
-    axes[0].set_ylabel("tiles cleaned per training episode (mean of 4)")
-    axes[1].set_ylabel("return per training episode (mean of 4)")
+            per_end = np.array([values[steps == end].mean() for end in ends])
+            window = min(2, len(per_end))
+            smooth = np.convolve(per_end, np.ones(window) / window, mode="valid")
+            axis.plot(ends[window - 1:], smooth, label=folder.name.replace("_", " "))
+    axes[0].set_ylabel("tiles cleaned per training episode")
+    axes[1].set_ylabel("return per training episode")
     for axis in axes:
         axis.set_xlabel("timesteps (wheel periods)")
         axis.grid(alpha=0.3)
@@ -605,13 +611,14 @@ def write_report(config: dict, timesteps: int, seeds: int, out: Path, report: Pa
     lines += ["", f"Per training seed (sampled, each over the {config['eval_episodes']} floors; the mean action over "
               f"{mean_floors}):", "",
               f"| seed | tiles cleaned | share at {horizon:.0f} s | s to 90 % | floors at 90 % | contacts | "
-              "mean action: tiles | train wall (s) | steps/s | load (1 min) |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "mean action: tiles | final σ (left, right) | train wall (s) | steps/s | load (1 min) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, ev in seed_evals.items():
         t = timings[name]
         lines.append(f"| {name.split('_')[1]} | {ev['mean']['tiles_cleaned']:.1f} | {ev['mean']['cleaned_fraction']:.3f} | "
                      f"{ev['mean']['seconds_to_90']:.0f} | {sum(e['reached_90'] for e in ev['episodes'])}/"
                      f"{len(ev['episodes'])} | {ev['mean']['collisions']:.1f} | {ev['mean_action']['mean']['tiles_cleaned']:.1f} | "
-                     f"{t.get('train_wall_s', 0):.0f} | "
+                     f"{', '.join(f'{v:.2f}' for v in _final_std(out / name))} | {t.get('train_wall_s', 0):.0f} | "
                      f"{t.get('steps_per_s', 0):.0f} | {t.get('load_before', [0])[0]:.1f} → "
                      f"{t.get('load_after', [0])[0]:.1f} |")
     lines += ["", "## Beyond the spread?", "",
@@ -636,6 +643,7 @@ def write_report(config: dict, timesteps: int, seeds: int, out: Path, report: Pa
             verdicts[(name, metric)] = found
             cells += [f"{found['delta']:+.1f}", spread.format_p(found["welch_p"]), spread.VERDICT[found["beyond_spread"]]]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += other_runs(out, per_seed, fmt, link)
     lines += ["", "## Learning curves", "",
               f"![tiles cleaned and return per training episode]({link(out / 'learning_curve.png')})", "",
               "From each seed's `metrics.csv` (SB3's `Monitor`: one row per training episode of "
@@ -659,6 +667,50 @@ def write_report(config: dict, timesteps: int, seeds: int, out: Path, report: Pa
 
 
 ANSWER_MARK = "(to be written from the figures above)"
+
+
+def other_runs(out: Path, main_per_seed, fmt, link) -> list[str]:
+    """A table of the other runs kept in ``out`` (a longer budget, a variant), each folder of seed
+    folders, against this study's seeds."""
+    from swarm_clean.analysis import spread
+
+    runs = {}
+    for folder in sorted(p for p in out.iterdir() if p.is_dir() and not p.name.startswith("seed_")):
+        seeds = sorted(folder.glob("seed_*/evaluation.json"))
+        if seeds:
+            runs[folder] = [(s.parent, json.loads(s.read_text()), json.loads((s.parent / "config.json").read_text()))
+                            for s in seeds]
+    if not runs:
+        return []
+    lines = ["", "## Other runs kept beside the study", "",
+             "The same script with one setting changed, in subfolders of the results; Welch against this "
+             "study's 5 seeds (n/a for one seed).", "",
+             "| run | change | seeds | tiles cleaned (sampled) | share at the end | mean action: tiles | final σ | "
+             "train wall (s) per seed | against the study: Δ tiles, p |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for folder, seeds in runs.items():
+        tiles = spread.summary([ev["mean"]["tiles_cleaned"] for _, ev, _ in seeds])
+        share = spread.summary([ev["mean"]["cleaned_fraction"] for _, ev, _ in seeds])
+        mean_action = spread.summary([ev["mean_action"]["mean"]["tiles_cleaned"] for _, ev, _ in seeds])
+        sigma = np.mean([_final_std(path) for path, _, _ in seeds])
+        walls = [json.loads((path / "timing.json").read_text()).get("train_wall_s", 0.0) for path, _, _ in seeds]
+        config = seeds[0][2]
+        change = [f"{config['timesteps']} timesteps"]
+        if "policy_kwargs" in config:
+            change.append(", ".join(f"{k} {v}" for k, v in config["policy_kwargs"].items()))
+        found = spread.difference(tiles, main_per_seed("tiles_cleaned"))
+        lines.append(f"| [{folder.name}]({link(seeds[0][0] / 'evaluation.json')}) | "
+                     f"{'; '.join(change)} | {len(seeds)} | {fmt(tiles)} | {fmt(share, 3)} | {fmt(mean_action)} | "
+                     f"{sigma:.2f} | {np.mean(walls):.0f} | {found['delta']:+.1f}, {spread.format_p(found['welch_p'])} |")
+    return lines
+
+
+def _final_std(folder: Path) -> list[float]:
+    """The trained Gaussian's σ per wheel, in the [-1, 1] action units (1 = the whole wheel range)."""
+    from stable_baselines3 import PPO
+
+    model = PPO.load(folder / "model.zip", device="cpu")
+    return [float(v) for v in model.policy.log_std.exp().detach().numpy()]
 
 
 def _dirt_count(config: dict) -> int:
@@ -689,10 +741,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-steps", type=int, default=PPO_SETTINGS["n_steps"], help="PPO rollout steps per arena")
     parser.add_argument("--workers", type=int, default=WORKERS,
                         help="worker arenas in their own processes (0: one arena in this process)")
+    parser.add_argument("--log-std-init", type=float, help="the Gaussian's starting log σ (SB3's default 0)")
     args = parser.parse_args(argv)
     if args.seeds < 0 or args.timesteps < 1 or args.eval_episodes < 1 or args.n_steps < 2 or args.workers < 0:
         parser.error("--seeds >= 0, --timesteps >= 1, --eval-episodes >= 1, --n-steps >= 2, --workers >= 0")
-    config = setting(floor_arena(args.floor), args.episode_seconds, args.eval_episodes, args.n_steps, args.workers)
+    config = setting(floor_arena(args.floor), args.episode_seconds, args.eval_episodes, args.n_steps, args.workers,
+                     args.log_std_init)
     args.out.mkdir(parents=True, exist_ok=True)
     for seed in range(1, args.seeds + 1):
         run_seed(seed, args.timesteps, config, args.out)
