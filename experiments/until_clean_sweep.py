@@ -53,7 +53,6 @@ import argparse
 import concurrent.futures
 import dataclasses
 import json
-import math
 import sys
 import tempfile
 import time
@@ -62,16 +61,13 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE / "learners"))
+sys.path.insert(0, str(HERE))  # policy_shape, learners.sweep
 
-from learners.sweep import _shown  # noqa: E402  (a path as the results print it)
+from learners.sweep import _shown
 
 RESULTS = HERE / "results" / "until_clean_sweep"
 REPORT = HERE / "reports" / "runs5_8_working_learner.md"
 VALIDATION_SEED = 7000
-EVAL_SEEDS = range(5000, 5010)
 GREEDY_TURN_GOAL = 0.15  # share of states where pi's likeliest action is a turn, below which pi is penalised
 
 SPACE = {
@@ -196,11 +192,11 @@ def run_trial(config_path: str, params: dict, seed: int, steps: int | None, epis
 
 
 def _plan(config_path: Path, steps, episodes, validation, seed_base, sampler_seed) -> dict:
-    return dict(config=_shown(config_path), space={k: list(v) for k, v in SPACE.items()}, steps=steps,
-                episodes=episodes, validation_seeds=[VALIDATION_SEED, VALIDATION_SEED + validation - 1],
-                seed_base=seed_base, sampler=f"TPESampler(seed={sampler_seed}, n_startup_trials=5)",
-                objective=f"mean steps to a clean floor / cap + max(0, 1 - greedy_turn / {GREEDY_TURN_GOAL}) "
-                          "over the validation episodes (tiles), minimised")
+    return {"config": _shown(config_path), "space": {k: list(v) for k, v in SPACE.items()}, "steps": steps,
+            "episodes": episodes, "validation_seeds": [VALIDATION_SEED, VALIDATION_SEED + validation - 1],
+            "seed_base": seed_base, "sampler": f"TPESampler(seed={sampler_seed}, n_startup_trials=5)",
+            "objective": f"mean steps to a clean floor / cap + max(0, 1 - greedy_turn / {GREEDY_TURN_GOAL}) "
+                         "over the validation episodes (tiles), minimised"}
 
 
 def stored_sweep(out: Path, plan: dict) -> list[dict]:
@@ -295,7 +291,7 @@ def sweep_table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def best_yaml(config_path: Path, params: dict, name: str, sweep_dir: Path) -> str:
+def best_yaml(config_path: Path, params: dict, name: str, sweep_dir: Path, trial: int) -> str:
     """``config_path`` with a sweep's best ``params`` (epsilon's half-life over its own episodes), on tiles."""
     import yaml
 
@@ -304,17 +300,19 @@ def best_yaml(config_path: Path, params: dict, name: str, sweep_dir: Path) -> st
     values["name"] = name
     values["description"] = f"{values.get('description', '')}; reward and exploration from until_clean_sweep.py"
     shown = ", ".join(f"{k} {_cell(k, v)}" for k, v in params.items())
-    return (f"# {config_path.name} with the best setting of experiments/until_clean_sweep.py\n"
+    return (f"# {config_path.name} with trial {trial}'s setting of experiments/until_clean_sweep.py\n"
             f"# ({_shown(sweep_dir)}/sweep.md: {shown}), trained on tiles\n" + yaml.safe_dump(values, sort_keys=False))
 
 
 # --- the report ------------------------------------------------------------------------------------
 FULL, VARIANTS, LEARNERS = HERE / "results" / "full", HERE / "results" / "variants_full", HERE / "results" / "learners"
-STUDIES = {  # run: (the sweep's folder, the final runs' folder, the reference's seeds, the ablation's seeds)
-    "run 5": (RESULTS / "run5_1robot_until_clean", LEARNERS / "run5_working",
+STUDIES = {  # run: (the sweep's folder, the final runs' folders by setting, the reference's seeds, the ablation's)
+    "run 5": (RESULTS / "run5_1robot_until_clean",
+              {"trial 15, the sweep's best": LEARNERS / "run5_working", "trial 11, no ε": LEARNERS / "run5_no_epsilon"},
               [FULL / "run5_1robot_until_clean" / f"seed_{s}" for s in (5, 6)],
               [VARIANTS / "variant_run5_no_wall_penalty" / f"seed_{s}" for s in (5, 6, 7)]),
-    "run 8": (RESULTS / "run5_1robot_until_clean", LEARNERS / "run8_working",
+    "run 8": (RESULTS / "run5_1robot_until_clean",
+              {"trial 15, the sweep's best": LEARNERS / "run8_working", "trial 11, no ε": LEARNERS / "run8_no_epsilon"},
               [FULL / "run8_2robots_50k_every1000" / "seed_8"],
               [VARIANTS / "variant_run8_no_wall_penalty" / "seed_8"]),
 }
@@ -368,46 +366,98 @@ def _shown_figure(figure: dict | None, column: str, seeds: int) -> str:
     return text + (f" ({figure['n']} seed{'s' if figure['n'] > 1 else ''})" if figure["n"] != seeds else "")
 
 
+def _unjudged(folder: Path) -> list[str]:
+    """One line per seed folder of ``folder`` that has training episodes but no evaluation: where its training is."""
+    import csv
+
+    import yaml
+
+    lines = []
+    for seed in sorted(folder.glob("seed_*"), key=lambda p: int(p.name.split("_")[1])):
+        if (seed / "evaluation.json").is_file() or not (seed / "metrics.csv").is_file():
+            continue
+        config = yaml.safe_load((seed / "config.yaml").read_text())
+        steps, tiles = {}, {}
+        with open(seed / "metrics.csv") as f:
+            for row in csv.DictReader(f):
+                episode = int(row["episode"])
+                steps[episode] = int(row["steps"])
+                tiles[episode] = tiles.get(episode, 0) + int(row["tiles_cleaned"])
+        if not steps:
+            continue
+        last = sorted(steps)[-5:]
+        summary = json.loads((seed / "summary.json").read_text()) if (seed / "summary.json").is_file() else {}
+        state = "stopped" if summary.get("interrupted") else "still training" if not summary else "trained"
+        lines.append(f"{seed.name}: {state} after episode {last[-1]} of {config['episodes']}, not judged; "
+                     f"{sum(steps[e] >= config['steps'] for e in last)} of its last {len(last)} training episodes "
+                     f"ran to the {config['steps']}-step cap, the team cleaning "
+                     f"{min(tiles[e] for e in last)}-{max(tiles[e] for e in last)} of the 32 tiles")
+    return lines
+
+
 def final_table(run: str) -> tuple[str, list[str]]:
     """The final runs' table for ``run`` beside the reference, its ablation and the planners, and the verdicts."""
     from swarm_clean.analysis import spread
 
-    _, final, reference, ablation = STUDIES[run]
-    shapes = _shapes(FULL / "policy_shape.json", final / "policy_shape.json")
-    seeds = sorted(final.glob("seed_*/evaluation.json"), key=lambda p: int(p.parent.name.split("_")[1]))
-    groups = {"working learner (this study)": [_final_seed(p.parent, shapes) for p in seeds],
-              "reference": [_reference_seed(f, shapes) for f in reference],
-              "without the wall penalty (ablation)": [_reference_seed(f, shapes) for f in ablation]}
+    _, finals, reference, ablation = STUDIES[run]
+    shapes = _shapes(FULL / "policy_shape.json", *(f / "policy_shape.json" for f in finals.values()))
+    groups, notes = {}, []
+    for label, final in finals.items():
+        seeds = sorted(final.glob("seed_*/evaluation.json"), key=lambda p: int(p.parent.name.split("_")[1]))
+        if seeds:
+            groups[f"learner, {label} ([{final.name}](../learners/{final.name}.yaml))"] = [
+                _final_seed(p.parent, shapes) for p in seeds]
+        notes += [f"- {final.name} {line}." for line in _unjudged(final)]
+    learners = list(groups)
+    groups["reference"] = [_reference_seed(f, shapes) for f in reference]
+    groups["without the wall penalty (ablation)"] = [_reference_seed(f, shapes) for f in ablation]
     lines = ["| team | seeds | " + " | ".join(HEADERS) + " |", "|---" * (len(HEADERS) + 2) + "|"]
     figures = {name: {c: _figures(rows, c) for c in COLUMNS} for name, rows in groups.items()}
     for name, rows in groups.items():
-        lines.append(f"| {name} | {len(rows)} | " + " | ".join(_shown_figure(figures[name][c], c, len(rows)) for c in COLUMNS)
-                     + " |")
-    planners = final / "baselines.json"
-    if planners.is_file():
+        lines.append(f"| {name} | {len(rows)} | " + " | ".join(_shown_figure(figures[name][c], c, len(rows))
+                                                              for c in COLUMNS) + " |")
+    planners = next((f / "baselines.json" for f in finals.values() if (f / "baselines.json").is_file()), None)
+    if planners is not None:
         stored = json.loads(planners.read_text())
         for planner in ("grassfire", "boustrophedon"):
             episodes = stored[planner]["episodes"]
-            cells = [f"{np.mean([e['team'][m] for e in episodes]):.0f}" for m in ("steps_to_100",)]
-            cells.append(f"{sum(e['team']['reached_100'] for e in episodes):.0f}")
+            cells = [f"{np.mean([e['team']['steps_to_100'] for e in episodes]):.0f}",
+                     f"{sum(e['team']['reached_100'] for e in episodes):.0f}"]
             cells += [f"{np.mean([e['team'][m] for e in episodes]):.0f}" for m in ("steps_to_90", "collisions")]
             lines.append(f"| {planner} (over the 10 episodes) | – | " + " | ".join(cells) + " | – | – |")
-    verdicts = []
-    learner = figures["working learner (this study)"]
-    for other in ("reference", "without the wall penalty (ablation)"):
-        parts = []
-        for column, header in zip(COLUMNS, HEADERS):
-            a, b = learner[column], figures[other][column]
-            if a is None or b is None:
-                continue
-            found = spread.difference(a, b, yardstick=True)
-            parts.append(f"{header.split(' (')[0]} {found['delta']:+.3g} "
-                         f"({spread.VERDICT[found['beyond_spread']]}, p = {spread.format_p(found['welch_p'])})")
-        if parts:
-            verdicts.append(f"- Learner minus {other.split(' (')[0]}: " + "; ".join(parts) + ".")
+    verdicts = list(notes)
+    for learner in learners:
+        for other in ("reference", "without the wall penalty (ablation)"):
+            parts = []
+            for column, header in zip(COLUMNS, HEADERS):
+                a, b = figures[learner][column], figures[other][column]
+                if a is None or b is None:
+                    continue
+                found = spread.difference(a, b, yardstick=True)
+                delta = (f"{100 * found['delta']:+.1f} points" if column == "greedy_turn" else
+                         f"{found['delta']:+.3f}" if column == "entropy" else
+                         f"{found['delta']:+.1f}" if column == "clean" else f"{found['delta']:+.0f}")
+                p = spread.format_p(found["welch_p"])
+                parts.append(f"{header.split(' (')[0]} {delta} (beyond the spread: "
+                             f"{spread.VERDICT[found['beyond_spread']]}"
+                             + ("" if found["welch_p"] is None else f", p {p}" if p.startswith("<") else f", p = {p}")
+                             + ")")
+            if parts:
+                verdicts.append(f"- {learner.split(' ([')[0].capitalize()} minus {other.split(' (')[0]}: "
+                                + "; ".join(parts) + ".")
     return "\n".join(lines), verdicts
 
 
+HISTORY = (
+    "The enqueued points, tried first: `REFERENCE` is run 5's own setting (trial 0), `NO_WALL_PENALTY` the same "
+    "with `out_of_bounds` 0 (trial 1, the ablation), `NO_EPSILON` and `LOW_EPSILON` out_of_bounds -1, collision "
+    "-1, finish 0, ent_coef 0.01 with `epsilon_start` 0 and 0.3 (half-life 0.25, end 0; trials 9 and 10). How "
+    "the sweep ran: a first process (12 trials, the first two points enqueued) was stopped during trial 9 "
+    "because TPE had proposed `epsilon_start` 0.9 in every one of trials 2-8 and the space's low-ε half was "
+    "untried; the same command with the two low-ε points enqueued resumed it (trials 9-11), and `--trials 16` "
+    "extended it (trials 12-15, TPE's). 36 min of wall time in all, one process, the machine's load 5-8 on its "
+    "2 cores (two other jobs beside it); the table's 31 min sums the recorded trials. The stopped process's "
+    "trial 9 (a TPE proposal) left no row: its number went to `NO_EPSILON`.")
 CONCLUSION = "(written once the final runs are in)"
 DEPARTURES = (
     "The paper trains in the physics (Webots) with its Table II rewards and ε-greedy exploration from 0.9 to "
@@ -443,8 +493,8 @@ def report() -> str:
         text += ["```sh", "python experiments/until_clean_sweep.py experiments/run5_1robot_until_clean.yaml "
                  f"--trials {len(result['trials'])} --episodes {result['episodes']} --steps {result['steps']} "
                  f"--validation {result['validation_seeds'][1] - result['validation_seeds'][0] + 1} \\",
-                 "    --enqueue REFERENCE_POINT --enqueue REFERENCE_POINT_WITHOUT_THE_WALL_PENALTY   # trials 0 and 1",
-                 "```", "", "The space (`SPACE` in the script): " + "; ".join(
+                 "    --enqueue REFERENCE --enqueue NO_WALL_PENALTY --enqueue NO_EPSILON --enqueue LOW_EPSILON",
+                 "```", "", HISTORY, "", "The space (`SPACE` in the script): " + "; ".join(
                      f"`{k}` {'one of ' + str(v[1]) if v[0] == 'choice' else f'{v[0]} {v[1]:g}..{v[2]:g}'}"
                      for k, v in SPACE.items()) + ". `epsilon_start` 0 is no ε mixture; `epsilon_half_life` is "
                  "the episodes for ε to halve as a share of the run's episodes (ε = max(end, start × decay^k) with "
@@ -494,6 +544,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--best-of", type=Path, metavar="SWEEP_DIR",
                         help="only write CONFIG with that sweep's best setting (to --write, else stdout)")
     parser.add_argument("--write", type=Path, help="with --best-of: the file to write")
+    parser.add_argument("--trial", type=int, help="with --best-of: this trial's setting instead of the best's")
+    parser.add_argument("--name", help="with --best-of: the config's name (default <run>_working)")
     parser.add_argument("--report", action="store_true", help=f"only write {_shown(REPORT)} from what is done")
     args = parser.parse_args(argv)
     if args.report:
@@ -505,8 +557,13 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"no sweep in {args.best_of}: run the sweep first")
         if args.config is None or not args.config.is_file():
             parser.error(f"no config file {args.config}" if args.config else "give the config to apply it to")
-        best = json.loads((args.best_of / "sweep.json").read_text())["best"]
-        text = best_yaml(args.config, best, f"{args.config.stem.split('_')[0]}_working", args.best_of)
+        stored = json.loads((args.best_of / "sweep.json").read_text())
+        chosen = stored["best_trial"] if args.trial is None else args.trial
+        trials = {t["trial"]: t for t in stored["trials"]}
+        if chosen not in trials:
+            parser.error(f"--trial {chosen}: the sweep in {args.best_of} has trials {sorted(trials)}")
+        name = args.name or f"{args.config.stem.split('_')[0]}_working"
+        text = best_yaml(args.config, trials[chosen]["params"], name, args.best_of, chosen)
         if args.write:
             args.write.write_text(text)
         else:
@@ -531,7 +588,7 @@ def main(argv: list[str] | None = None) -> int:
             inside = value in bounds[0] if kind == "choice" else bounds[0] <= value <= bounds[1]
             if not inside:
                 parser.error(f"--enqueue {name}={value!r} lies outside the search space "
-                             f"({'one of %s' % bounds[0] if kind == 'choice' else 'between %g and %g' % tuple(bounds)})")
+                             f"({f'one of {bounds[0]}' if kind == 'choice' else f'between {bounds[0]:g} and {bounds[1]:g}'})")
     out = args.out or RESULTS / args.config.stem
     try:
         result = sweep(args.config, args.trials, args.jobs, args.steps, args.episodes, args.validation,
@@ -540,7 +597,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
     (out / "sweep.md").write_text(sweep_table(result))
     stem = args.config.stem.split("_")[0]
-    (out / "best.yaml").write_text(best_yaml(args.config, result["best"], f"{stem}_working", out))
+    (out / "best.yaml").write_text(best_yaml(args.config, result["best"], f"{stem}_working", out, result["best_trial"]))
     print(sweep_table(result), end="")
     return 0
 
