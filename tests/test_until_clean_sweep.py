@@ -8,9 +8,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
-import until_clean_sweep  # noqa: E402
+import until_clean_sweep
 
-from swarm_clean.learn.config import TrainConfig  # noqa: E402
+from swarm_clean.learn.config import TrainConfig
 
 TINY = """name: run5_tiny
 robots: 1
@@ -45,6 +45,13 @@ def test_a_sweep_writes_its_trials_and_best_config_and_resumes(config, tmp_path,
     assert validation == {7000, 7001}
     training = {TrainConfig(seed=t["seed"]).episode_seed(e) for t in stored["trials"] for e in (1, 2)}
     assert not validation & training and not validation & set(range(5000, 5010))
+
+    chosen = tmp_path / "run5_chosen.yaml"
+    assert until_clean_sweep.main([str(config), "--best-of", str(out), "--trial", "1", "--name", "run5_chosen",
+                                   "--write", str(chosen)]) == 0
+    picked = TrainConfig.from_yaml(chosen)
+    assert picked.name == "run5_chosen" and picked.backend == "tiles" and picked.steps == 30  # the config's own cap
+    assert picked.reward.collision == pytest.approx(stored["trials"][1]["params"]["collision"])
 
     def no_training(*args, **kwargs):
         raise AssertionError("a finished sweep trained again")
