@@ -1,7 +1,7 @@
 """Continuous control: stable-baselines3's PPO on the wheels, judged in MuJoCo beside the discrete teams.
 
-    python experiments/continuous_control.py --seeds 5 --timesteps 60000      # train + evaluate seeds 1..5
-    python experiments/continuous_control.py --seeds 5 --timesteps 60000 --report   # ... and the report
+    python experiments/continuous_control.py --seeds 5 --timesteps 120000      # train + evaluate seeds 1..5
+    python experiments/continuous_control.py --seeds 5 --timesteps 120000 --report   # ... and the report
 
 The learner is SB3's own ``PPO("MlpPolicy")`` (its diagonal Gaussian policy) on
 ``swarm_clean/CleanWheels-v0``: one e-puck on the reference 10 x 10 floor of reference runs 1/2
@@ -536,6 +536,10 @@ def write_report(config: dict, timesteps: int, seeds: int, out: Path, report: Pa
     loads = [t["load_before"][0] for t in timings.values() if "load_before" in t] + \
             [t["load_after"][0] for t in timings.values() if "load_after" in t]
     rate = np.mean([t["steps_per_s"] for t in timings.values() if "steps_per_s" in t])
+    done = max(t.get("timesteps", timesteps) for t in timings.values())
+    discrete_entries = [e for e in comparison["policies"].values() if e["kind"] == "discrete"]
+    short_discrete = sum(x["sim_seconds"] < horizon - 1e-6 and x["cleaned_fraction"] < 1.0
+                         for e in discrete_entries for x in e["episodes"])
     lines = [
         "# Continuous control: PPO on the wheels",
         "",
@@ -572,7 +576,8 @@ def write_report(config: dict, timesteps: int, seeds: int, out: Path, report: Pa
         "tile, +0.2 a new tile) is what pays.",
         f"- PPO: {config['ppo']} (SB3's defaults otherwise: 64 × 64 tanh actor and critic, state-independent "
         f"log σ starting at 0); {config['workers']} worker arenas (`SubprocVecEnv`), "
-        f"{timesteps} timesteps per seed (= {timesteps * WHEEL_PERIOD / 3600:.1f} simulated hours), torch on "
+        f"{timesteps} timesteps asked per seed, {done} done (SB3 ends with a whole rollout; "
+        f"= {done * WHEEL_PERIOD / 3600:.1f} simulated hours), torch on "
         "1 thread. Seed S seeds SB3 and the arenas (S + k); the same seed gives the same model and evaluation.",
         f"- Evaluation: the {config['eval_episodes']} unseen seeds {EVAL_SEED}–{EVAL_SEED + config['eval_episodes'] - 1}"
         f", one episode each, {horizon:.0f} s of simulated time. The learner samples its actions from its "
@@ -608,7 +613,11 @@ def write_report(config: dict, timesteps: int, seeds: int, out: Path, report: Pa
     for name, entry in comparison["policies"].items():
         lines.append(_row(name, entry["kind"], per_episode(entry, "tiles_cleaned"), entry["episodes"],
                           lambda m, entry=entry: per_episode(entry, m), at, horizon, fmt))
-    lines += ["", f"Per training seed (sampled, each over the {config['eval_episodes']} floors; the mean action over "
+    lines += ["", "Contacts: the task's collision count, for wheels every period that ends touching a wall or an "
+              "obstacle, for discrete teams every blocked primitive (the two do not compare). Discrete episodes "
+              f"that ended before {horizon:.0f} s with dirt left (their {DISCRETE_MAX_STEPS} primitives used up): "
+              f"{short_discrete} of {sum(len(e['episodes']) for e in discrete_entries)}.",
+              "", f"Per training seed (sampled, each over the {config['eval_episodes']} floors; the mean action over "
               f"{mean_floors}):", "",
               f"| seed | tiles cleaned | share at {horizon:.0f} s | s to 90 % | floors at 90 % | contacts | "
               "mean action: tiles | final σ (left, right) | train wall (s) | steps/s | load (1 min) |",
@@ -731,7 +740,7 @@ def _row(name, kind, tiles, episodes, metric, at, horizon, fmt) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5, help="training seeds 1..N (default 5)")
-    parser.add_argument("--timesteps", type=int, default=60_000, help="timesteps (wheel periods) per seed")
+    parser.add_argument("--timesteps", type=int, default=120_000, help="timesteps (wheel periods) per seed")
     parser.add_argument("--out", type=Path, default=RESULTS, help=f"results folder (default {RESULTS.relative_to(ROOT)})")
     parser.add_argument("--report", action="store_true", help="evaluate the comparison policies and write the report")
     parser.add_argument("--report-file", type=Path, default=REPORT, help="where --report writes")
