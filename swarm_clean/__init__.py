@@ -10,6 +10,7 @@ start) stays light; ``_HOMES`` says where each one lives. The package is layered
 import importlib
 
 from swarm_clean.sim import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
+from swarm_clean.interfaces import gym_ids  # noqa: F401  (registers the Gymnasium ids: gym.make works after import)
 
 _HOMES = {
     # the world and the task

@@ -98,6 +98,18 @@ def test_check_env_passes_with_the_render_check():
     env.close()
 
 
+@pytest.mark.parametrize("code", [
+    "import gymnasium as gym, swarm_clean; gym.make('swarm_clean/Clean-v0', max_steps=2).reset(seed=0)",
+    "import gymnasium as gym; gym.make('swarm_clean:swarm_clean/CleanWheels-v0', max_steps=2).reset(seed=0)",
+])
+def test_a_fresh_interpreter_makes_the_ids_as_gymnasium_documents(code):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+
+
 def test_gym_make_builds_every_registered_id_with_arena_and_reward_kwargs():
     expected_mode = {"swarm_clean/Clean-v0": ("discrete", "local"), "swarm_clean/CleanWheels-v0": ("wheels", "local"),
                      "swarm_clean/CleanPaper-v0": ("discrete", "paper")}

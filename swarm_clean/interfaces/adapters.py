@@ -6,7 +6,7 @@ package reads: each entry as its owner declared it (``ObservationEntry``), scale
 [-1, 1], a feature's entries after the robot's own; your own Feature's entries included
 (``features=[...]``).
 
-Importing this module registers the Gymnasium ids in ``GYM_IDS`` (``gymnasium.make(
+``import swarm_clean`` registers the Gymnasium ids of ``gym_ids.GYM_IDS`` (``gymnasium.make(
 "swarm_clean/Clean-v0", arena=..., reward=..., render_mode="rgb_array")``); ``arena``, ``reward``
 and the built-in features (``comm``, ``marks`` …) may be given as configs or as mappings of their
 fields, your own features as instances or by class ('module:Class'). ``render_mode="rgb_array"``
@@ -31,6 +31,7 @@ from gymnasium.error import ResetNeeded
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from swarm_clean.interfaces.gym_ids import GYM_IDS  # noqa: F401  (the ids, registered at the package's import)
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.task.environment import make_env
 from swarm_clean.task.observations import (
@@ -44,12 +45,6 @@ from swarm_clean.task.rewards import RewardConfig
 
 RENDER_FPS = 4  # one frame per env step (a primitive takes about a second of simulated time)
 RENDER_SIZE = (320, 240)
-# Registered Gymnasium ids and the make_env settings each one stands for (gym.make kwargs override them).
-GYM_IDS = {
-    "swarm_clean/Clean-v0": {},
-    "swarm_clean/CleanWheels-v0": {"action_mode": "wheels"},
-    "swarm_clean/CleanPaper-v0": {"observation": "paper"},
-}
 
 
 def _team_action(env, actions: list) -> np.ndarray:
@@ -294,7 +289,3 @@ def env(**kwargs):
     physics steps once all have chosen."""
     return parallel_to_aec(CleaningParallelEnv(**kwargs))
 
-
-for _id, _settings in GYM_IDS.items():
-    if _id not in gymnasium.registry:
-        gymnasium.register(_id, entry_point="swarm_clean.interfaces.adapters:CleaningGymEnv", kwargs=_settings)
