@@ -458,7 +458,23 @@ HISTORY = (
     "extended it (trials 12-15, TPE's). 36 min of wall time in all, one process, the machine's load 5-8 on its "
     "2 cores (two other jobs beside it); the table's 31 min sums the recorded trials. The stopped process's "
     "trial 9 (a TPE proposal) left no row: its number went to `NO_EPSILON`.")
-CONCLUSION = "(written once the final runs are in)"
+CONCLUSION = (
+    "**Taking the ε mixture out and the wall penalty nearly out made the learner both steer and finish.** With "
+    "trial 11's setting (no ε, `out_of_bounds` -0.21, `collision` -0.75, `ent_coef` 0.011, the rest the "
+    "reference's) every one of run 5's 5 seeds cleaned all 10 unseen floors in the physics, in 672 ± 129 "
+    "steps (the ablation without the wall penalty 1266, the reference never within 50 000), and its π turns "
+    "greedily in 21 ± 6 % of the states with entropy 0.67 nats (the ablation's π: 0 % and 0.00), with 21 "
+    "collisions a floor against the ablation's 297: a π that steers by its sensors, no longer a bump-and-turn "
+    "walk. The reading: without ε, nothing but π can turn the robot away from a wall, so π has to learn the "
+    "turns, and PPO's own sampling (entropy bonus 0.011) does the exploring that ε did; a near-zero wall "
+    "penalty leaves the ring's dirt worth more than the bump. The sweep's best by its own objective (trial "
+    "15: ε from 0.9 halving every 9 episodes to 0, `out_of_bounds` -1.48) was fragile: seed 5 of run 5 and "
+    "seed 8 of run 8 cleaned every floor, but seeds 6 and 9 fell back into the reference's failure, training "
+    "episodes at the 50 000-step cap with 1-4 tiles left beside the wall, and were stopped there; one training "
+    "seed per trial could not show that, and that trial had finished only 42 % of its sweep training episodes "
+    "(trial 11: 90 %; its π turned greedily in 11 % of the validation states at the sweep's size, below the "
+    "objective's 15 %, and in 21 % after the full 100 episodes). RUN8_SENTENCE Still short of the planners: grassfire cleans run 5's floor in 132 steps, "
+    "the learner in 5 times as many.")
 DEPARTURES = (
     "The paper trains in the physics (Webots) with its Table II rewards and ε-greedy exploration from 0.9 to "
     "0.05 (× 0.995 per episode). Here (1) every run trains on the tile backend, whose tile-level events are "
@@ -469,7 +485,12 @@ DEPARTURES = (
     "(a trial of the reference setting took 5 minutes at that size, 1-2 minutes for one that finishes); the "
     "final runs train the reference's 100 (run 5) and 150 (run 8) episodes of at most 50 000 steps. ε's "
     "schedule is swept as a half-life in shares of the run so that it means the same in both. (4) Run 8 was not "
-    "swept on its own: its final runs take run 5's chosen setting (the sweep's `--best-of`).")
+    "swept on its own: its final runs take run 5's chosen settings (the sweep's `--best-of`). (5) The setting "
+    "of the final runs that this report stands on is the sweep's trial 11, not its best: it was chosen after the "
+    "best's seeds 6 and 9 had run to the cap in training (training seeds, never the evaluation seeds), as the "
+    "trial that finished most of its sweep training episodes among those that cleaned all 8 validation floors "
+    "with a π that turns; that choice is post hoc, and a sweep that meant it would train each trial on several "
+    "seeds or score the share of clean training episodes.")
 
 
 def report() -> str:
@@ -500,11 +521,15 @@ def report() -> str:
                  "the episodes for ε to halve as a share of the run's episodes (ε = max(end, start × decay^k) with "
                  "decay = 0.5^(1 / (half-life × episodes))). Everything else is the reference config's.", "",
                  sweep_table(result), "",
-                 f"Chosen: trial {result['best_trial']}, " + ", ".join(
+                 f"Chosen by the objective: trial {result['best_trial']}, " + ", ".join(
                      f"`{k}` {_cell(k, v)}" for k, v in result["best"].items()) + f" ([best.yaml]"
-                 f"(../results/until_clean_sweep/{sweep_dir.name}/best.yaml)); the final configs "
+                 f"(../results/until_clean_sweep/{sweep_dir.name}/best.yaml)); "
                  "[run5_working.yaml](../learners/run5_working.yaml) and "
-                 "[run8_working.yaml](../learners/run8_working.yaml) are runs 5 and 8 with it (`--best-of`)."]
+                 "[run8_working.yaml](../learners/run8_working.yaml) are runs 5 and 8 with it (`--best-of`). "
+                 "Chosen after its seeds 6 and 9 ran to the cap (see above): trial 11, "
+                 "[run5_no_epsilon.yaml](../learners/run5_no_epsilon.yaml) and "
+                 "[run8_no_epsilon.yaml](../learners/run8_no_epsilon.yaml) (`--best-of DIR --trial 11 --name "
+                 "run5_no_epsilon`)."]
     text += ["", "## The final runs, judged in the physics", "",
              "```sh",
              "python experiments/learners/run.py experiments/learners/run5_working.yaml --seeds 5 "
@@ -513,6 +538,7 @@ def report() -> str:
              "--zero-shot-episodes 0 --jobs 1",
              "python experiments/policy_shape.py experiments/results/learners/run5_working/seed_* --steps 1000 "
              "--episodes 3 --json experiments/results/learners/run5_working/policy_shape.json   # and run8_working",
+             "# the same three for run5_no_epsilon.yaml and run8_no_epsilon.yaml",
              "```", "",
              "Each seed trains on tiles (the reference's 100 or 150 episodes of at most 50 000 steps) and is judged "
              "in MuJoCo on the unseen seeds 5000..5009 (sampled actions from the trained mixture, at most 50 000 "
@@ -521,7 +547,10 @@ def report() -> str:
              "Mean ± std (ddof 1) over seeds of each seed's mean; the reference rows are the committed "
              "evaluations ([results/full/](../results/full/), [results/variants_full/](../results/variants_full/); "
              "π's shape only where policy_shape.md has the seed). Verdicts: `swarm_clean.analysis.spread` (Welch, "
-             "p < 0.05; a one-seed side counts as exact).", ""]
+             "p < 0.05; a one-seed side counts as exact; the ablation's three run-5 seeds played identically, "
+             "so their spread is 0). The planners: run.py's baselines.json, on the same seeds in the physics. "
+             "Machine: 2 cores, load 2-6 (two other jobs beside these); a run-5 seed trained in 1-3 min on "
+             "tiles when it finished its episodes, and each was judged in under a minute.", ""]
     for run in STUDIES:
         table, verdicts = final_table(run)
         text += [f"### {run.capitalize()}", "", table, "", *verdicts, ""]
