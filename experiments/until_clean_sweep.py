@@ -545,7 +545,7 @@ def report() -> str:
              "steps). π's shape is `policy_shape.py`'s, in the physics: 3 episodes of at most 1000 steps on seeds "
              "5000..5002, as for the committed rows of [results/full/policy_shape.md](../results/full/policy_shape.md). "
              "Mean ± std (ddof 1) over seeds of each seed's mean; the reference rows are the committed "
-             "evaluations ([results/full/](../results/full/), [results/variants_full/](../results/variants_full/); "
+             "evaluations ([results/full/](../results/full/report.md), [results/variants_full/](../results/variants_full/report.md); "
              "π's shape only where policy_shape.md has the seed). Verdicts: `swarm_clean.analysis.spread` (Welch, "
              "p < 0.05; a one-seed side counts as exact; the ablation's three run-5 seeds played identically, "
              "so their spread is 0). The planners: run.py's baselines.json, on the same seeds in the physics. "
