@@ -470,10 +470,15 @@ CONCLUSION = (
     "penalty leaves the ring's dirt worth more than the bump. The sweep's best by its own objective (trial "
     "15: ε from 0.9 halving every 9 episodes to 0, `out_of_bounds` -1.48) was fragile: seed 5 of run 5 and "
     "seed 8 of run 8 cleaned every floor, but seeds 6 and 9 fell back into the reference's failure, training "
-    "episodes at the 50 000-step cap with 1-4 tiles left beside the wall, and were stopped there; one training "
+    "episodes at the 50 000-step cap with 1-4 of the 32 tiles left, and were stopped there; one training "
     "seed per trial could not show that, and that trial had finished only 42 % of its sweep training episodes "
     "(trial 11: 90 %; its π turned greedily in 11 % of the validation states at the sweep's size, below the "
-    "objective's 15 %, and in 21 % after the full 100 episodes). RUN8_SENTENCE Still short of the planners: grassfire cleans run 5's floor in 132 steps, "
+    "objective's 15 %, and in 21 % after the full 100 episodes). Run 8 with the same setting (not swept for 2 robots): 4 of its 5 seeds cleaned all 40 of their unseen floors "
+    "in the physics in 462 ± 68 steps (the ablation 742, the reference 44 764 with 3 of 10 floors clean), π "
+    "turning greedily in 21 ± 8 % of the states, 60 collisions a floor against the ablation's 465; the fifth, "
+    "seed 10, trained well for 48 episodes (720 steps each on average) and then fell into the same long episodes "
+    "(28 of its episodes 49-96 at the 50 000-step cap, 1-8 tiles left) and was stopped at episode 96 of 150, not "
+    "judged: the setting is not yet safe for every seed with two robots. Still short of the planners: grassfire cleans run 5's floor in 132 steps, "
     "the learner in 5 times as many.")
 DEPARTURES = (
     "The paper trains in the physics (Webots) with its Table II rewards and ε-greedy exploration from 0.9 to "
@@ -554,6 +559,11 @@ def report() -> str:
     for run in STUDIES:
         table, verdicts = final_table(run)
         text += [f"### {run.capitalize()}", "", table, "", *verdicts, ""]
+    text += ["The stopped seeds keep their last checkpoint. To go on with one, delete its `summary.json` (written "
+             "with `interrupted: true` when it was stopped; run.py takes any summary for a finished run and would "
+             "judge the half-trained team) and rerun its run.py command: `train(resume=...)` continues from the "
+             "checkpoint. Run 8's seed 10 of trial 11 alone needs about 25 min more at its recent pace (episodes "
+             "at the cap, ~25 s each on tiles) and, if it still fails, up to 10 × 50 000 steps in the physics.", ""]
     return "\n".join(text).rstrip() + "\n"
 
 
