@@ -61,6 +61,15 @@ def test_run_trains_on_tiles_and_judges_each_seed_in_the_physics_beside_the_plan
     assert set(planners) == {"grassfire", "boustrophedon"}
     report = (out / "report.md").read_text()
     assert "| learner |" in report and "| grassfire |" in report and "Goal" in report
+    # A stopped seed (its summary says interrupted) is trained on, not judged half-trained.
+    summary_path = out / f"seed_{seed}" / "summary.json"
+    summary = json.loads(summary_path.read_text())
+    summary_path.write_text(json.dumps({**summary, "interrupted": True}))
+    (out / f"seed_{seed}" / "evaluation.json").unlink()
+    again = _script("run", toy_config, "--seeds", 1, "--jobs", 1, "--zero-shot-episodes", 0, "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(summary_path.read_text())["interrupted"] is False
+    assert (out / f"seed_{seed}" / "evaluation.json").is_file()
 
 
 def _results(folder, per_seed_steps, planner_steps):

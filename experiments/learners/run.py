@@ -76,7 +76,8 @@ def train_and_judge(path: str, folder: str, seed: int, episodes: int | None, zer
 
     folder = Path(folder)
     config = _config(Path(path), seed, episodes)
-    if not (folder / "summary.json").is_file():
+    summary = folder / "summary.json"
+    if not summary.is_file() or json.loads(summary.read_text()).get("interrupted", False):  # go on with a stopped run
         train(config, str(folder), resume=RunDir(folder).holds_run(), progress=False)
     started = time.perf_counter()
     if not (folder / "evaluation.json").is_file():
