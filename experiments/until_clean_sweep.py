@@ -63,7 +63,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # policy_shape, learners.sweep
 
-from learners.sweep import _shown
+from learners.sweep import _shown, enqueue_error
 
 RESULTS = HERE / "results" / "until_clean_sweep"
 REPORT = HERE / "reports" / "runs5_8_working_learner.md"
@@ -620,14 +620,9 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         parser.error("the sweep needs Optuna: pip install '.[tune]' (or pip install optuna)")
     for params in args.enqueue:
-        if set(params) != set(SPACE):
-            parser.error(f"--enqueue needs exactly the parameters {list(SPACE)}, got {sorted(params)}")
-        for name, (kind, *bounds) in SPACE.items():
-            value = params[name]
-            inside = value in bounds[0] if kind == "choice" else bounds[0] <= value <= bounds[1]
-            if not inside:
-                parser.error(f"--enqueue {name}={value!r} lies outside the search space "
-                             f"({f'one of {bounds[0]}' if kind == 'choice' else f'between {bounds[0]:g} and {bounds[1]:g}'})")
+        problem = enqueue_error(params, SPACE)
+        if problem:
+            parser.error(problem)
     out = args.out or RESULTS / args.config.stem
     try:
         result = sweep(args.config, args.trials, args.jobs, args.steps, args.episodes, args.validation,

@@ -45,6 +45,19 @@ SPACE = {
 }
 
 
+def enqueue_error(params: dict, space: dict) -> str | None:
+    """Why an ``--enqueue`` point does not fit ``space`` (name: ("choice", values) or (kind, low, high)); None if it does."""
+    if set(params) != set(space):
+        return f"--enqueue needs exactly the parameters {list(space)}, got {sorted(params)}"
+    for name, (kind, *bounds) in space.items():
+        value = params[name]
+        if kind == "choice" and value not in bounds[0]:
+            return f"--enqueue {name}={value!r} lies outside the search space (one of {bounds[0]})"
+        if kind != "choice" and not bounds[0] <= value <= bounds[1]:
+            return f"--enqueue {name}={value!r} lies outside the search space (between {bounds[0]:g} and {bounds[1]:g})"
+    return None
+
+
 def suggest(trial) -> dict:
     """The trial's parameters from ``SPACE``."""
     params = {}
@@ -204,14 +217,9 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         parser.error("the sweep needs Optuna: pip install '.[tune]' (or pip install optuna)")
     for params in args.enqueue:
-        if set(params) != set(SPACE):
-            parser.error(f"--enqueue needs exactly the parameters {list(SPACE)}, got {sorted(params)}")
-        for name, (kind, *bounds) in SPACE.items():
-            value = params[name]
-            inside = (bounds[0] <= value <= bounds[1]) if kind == "log" else value in bounds[0]
-            if not inside:
-                parser.error(f"--enqueue {name}={value!r} lies outside the search space "
-                             f"({'between %g and %g' % tuple(bounds) if kind == 'log' else 'one of %s' % bounds[0]})")
+        problem = enqueue_error(params, SPACE)
+        if problem:
+            parser.error(problem)
     result = sweep(args.config, args.trials, args.jobs, args.episodes, args.arenas, args.validation, args.seed_base,
                    args.sampler_seed, args.enqueue, out)
     (out / "sweep.md").write_text(report(result))
