@@ -63,7 +63,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # policy_shape, learners.sweep
 
-from learners.sweep import _shown, enqueue_error
+from learners.sweep import _shown, check_sweep
 
 RESULTS = HERE / "results" / "until_clean_sweep"
 REPORT = HERE / "reports" / "runs5_8_working_learner.md"
@@ -615,14 +615,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--{flag} must be at least 1")
     if args.episodes is not None and args.episodes < 1:
         parser.error("--episodes must be at least 1")
-    try:
-        import optuna  # noqa: F401
-    except ImportError:
-        parser.error("the sweep needs Optuna: pip install '.[tune]' (or pip install optuna)")
-    for params in args.enqueue:
-        problem = enqueue_error(params, SPACE)
-        if problem:
-            parser.error(problem)
+    check_sweep(parser, args.enqueue, SPACE)
     out = args.out or RESULTS / args.config.stem
     try:
         result = sweep(args.config, args.trials, args.jobs, args.steps, args.episodes, args.validation,

@@ -58,6 +58,18 @@ def enqueue_error(params: dict, space: dict) -> str | None:
     return None
 
 
+def check_sweep(parser, enqueue: list[dict], space: dict) -> None:
+    """Ends the command in one line (``parser.error``) without Optuna, or for an ``--enqueue`` point off ``space``."""
+    try:
+        import optuna  # noqa: F401
+    except ImportError:
+        parser.error("the sweep needs Optuna: pip install '.[tune]' (or pip install optuna)")
+    for params in enqueue:
+        problem = enqueue_error(params, space)
+        if problem:
+            parser.error(problem)
+
+
 def suggest(trial) -> dict:
     """The trial's parameters from ``SPACE``."""
     params = {}
@@ -212,14 +224,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"no sweep in {out}: run the sweep first")
         print(report(json.loads((out / "sweep.json").read_text())), end="")
         return 0
-    try:
-        import optuna  # noqa: F401
-    except ImportError:
-        parser.error("the sweep needs Optuna: pip install '.[tune]' (or pip install optuna)")
-    for params in args.enqueue:
-        problem = enqueue_error(params, SPACE)
-        if problem:
-            parser.error(problem)
+    check_sweep(parser, args.enqueue, SPACE)
     result = sweep(args.config, args.trials, args.jobs, args.episodes, args.arenas, args.validation, args.seed_base,
                    args.sampler_seed, args.enqueue, out)
     (out / "sweep.md").write_text(report(result))
