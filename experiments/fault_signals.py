@@ -10,7 +10,9 @@ processes) and ``tiles`` (``backend: tiles``, 8 arenas in one batch). For each, 
 stopped gives the reference (its metrics.csv and final weights) and the times its episodes ended.
 Then, at each of ``--moments`` moments, a fresh ``swarm-clean train`` (the console script, as a
 user starts it) gets SIGINT or SIGTERM (in turn): the first two thirds of the moments spread over
-the first 10 seconds of the process (imports, the run's set-up, the first episodes), the rest over
+the first 10 seconds of the process (imports, the run's set-up, the first episodes; on a machine
+where the whole reference run takes less than 13.3 s, its first three quarters, so that every
+such stop lands while the run still runs), the rest over
 the update of the second round (from when the first round's metrics rows appear, past the
 round's simulation, to the end of its update as the reference timed it; ``in_second_round`` says
 where it landed). The message (``interrupted ...``) must be the last line printed (``printed_after``
@@ -168,20 +170,22 @@ def run_cases(name: str, moments: int, folder: Path, seed: int) -> dict:
     playing = (per_round["simulation"] + per_round["acting"]) / sum(per_round.values())
     in_update = (second * playing, second * (1 - playing))
     early = moments if moments < 2 else max(-(-2 * moments // 3), 1) if moments > 2 else 1
+    # The early stops' window: 10 s, or less where the whole run is shorter (an idle machine ran "one" in 4.5 s).
+    first_seconds = min(FIRST_SECONDS, 0.75 * timed["length_s"])
     cases = []
     for k in range(moments):
         signum = signal.SIGINT if k % 2 == 0 else signal.SIGTERM
         out = folder / f"{name}_{k}"
         run_command = [*command[:5], str(out), *command[6:]]
         if k < early:  # spread over the first 10 s: evenly, each moment jittered within its slot
-            moment, after = float((k + rng.uniform(0.1, 0.9)) * FIRST_SECONDS / early), None
+            moment, after = float((k + rng.uniform(0.1, 0.9)) * first_seconds / early), None
         else:  # inside the second round's update, as the reference timed it (its last 15 % left as a margin)
             f = 0.85 * (k - early + rng.uniform(0.1, 0.9)) / (moments - early)
             moment, after = float(in_update[0] + f * in_update[1]), n_envs
         cases.append(_case(run_command, out, signum, moment, after, reference))
         print(f"{name} {k}: {cases[-1]['signal']} at {cases[-1]['at_s']} s -> {cases[-1]['message'][:90]!r} "
               f"identical {cases[-1]['identical']}", flush=True)
-    return {"reference_s": round(timed["length_s"], 2),
+    return {"reference_s": round(timed["length_s"], 2), "first_seconds": round(first_seconds, 2),
             "round_ends_s": {str(k): round(v, 2) for k, v in timed["round_ends_s"].items()},
             "per_round_s": {k: round(v, 3) for k, v in per_round.items()},
             "second_round_update_s": [round(in_update[0], 3), round(sum(in_update), 3)], "cases": cases,
