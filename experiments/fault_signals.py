@@ -60,9 +60,16 @@ def _config(name: str, folder: Path) -> Path:
     return path
 
 
+def _as_from_a_terminal() -> None:
+    """In the child before it starts: SIGINT acts as it does for a command typed in a terminal. A
+    process started in the background of a non-interactive shell (``cmd &``, as a CI job may run the
+    tests) inherits SIGINT ignored, and Python keeps an inherited ignore."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(command: list[str]) -> subprocess.Popen:
     return subprocess.Popen([str(SCRIPT), *command[1:]], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_as_from_a_terminal)
 
 
 def _rows(path: Path) -> int:
