@@ -9,6 +9,7 @@ import pytest
 import swarm_clean as sc
 from swarm_clean.task.batch import BatchEnv, episode_seed, floor_spec
 from swarm_clean.task.environment import make_env
+from swarm_clean.task.looped import LoopedBatchEnv
 from swarm_clean.task.observations import flatten_observation
 
 
@@ -104,7 +105,7 @@ def test_same_step_autoreset_keeps_the_last_observation_and_stats():
         nxt.step(actions), same.step(actions)
     last, _, _, truncated = nxt.step(actions)
     restarted, _, _, truncated_same = same.step(actions)
-    assert truncated.all() and truncated_same.all()
+    assert truncated.all() and truncated_same.all() and same.first.all()  # restarted in the step that ended them
     for key in last:
         assert np.array_equal(same.final_observation[key], last[key])
     assert same.final_stats[0] == nxt.stats(0)
@@ -132,10 +133,11 @@ def test_new_floors_draw_the_layout_they_say_and_each_episode_replays_alone():
 
 
 def test_features_run_batched_through_single_tile_envs():
-    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=2, compass=True, marks={"kind": "visited"}, max_steps=10)
+    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=2, compass=True, comm={"mode": "ideal"}, max_steps=10)
+    assert isinstance(batch, LoopedBatchEnv)  # the radio is not vectorised
     observation = batch.reset()
     assert observation["nearest_target"].shape[:2] == (2, 2)
-    single = make_env(n_robots=2, seed=episode_seed(2, 1, 0), compass=True, marks={"kind": "visited"}, backend="tiles",
+    single = make_env(n_robots=2, seed=episode_seed(2, 1, 0), compass=True, comm={"mode": "ideal"}, backend="tiles",
                       max_steps=10)
     timestep = single.reset()
     actions = np.array([[0, 1], [1, 0]])

@@ -14,8 +14,11 @@ Seeds: arena b's k-th episode is the first episode of
 
 The compass (``compass=True``, ``features.compass``), the egocentric patch (``ego_map=True``,
 ``features.egocentric``) and the blocked sensor (``blocked=True``, ``features.blocked``) are vectorised
-too (``kernels.nearest_target``, ``kernels.ego_map``, the step's contacts); with any other feature (radio, marks, battery, LiDAR or your own) the batch steps B single-arena
-tile environments in turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
+too (``kernels.nearest_target``, ``kernels.ego_map``, the step's contacts), and so are the marks on the
+floor (``marks=MarkConfig(...)``): the feature's own ``features.marks.MarkFloor`` with B floors, the
+rules the single-arena ``Marks`` runs on one. With any other feature (radio, battery, LiDAR or your
+own) the batch steps B single-arena tile environments in turn (``LoopedBatchEnv``): every feature
+works, at single-arena speed.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from swarm_clean.task import batch_kernels as kernels
 from swarm_clean.task.cleaning import random_start_poses
 from swarm_clean.task.features.compass import scales as compass_scales
 from swarm_clean.task.features.egocentric import ego_indices
+from swarm_clean.task.features.marks import MarkConfig, MarkFloor
 from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
 from swarm_clean.task.stats import EpisodeStats
 from swarm_clean.task.tilemaps import PERCEPTION, TileState
@@ -54,7 +58,8 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 
 class BatchEnv:
-    """B arenas with ``n_robots`` each on the tile backend: the core task and the on/off features of ``FEATURES``.
+    """B arenas with ``n_robots`` each on the tile backend: the core task, the on/off features of ``FEATURES``
+    and the marks (``marks``: a ``MarkConfig``, or None for none).
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -72,7 +77,7 @@ class BatchEnv:
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
                  ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
-                 features=()):
+                 features=(), marks: MarkConfig | None = None):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -121,6 +126,7 @@ class BatchEnv:
         self._gauss = np.zeros(B)
         self._arange_b = np.arange(B)
         self._raw_table, self._sigma_table = kernels.ir_tables(self.model)
+        self.marks = None if marks is None else MarkFloor(marks, B, self.shape, perception, patch_radius)
         self._started = False
 
     # --- episodes ------------------------------------------------------------------------------
@@ -174,6 +180,8 @@ class BatchEnv:
         self.time[b] = 0.0
         self.done[b] = False
         self._blocked[b] = 0.0
+        if self.marks is not None:
+            self.marks.reset(b)
         _, self._mt_key[b], self._mt_pos[b], self._has_gauss[b], self._gauss[b] = rng.get_state()
         scratch = np.zeros((self.n_arenas, self.n_robots), np.int64)  # the start tiles count no reward
         only = np.zeros(self.n_arenas, bool)
@@ -224,6 +232,10 @@ class BatchEnv:
         reward = components.sum(axis=0)
         self.steps += live
         self._perceive(live)
+        if self.marks is not None:  # as in a task, the marks' step comes after perception and reads the maps
+            r, (cols, rows) = self.patch_radius, self.shape
+            knowledge = self.knowledge[:, :, r:r + cols, r:r + rows]
+            self.marks.step(self.tiles, self.marks.targets(self.tiles, self.quarter, knowledge), live)
         terminated = live & (self.dirty_remaining == 0)
         truncated = live & ~terminated & (self.steps >= self.max_steps)
         self.done = terminated | truncated
@@ -238,6 +250,7 @@ class BatchEnv:
         observation = self._observe()
         if self.autoreset == "same_step" and self.done.any():
             ended = np.flatnonzero(self.done)
+            self.first = self.done.copy()  # before the resets below clear ``done``
             self.final_observation = {key: value[ended] for key, value in observation.items()}
             self.final_stats = {b: self.stats(b) for b in ended.tolist()}
             self.episodes[ended] += 1
@@ -245,7 +258,6 @@ class BatchEnv:
                 self._reset_arena(b)
             for key, value in self._observe(ended).items():
                 observation[key][ended] = value
-            self.first = self.done.copy()
             self.done[:] = False
         return observation, reward, terminated, truncated
 
@@ -294,12 +306,14 @@ class BatchEnv:
             kernels.ego_map(b, self.tiles, self.quarter, self.knowledge, self._ego_index, ego)
         if "blocked" in self.features:
             observation["blocked"] = self._blocked[b][:, :, None]
+        if self.marks is not None:  # the features' entries in the task's order: the marks' last
+            observation.update(self.marks.window(tiles_b, b))
         return observation
 
     def state(self) -> np.ndarray:
         """Every arena's global state (B, S) float32, ``observations.global_state`` of its single env: the
         ground-truth tiles [ix, iy] / 3, then per robot x / (width / 2), y / (height / 2), sin and cos of its
-        yaw (the features this batch computes add no part)."""
+        yaw, then with marks every tile's mark strength / ``MarkConfig.strength`` (the other features add none)."""
         truth = np.where(self.dirt, np.int8(TileState.DIRTY), np.int8(TileState.CLEAN))
         truth[self.grid[:, 1:-1, 1:-1] != tiles.FREE] = TileState.OBSTACLE
         B, n = self.n_arenas, self.n_robots
@@ -308,7 +322,10 @@ class BatchEnv:
         poses[..., 0] = ((self.tiles[..., 0] + 0.5) * ts - hx) / hx
         poses[..., 1] = ((self.tiles[..., 1] + 0.5) * ts - hy) / hy
         poses[..., 2:] = _SIN_COS[self.quarter]
-        parts = np.concatenate([truth.reshape(B, -1) / float(TileState.OBSTACLE), poses.reshape(B, -1)], axis=1)
+        parts = [truth.reshape(B, -1) / float(TileState.OBSTACLE), poses.reshape(B, -1)]
+        if self.marks is not None:
+            parts.append(self.marks.state())
+        parts = np.concatenate(parts, axis=1)
         return np.clip(parts, -1.0, 1.0).astype(np.float32)
 
     def stats(self, b: int) -> dict:
@@ -321,7 +338,8 @@ class BatchEnv:
             dirty_remaining=int(self.dirty_remaining[b]), cleaned_per_robot=tuple(self.cleaned[b].tolist()),
             collisions_per_robot=tuple(self.collisions[b].tolist()), coverage=float(visited[free].mean()),
             reward_per_robot=tuple(totals.sum(axis=0).tolist()),
-            reward_components={name: tuple(totals[k].tolist()) for k, name in enumerate(COMPONENTS)}).as_dict()
+            reward_components={name: tuple(totals[k].tolist()) for k, name in enumerate(COMPONENTS)},
+            features={} if self.marks is None else {"marks": self.marks.stats(b)}).as_dict()
 
 
 _YAW = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])  # TilePhysics' yaw per heading quarter
@@ -336,10 +354,12 @@ class _Dirt:
         self.initial_dirt = dirt
 
 
-def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius: int = 2) -> int:
-    """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes)."""
+def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius: int = 2,
+                    marks: bool = False) -> int:
+    """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes);
+    ``marks``: with the marks' floors (strength, writer, named tile, each twice, and ever-marked)."""
     cols, rows = arena.cols, arena.rows
     r = patch_radius
     per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8) + 400
-    per_arena = (cols + 2) * (rows + 2) + cols * rows * 3 + 624 * 4 + 200
+    per_arena = (cols + 2) * (rows + 2) + cols * rows * (3 + (2 * (4 + 4 + 8) + 1 if marks else 0)) + 624 * 4 + 200
     return int(n_arenas * (per_arena + n_robots * per_robot))

@@ -103,13 +103,13 @@ class LoopedBatchEnv:
             self.done |= restart
         if self.autoreset == "same_step" and self.done.any():
             ended = np.flatnonzero(self.done)
+            self.first = self.done.copy()  # before the restarts below clear ``done``
             final = _stack([self._last[b] for b in ended])
             self.final_stats = {b: self.stats(b) for b in ended.tolist()}
             for b in ended.tolist():
                 self.episodes[b] += 1
                 self._last[b] = self._new_env(b)
             self.final_observation = final
-            self.first = self.done.copy()
             self.done[:] = False
         return _stack(self._last), rewards, terminated, truncated
 

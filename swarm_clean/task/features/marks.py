@@ -28,6 +28,10 @@ the observation entry ``marks`` is the (2r+1)^2 window around the robot, ``[dx, 
 ``local_map``, holding the strength of each perceived mark (0 elsewhere and off the grid), and
 ``mark_writers`` (2r+1, 2r+1), the writer's id (-1 where none); kinds with a payload add
 ``mark_tiles`` (2r+1, 2r+1, 2), the tile each perceived mark names (-1 where none).
+
+The rules are written once, in ``MarkFloor``: arrays with a leading arena axis, and the targets
+(``tiles_ahead``, ``nearest_dirt``) likewise. The feature ``Marks`` runs one floor (B = 1); the
+batch of tile arenas (``swarm_clean.task.batch_marks``) runs B floors with the same code.
 """
 
 from __future__ import annotations
@@ -85,7 +89,8 @@ class MarkConfig:
 class Marks(Feature):
     """The floor's marks for one episode: deposit, decay, read; ``stats()["marks"]``.
 
-    ``grid()`` is the floor's state of marks (for a global ``state()`` and the renderer).
+    ``grid()`` is the floor's state of marks (for a global ``state()`` and the renderer). The rules are
+    ``MarkFloor``'s, on one floor (B = 1).
     """
 
     name = "marks"
@@ -96,19 +101,12 @@ class Marks(Feature):
 
     def __init__(self, config: MarkConfig, n_robots: int, shape: tuple[int, int], perception: str = "cross",
                  patch_radius: int = 2):
-        if perception not in PERCEPTION:
-            raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
+        self.floor = MarkFloor(config, 1, shape, perception, patch_radius)
         self.config = config
         self.n_robots = n_robots
         self.shape = tuple(shape)
         self.patch_radius = patch_radius
-        self._footprint = np.array(PERCEPTION[perception], dtype=np.int64)
-        # the footprint cells inside the observation window (a radius below 1 hides the neighbours)
-        self._window_footprint = [(int(dx), int(dy)) for dx, dy in PERCEPTION[perception]
-                                  if abs(dx) <= patch_radius and abs(dy) <= patch_radius]
-        self.has_payload = config.kind != "visited"
-        ix, iy = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
-        self._coords = np.stack([ix, iy], axis=-1)
+        self.has_payload = self.floor.has_payload
         self.reset()
 
     @classmethod
@@ -123,12 +121,14 @@ class Marks(Feature):
 
     def after_motion(self, task, physics) -> None:
         """Decays every mark, lets each robot read its footprint, then each deposits on its tile."""
-        targets = None
+        tiles = np.asarray(task.tiles, dtype=np.int64)[None]
+        quarters = np.round(physics.robot_poses()[:, 2] / (np.pi / 2)).astype(np.int64)[None] % 4
+        targets = self.floor.targets(tiles, quarters, task.maps.knowledge[None])
         if self.config.kind == "target":
-            targets = self._targets(task.tile_list, physics.robot_poses()[:, 2])
-        elif self.config.kind == "dirt_seen":
-            targets = self._nearest_dirt(task.tiles, task.maps.knowledge)
-        self.step(task.tile_list, targets)
+            for robot, tile in self._intent.items():  # the targets the robots' policies declared
+                targets[0, robot] = (-1, -1) if tile is None else tile
+        self._intent = {}
+        self.floor.step(tiles, targets)
 
     def observation_spec(self, task) -> dict[str, Any]:
         """``marks`` and ``mark_writers`` (and, with a payload, ``mark_tiles``) windows."""
@@ -142,48 +142,23 @@ class Marks(Feature):
 
     def observe(self, task, physics, robot: int) -> dict[str, np.ndarray]:
         """The marks robot ``robot`` read this step (the floor before this step's deposits), around its tile."""
-        ix, iy = task.tile_list[robot]
-        r, side = self.patch_radius, 2 * self.patch_radius + 1
-        cols, rows = self.shape
-        strength = np.zeros((side, side), dtype=np.float32)
-        tiles = np.full((side, side, 2), -1, dtype=np.int32) if self.has_payload else None
-        writers = np.full((side, side), -1, dtype=np.int32)
-        read_strength = self._read_strength
-        for dx, dy in self._window_footprint:
-            x, y = ix + dx, iy + dy
-            if 0 <= x < cols and 0 <= y < rows and read_strength[x, y] > 0:
-                strength[dx + r, dy + r] = read_strength[x, y]
-                writers[dx + r, dy + r] = self._read_writer[x, y]
-                if self.has_payload:
-                    tiles[dx + r, dy + r] = self._read_payload[x, y]
-        out = {"marks": strength, "mark_writers": writers}
-        if self.has_payload:
-            out["mark_tiles"] = tiles
-        return out
+        tile = np.asarray(task.tile_list[robot], dtype=np.int64)
+        return {key: value[0, 0] for key, value in self.floor.window(tile[None, None]).items()}
 
     def global_state(self, task) -> np.ndarray:
         """Every tile's mark strength / ``MarkConfig.strength``, flattened [ix, iy] as the tiles are."""
-        return self.strength.ravel() / self.config.strength
+        return self.floor.state()[0]
 
     def stats(self) -> dict:
         """deposits (marks laid), reads (perceived tiles holding a mark, summed over robots and
         steps), tiles_marked (tiles holding a mark now) and tiles_ever_marked."""
-        return {"deposits": self._deposits, "reads": self._reads, "tiles_marked": int((self.strength > 0).sum()),
-                "tiles_ever_marked": int(self._ever.sum())}
+        return self.floor.stats(0)
 
     # --- the floor ----------------------------------------------------------------------------
     def reset(self) -> None:
         """Clears every mark and counter."""
-        self.strength = np.zeros(self.shape, dtype=np.float32)
-        self.payload = np.full(self.shape + (2,), -1, dtype=np.int32)
-        self.writer = np.full(self.shape, -1, dtype=np.int32)
-        self._ever = np.zeros(self.shape, dtype=bool)
-        self._read_strength = self.strength.copy()
-        self._read_payload = self.payload.copy()
-        self._read_writer = self.writer.copy()
+        self.floor.reset()
         self._intent: dict[int, tuple[int, int] | None] = {}
-        self._deposits = 0
-        self._reads = 0
 
     def intend(self, robot: int, tile) -> None:
         """Robot ``robot``'s policy heads for ``tile`` (ix, iy) (None: nowhere); "target" marks write it."""
@@ -200,74 +175,167 @@ class Marks(Feature):
 
         ``targets``: the tile each robot's mark names (kinds with a payload; None entries deposit nothing).
         """
-        if self.config.decay > 0:
-            np.subtract(self.strength, self.config.decay, out=self.strength)
-            np.maximum(self.strength, 0.0, out=self.strength)
-            gone = self.strength <= 1e-6
-            self.strength[gone] = 0.0
-            self.writer[gone] = -1
-            self.payload[gone] = -1
-        self._read_strength[...] = self.strength  # what the robots read this step: the floor before it is marked
-        self._read_writer[...] = self.writer
-        if self.has_payload:
-            self._read_payload[...] = self.payload
-        self._reads += self._count_reads(tiles)
-        cols, rows = self.shape
-        for robot, (ix, iy) in enumerate(tiles):
-            if not (0 <= ix < cols and 0 <= iy < rows):
-                continue
-            if self.has_payload:
-                if targets is None or targets[robot] is None:
-                    continue
-                self.payload[ix, iy] = targets[robot]
-            self.strength[ix, iy] = self.config.strength
-            self.writer[ix, iy] = robot
-            self._ever[ix, iy] = True
-            self._deposits += 1
+        named = None
+        if targets is not None:
+            named = np.array([(-1, -1) if tile is None else tile for tile in targets], dtype=np.int64)[None]
+        self.floor.step(np.asarray(tiles, dtype=np.int64).reshape(1, -1, 2), named)
 
     def grid(self) -> dict[str, np.ndarray]:
         """The floor's marks now, [ix, iy]: ``strength`` (float32), ``writer`` (int32, -1 none) and,
         with a payload, ``tiles`` (int32 (cols, rows, 2), the tile each mark names, -1 none)."""
-        out = {"strength": self.strength.copy(), "writer": self.writer.copy()}
+        out = {"strength": self.floor.strength[0].copy(), "writer": self.floor.writer[0].copy()}
         if self.has_payload:
-            out["tiles"] = self.payload.copy()
+            out["tiles"] = self.floor.payload[0].copy()
         return out
 
-    # --- internals ---------------------------------------------------------------------------
-    def _count_reads(self, tiles) -> int:
-        tiles = np.asarray(tiles, dtype=np.int64)
-        cells = tiles[:, None, :] + self._footprint[None, :, :]  # (robots, footprint, 2)
+
+class MarkFloor:
+    """The marks on B floors at once, arrays with a leading arena axis ([arena, ix, iy]): the rules of the
+    module docstring, written once. ``Marks`` holds one with B = 1; the batch (``task.batch.BatchEnv``) one with B.
+
+    ``strength`` (B, cols, rows) float32, ``writer`` int32 (-1 none), ``payload`` (B, cols, rows, 2)
+    int32 (-1 none): the floor now; ``read_*`` the floor as the robots read it in the last step
+    (before its deposits); ``deposits`` and ``reads`` (B,) the episode's counters.
+    """
+
+    def __init__(self, config: MarkConfig, n_arenas: int, shape: tuple[int, int], perception: str = "cross",
+                 patch_radius: int = 2):
+        if perception not in PERCEPTION:
+            raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
+        self.config, self.n_arenas, self.shape, self.patch_radius = config, n_arenas, tuple(shape), patch_radius
+        self.has_payload = config.kind != "visited"
+        self._footprint = np.array(PERCEPTION[perception], dtype=np.int64)
+        # the footprint cells inside the observation window (a radius below 1 hides the neighbours)
+        self._window_footprint = [(int(dx), int(dy)) for dx, dy in PERCEPTION[perception]
+                                  if abs(dx) <= patch_radius and abs(dy) <= patch_radius]
+        grid = (n_arenas,) + self.shape
+        self.strength = np.zeros(grid, dtype=np.float32)
+        self.payload = np.full(grid + (2,), -1, dtype=np.int32)
+        self.writer = np.full(grid, -1, dtype=np.int32)
+        self.ever = np.zeros(grid, dtype=bool)
+        self.read_strength, self.read_payload, self.read_writer = \
+            self.strength.copy(), self.payload.copy(), self.writer.copy()
+        self.deposits = np.zeros(n_arenas, np.int64)
+        self.reads = np.zeros(n_arenas, np.int64)
+
+    def reset(self, arenas=slice(None)) -> None:
+        """Clears every mark and counter of ``arenas`` (an index, a mask or a slice; default all)."""
+        for grid in (self.strength, self.read_strength):
+            grid[arenas] = 0.0
+        for grid in (self.payload, self.writer, self.read_payload, self.read_writer):
+            grid[arenas] = -1
+        self.ever[arenas] = False
+        self.deposits[arenas] = 0
+        self.reads[arenas] = 0
+
+    def step(self, tiles: np.ndarray, targets: np.ndarray | None = None, live: np.ndarray | None = None) -> None:
+        """One step of the ``live`` arenas (default all): decay, the robots on ``tiles`` (B, n, 2) read, then
+        they deposit in robot order. ``targets`` (B, n, 2): the tile each robot's mark names (kinds with a
+        payload; -1 deposits nothing)."""
+        live = np.ones(self.n_arenas, bool) if live is None else np.asarray(live, bool)
+        here = live[:, None, None]
+        if self.config.decay > 0:
+            np.subtract(self.strength, self.config.decay, out=self.strength, where=here)
+            np.maximum(self.strength, 0.0, out=self.strength)
+            gone = (self.strength <= 1e-6) & here
+            self.strength[gone] = 0.0
+            self.writer[gone] = -1
+            self.payload[gone] = -1
+        np.copyto(self.read_strength, self.strength, where=here)  # what the robots read: the floor before it is marked
+        np.copyto(self.read_writer, self.writer, where=here)
+        if self.has_payload:
+            np.copyto(self.read_payload, self.payload, where=here[..., None])
+        self.reads += self._count_reads(tiles) * live
+        cols, rows = self.shape
+        for robot in range(tiles.shape[1]):
+            x, y = tiles[:, robot, 0], tiles[:, robot, 1]
+            lays = live & (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
+            if self.has_payload:
+                lays &= targets is not None and targets[:, robot, 0] >= 0
+            arenas = np.flatnonzero(lays)
+            x, y = x[arenas], y[arenas]
+            if self.has_payload:
+                self.payload[arenas, x, y] = targets[arenas, robot]
+            self.strength[arenas, x, y] = self.config.strength
+            self.writer[arenas, x, y] = robot
+            self.ever[arenas, x, y] = True
+            self.deposits += lays
+
+    def window(self, tiles: np.ndarray, arenas: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """What the robots on ``tiles`` (len(arenas), n, 2) of ``arenas`` (default all) read, their windows
+        [dx, dy] (len(arenas), n, 2r+1, 2r+1): ``marks``, ``mark_writers`` and, with a payload, ``mark_tiles``."""
+        arenas = np.arange(self.n_arenas) if arenas is None else np.asarray(arenas)
+        r, side = self.patch_radius, 2 * self.patch_radius + 1
+        cols, rows = self.shape
+        shape = tiles.shape[:2] + (side, side)
+        strength = np.zeros(shape, dtype=np.float32)
+        writers = np.full(shape, -1, dtype=np.int32)
+        named = np.full(shape + (2,), -1, dtype=np.int32) if self.has_payload else None
+        at = arenas[:, None]
+        for dx, dy in self._window_footprint:
+            x, y = tiles[..., 0] + dx, tiles[..., 1] + dy
+            inside = (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
+            x, y = np.clip(x, 0, cols - 1), np.clip(y, 0, rows - 1)
+            seen = self.read_strength[at, x, y]
+            marked = inside & (seen > 0)
+            strength[:, :, dx + r, dy + r] = np.where(marked, seen, 0)
+            writers[:, :, dx + r, dy + r] = np.where(marked, self.read_writer[at, x, y], -1)
+            if self.has_payload:
+                named[:, :, dx + r, dy + r] = np.where(marked[..., None], self.read_payload[at, x, y], -1)
+        out = {"marks": strength, "mark_writers": writers}
+        if self.has_payload:
+            out["mark_tiles"] = named
+        return out
+
+    def targets(self, tiles: np.ndarray, quarters: np.ndarray, knowledge: np.ndarray) -> np.ndarray | None:
+        """(B, n, 2) the tile each robot's mark names, by the kind, for robots on ``tiles`` (B, n, 2) heading
+        ``quarters`` (B, n) with the private maps ``knowledge`` (B, n, cols, rows): the tile ahead ("target",
+        for a robot whose policy declares none), the nearest it knows DIRTY ("dirt_seen"); None ("visited")."""
+        if self.config.kind == "target":
+            return tiles_ahead(tiles, quarters, self.shape)
+        if self.config.kind == "dirt_seen":
+            return nearest_dirt(knowledge == int(TileState.DIRTY), tiles)
+        return None
+
+    def stats(self, arena: int = 0) -> dict:
+        """Arena ``arena``'s ``Marks.stats()``."""
+        return {"deposits": int(self.deposits[arena]), "reads": int(self.reads[arena]),
+                "tiles_marked": int((self.strength[arena] > 0).sum()), "tiles_ever_marked": int(self.ever[arena].sum())}
+
+    def state(self) -> np.ndarray:
+        """(B, cols * rows): every tile's mark strength / ``MarkConfig.strength``, flattened [ix, iy]."""
+        return self.strength.reshape(self.n_arenas, -1) / self.config.strength
+
+    def _count_reads(self, tiles: np.ndarray) -> np.ndarray:
+        """(B,) the perceived tiles holding a mark, summed over each arena's robots."""
+        cells = tiles[:, :, None, :] + self._footprint[None, None, :, :]  # (B, robots, footprint, 2)
         cols, rows = self.shape
         inside = (cells[..., 0] >= 0) & (cells[..., 0] < cols) & (cells[..., 1] >= 0) & (cells[..., 1] < rows)
         x, y = np.clip(cells[..., 0], 0, cols - 1), np.clip(cells[..., 1], 0, rows - 1)
-        return int((inside & (self._read_strength[x, y] > 0)).sum())
+        at = np.arange(self.n_arenas)[:, None, None]
+        return (inside & (self.read_strength[at, x, y] > 0)).sum(axis=(1, 2))
 
-    def _targets(self, tiles: list[tuple[int, int]], yaws: np.ndarray) -> list:
-        """Each robot's declared target this step, else the tile ahead of it (None off the grid)."""
-        out = []
-        cols, rows = self.shape
-        for robot, (ix, iy) in enumerate(tiles):
-            if robot in self._intent:
-                out.append(self._intent[robot])
-                continue
-            k = int(np.round(yaws[robot] / (np.pi / 2))) % 4
-            dx, dy = ((1, 0), (0, 1), (-1, 0), (0, -1))[k]
-            ahead = (ix + dx, iy + dy)
-            out.append(ahead if 0 <= ahead[0] < cols and 0 <= ahead[1] < rows else None)
-        self._intent = {}
-        return out
 
-    def _nearest_dirt(self, tiles: np.ndarray, knowledge: np.ndarray) -> list:
-        """Each robot's nearest (Manhattan, ties: lowest ix then iy) tile its map shows DIRTY, or None."""
-        out = []
-        dirty = knowledge == int(TileState.DIRTY)
-        for robot, tile in enumerate(tiles):
-            if not dirty[robot].any():
-                out.append(None)
-                continue
-            distance = np.abs(self._coords - tile).sum(axis=-1)
-            distance = np.where(dirty[robot], distance, np.iinfo(np.int64).max)
-            ix, iy = np.unravel_index(int(np.argmin(distance)), self.shape)
-            out.append((int(ix), int(iy)))
-        return out
+_AHEAD = np.array([(1, 0), (0, 1), (-1, 0), (0, -1)], dtype=np.int64)  # the tile ahead per heading quarter
 
+
+def tiles_ahead(tiles: np.ndarray, quarters: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(B, n, 2) the tile ahead of each robot on ``tiles`` (B, n, 2) heading ``quarters`` (B, n; 0 is +x,
+    counter-clockwise), where its next FORWARD would drive; -1 where that is off the grid."""
+    ahead = tiles + _AHEAD[quarters]
+    off = (ahead[..., 0] < 0) | (ahead[..., 0] >= shape[0]) | (ahead[..., 1] < 0) | (ahead[..., 1] >= shape[1])
+    ahead[off] = -1
+    return ahead
+
+
+def nearest_dirt(dirty: np.ndarray, tiles: np.ndarray) -> np.ndarray:
+    """(B, n, 2) each robot's nearest (Manhattan, ties: lowest ix then iy) tile its map ``dirty`` (B, n, cols,
+    rows) shows DIRTY, from ``tiles`` (B, n, 2); -1 for a robot that knows no dirty tile."""
+    cols, rows = dirty.shape[-2:]
+    distance = (np.abs(np.arange(cols)[:, None] - tiles[..., 0, None, None])
+                + np.abs(np.arange(rows)[None, :] - tiles[..., 1, None, None]))
+    distance = np.where(dirty, distance, np.iinfo(distance.dtype).max)
+    flat = distance.reshape(tiles.shape[:2] + (-1,)).argmin(axis=-1)
+    out = np.stack([flat // rows, flat % rows], axis=-1)
+    out[~dirty.any(axis=(-2, -1))] = -1
+    return out
