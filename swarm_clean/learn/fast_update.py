@@ -47,8 +47,8 @@ def internals() -> Internals | None:
         from torch.optim.optimizer import _get_scalar_dtype
 
         x = torch.full((2,), 0.5)
-        torch.ops.aten.threshold_backward(x, x, 0)
-        torch.ops.aten.tanh_backward(x, x)
+        torch.ops.aten.threshold_backward.grad_input(x, x, 0, grad_input=x.clone())
+        torch.ops.aten.tanh_backward.grad_input(x, x, grad_input=x.clone())
         torch.ops.aten._softmax_backward_data(x, x, -1, x.dtype)
         torch._foreach_mul_([x.clone()], torch.linalg.vector_norm(torch.stack(torch._foreach_norm([x], 2.0)), 2.0))
         step_dtype = _get_scalar_dtype(is_fused=True)
@@ -99,10 +99,18 @@ class MlpGradients:
     """SB3's minibatch loss and its gradients by hand for the plain MLP policy: no autograd graph.
 
     The policy's actor and critic are Linear layers with one activation (ReLU or tanh) between
-    them, then its action and value heads; the forward pass is the modules' own (``F.linear``),
-    the backward pass the chain rule of each op as autograd writes it (``minimum``'s ties split
-    in half, ``clamp``'s bounds inclusive). A small network's backward is mostly autograd's
-    bookkeeping, which this skips. ``of`` gives None for any other policy.
+    them, then its action and value heads; the forward pass is the modules' own (``F.linear``'s
+    ``addmm``), the backward pass the chain rule of each op as autograd writes it (``minimum``'s
+    ties split in half, ``clamp``'s bounds inclusive). A small network's backward is mostly
+    autograd's bookkeeping, which this skips. ``of`` gives None for any other policy.
+
+    A minibatch of thousands is then mostly GEMMs and a few passes over (n, width) activations,
+    so those are written into buffers kept from one minibatch to the next (``out=``, activations
+    in place) instead of fresh tensors, which cost the allocator page faults and the caches a
+    cold write. Same ops, same operands, so the same floats (the tests check them against
+    autograd bit for bit). The gradients returned are these buffers: valid until the next call.
+    (Running actor and critic's first layers as one GEMM, weights stacked, gained nothing
+    measurable and changes the floats at some widths: MKL's kernels depend on the strides.)
     """
 
     def __init__(self, actor: list, critic: list, activation: str, params: list[torch.Tensor]):
@@ -112,6 +120,7 @@ class MlpGradients:
         self.n_params = len(params)
         self.actor_inputs = actor[0].in_features  # a centralised critic's actor reads the observation part only
         self._constants: dict[tuple, tuple] = {}
+        self._buffers: dict[str, torch.Tensor] = {}
 
     @classmethod
     def of(cls, policy, params: list[torch.Tensor]) -> "MlpGradients | None":
@@ -129,6 +138,14 @@ class MlpGradients:
             return None
         return cls(actor, critic, activations[policy.activation_fn], params)
 
+    def _buffer(self, name: str, rows: int, *shape: int) -> torch.Tensor:
+        """A float32 (rows, *shape) tensor kept under ``name``: the first rows of the largest asked for so far
+        (an update's last, shorter minibatch reuses its full ones')."""
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.shape[0] < rows or buffer.shape[1:] != shape:
+            buffer = self._buffers[name] = torch.empty((rows, *shape))
+        return buffer[:rows]
+
     def _seeds(self, n: int, n_actions: int, dtype: torch.dtype, coefficients: Coefficients) -> tuple:
         """The backward pass's constants for a minibatch of ``n``, as autograd derives them from the loss's 1.
 
@@ -145,36 +162,45 @@ class MlpGradients:
                                     2.0 * (one * coefficients.vf_coef) / n)
         return self._constants[key]
 
-    def _forward(self, layers: list, x: torch.Tensor) -> list[torch.Tensor]:
-        """Each layer's input and the network's output: [x, hidden..., out]."""
+    def _activate(self, h: torch.Tensor) -> torch.Tensor:
+        return torch.relu_(h) if self.activation == "relu" else torch.tanh_(h)
+
+    def _activation_backward(self, grad: torch.Tensor, output: torch.Tensor) -> None:
+        """The activation's backward, from its ``output``, in place on ``grad``."""
+        if self.activation == "relu":
+            torch.ops.aten.threshold_backward.grad_input(grad, output, 0, grad_input=grad)
+        else:
+            torch.ops.aten.tanh_backward.grad_input(grad, output, grad_input=grad)
+
+    def _forward(self, name: str, layers: list, x: torch.Tensor) -> list[torch.Tensor]:
+        """Each layer's input and the network's output: [x, hidden..., out] (the hidden ones in ``name``'s buffers)."""
         outputs = [x]
-        for layer in layers[:-1]:
-            h = torch.nn.functional.linear(outputs[-1], layer.weight, layer.bias)
-            outputs.append(torch.relu(h) if self.activation == "relu" else torch.tanh(h))
+        for k, layer in enumerate(layers[:-1]):
+            h = self._buffer(f"{name}.h{k}", x.shape[0], layer.out_features)
+            outputs.append(self._activate(torch.addmm(layer.bias, outputs[-1], layer.weight.t(), out=h)))
         outputs.append(torch.nn.functional.linear(outputs[-1], layers[-1].weight, layers[-1].bias))
         return outputs
 
-    def _backward(self, layers: list, outputs: list[torch.Tensor], grad: torch.Tensor, grads: list) -> None:
-        """Appends each layer's (weight, bias) gradients, first layer first, given the output's gradient."""
+    def _backward(self, name: str, layers: list, outputs: list[torch.Tensor], grad: torch.Tensor) -> list[torch.Tensor]:
+        """Each layer's weight and bias gradients, first layer first, given the output's gradient."""
         layer_grads = []
         for k in range(len(layers) - 1, -1, -1):
-            layer_grads.append((grad.t().mm(outputs[k]), grad.sum(0)))
+            weight_grad = self._buffer(f"{name}.weight{k}", *layers[k].weight.shape)
+            bias_grad = self._buffer(f"{name}.bias{k}", *layers[k].bias.shape)
+            layer_grads += [torch.sum(grad, 0, out=bias_grad), torch.mm(grad.t(), outputs[k], out=weight_grad)]
             if k == 0:
                 break
-            grad = grad.mm(layers[k].weight)
-            if self.activation == "relu":
-                grad = torch.ops.aten.threshold_backward(grad, outputs[k], 0)
-            else:
-                grad = torch.ops.aten.tanh_backward(grad, outputs[k])
-        for weight_grad, bias_grad in reversed(layer_grads):
-            grads += [weight_grad, bias_grad]
+            grad = torch.mm(grad, layers[k].weight, out=self._buffer(f"{name}.grad{k}", *outputs[k].shape))
+            self._activation_backward(grad, outputs[k])
+        return layer_grads[::-1]
 
     @torch.no_grad()
     def __call__(self, policy, params, batch: Batch, coefficients: Coefficients):
         """As ``loss.autograd_gradients``: the gradients in ``params``' order and the minibatch's ``Figures``."""
         n = batch.actions.shape[0]
-        actor_outputs = self._forward(self.actor, batch.observations[:, :self.actor_inputs])
-        critic_outputs = self._forward(self.critic, batch.observations)
+        x = batch.observations
+        actor_outputs = self._forward("actor", self.actor, x[:, :self.actor_inputs])
+        critic_outputs = self._forward("critic", self.critic, x)
         logits, values = actor_outputs[-1], critic_outputs[-1].flatten()
         epsilon = policy.epsilon
         n_actions = logits.shape[-1]
@@ -229,11 +255,10 @@ class MlpGradients:
             grad_logits = grad_mixed
         grad_values = grad_value_scale * (values - batch.returns)
 
-        by_layer: list[torch.Tensor] = []
-        self._backward(self.actor, actor_outputs, grad_logits, by_layer)
-        self._backward(self.critic, critic_outputs, grad_values[:, None], by_layer)
+        actor_grads = self._backward("actor", self.actor, actor_outputs, grad_logits)
+        critic_grads = self._backward("critic", self.critic, critic_outputs, grad_values[:, None])
         grads = [None] * self.n_params
-        for slot, grad in zip(self.slots, by_layer):
+        for slot, grad in zip(self.slots, actor_grads + critic_grads):
             grads[slot] = grad
         return grads, Figures(torch.min(policy_loss_1, policy_loss_2), values, batch.returns,
                                log_probs_clamped * probs, ratio, log_ratio)
