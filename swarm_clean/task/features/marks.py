@@ -31,7 +31,7 @@ the observation entry ``marks`` is the (2r+1)^2 window around the robot, ``[dx, 
 
 The rules are written once, in ``MarkFloor``: arrays with a leading arena axis, and the targets
 (``tiles_ahead``, ``nearest_dirt``) likewise. The feature ``Marks`` runs one floor (B = 1); the
-batch of tile arenas (``swarm_clean.task.batch_marks``) runs B floors with the same code.
+batch of tile arenas (``swarm_clean.task.batch.BatchEnv``) runs B floors with the same code.
 """
 
 from __future__ import annotations
@@ -217,6 +217,10 @@ class MarkFloor:
             self.strength.copy(), self.payload.copy(), self.writer.copy()
         self.deposits = np.zeros(n_arenas, np.int64)
         self.reads = np.zeros(n_arenas, np.int64)
+        self._first_cells = np.arange(n_arenas) * (self.shape[0] * self.shape[1])  # each arena's first flat index
+        # flat views, one row per tile (the grids stay where they are: ``reset`` clears them in place)
+        self._flat = self.strength.reshape(-1), self.writer.reshape(-1), self.payload.reshape(-1, 2)
+        self._flat_read = self.read_strength.reshape(-1), self.read_writer.reshape(-1), self.read_payload.reshape(-1, 2)
 
     def reset(self, arenas=slice(None)) -> None:
         """Clears every mark and counter of ``arenas`` (an index, a mask or a slice; default all)."""
@@ -234,54 +238,51 @@ class MarkFloor:
         payload; -1 deposits nothing)."""
         live = np.ones(self.n_arenas, bool) if live is None else np.asarray(live, bool)
         here = live[:, None, None]
+        strength, writer, payload = self._flat
         if self.config.decay > 0:
             np.subtract(self.strength, self.config.decay, out=self.strength, where=here)
             np.maximum(self.strength, 0.0, out=self.strength)
-            gone = (self.strength <= 1e-6) & here
-            self.strength[gone] = 0.0
-            self.writer[gone] = -1
-            self.payload[gone] = -1
+            # the marks that fade out now (a tile without a mark has no writer and names no tile already)
+            gone = np.flatnonzero((self.strength <= 1e-6) & (self.writer >= 0) & here)
+            strength[gone] = 0.0
+            writer[gone] = -1
+            payload[gone] = -1
         np.copyto(self.read_strength, self.strength, where=here)  # what the robots read: the floor before it is marked
         np.copyto(self.read_writer, self.writer, where=here)
         if self.has_payload:
             np.copyto(self.read_payload, self.payload, where=here[..., None])
         self.reads += self._count_reads(tiles) * live
-        cols, rows = self.shape
+        ever = self.ever.reshape(-1)
         for robot in range(tiles.shape[1]):
-            x, y = tiles[:, robot, 0], tiles[:, robot, 1]
-            lays = live & (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
+            cell, lays = self._cells(tiles[:, robot], 0, 0)
+            lays &= live
             if self.has_payload:
                 lays &= targets is not None and targets[:, robot, 0] >= 0
-            arenas = np.flatnonzero(lays)
-            x, y = x[arenas], y[arenas]
+            cell = cell[lays]
             if self.has_payload:
-                self.payload[arenas, x, y] = targets[arenas, robot]
-            self.strength[arenas, x, y] = self.config.strength
-            self.writer[arenas, x, y] = robot
-            self.ever[arenas, x, y] = True
+                payload[cell] = targets[lays, robot]
+            strength[cell] = self.config.strength
+            writer[cell] = robot
+            ever[cell] = True
             self.deposits += lays
 
     def window(self, tiles: np.ndarray, arenas: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """What the robots on ``tiles`` (len(arenas), n, 2) of ``arenas`` (default all) read, their windows
         [dx, dy] (len(arenas), n, 2r+1, 2r+1): ``marks``, ``mark_writers`` and, with a payload, ``mark_tiles``."""
-        arenas = np.arange(self.n_arenas) if arenas is None else np.asarray(arenas)
         r, side = self.patch_radius, 2 * self.patch_radius + 1
-        cols, rows = self.shape
         shape = tiles.shape[:2] + (side, side)
         strength = np.zeros(shape, dtype=np.float32)
         writers = np.full(shape, -1, dtype=np.int32)
         named = np.full(shape + (2,), -1, dtype=np.int32) if self.has_payload else None
-        at = arenas[:, None]
+        read_strength, read_writer, read_payload = self._flat_read
         for dx, dy in self._window_footprint:
-            x, y = tiles[..., 0] + dx, tiles[..., 1] + dy
-            inside = (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
-            x, y = np.clip(x, 0, cols - 1), np.clip(y, 0, rows - 1)
-            seen = self.read_strength[at, x, y]
+            cell, inside = self._cells(tiles, dx, dy, arenas)
+            seen = read_strength.take(cell)
             marked = inside & (seen > 0)
             strength[:, :, dx + r, dy + r] = np.where(marked, seen, 0)
-            writers[:, :, dx + r, dy + r] = np.where(marked, self.read_writer[at, x, y], -1)
+            writers[:, :, dx + r, dy + r] = np.where(marked, read_writer.take(cell), -1)
             if self.has_payload:
-                named[:, :, dx + r, dy + r] = np.where(marked[..., None], self.read_payload[at, x, y], -1)
+                named[:, :, dx + r, dy + r] = np.where(marked[..., None], read_payload.take(cell, axis=0), -1)
         out = {"marks": strength, "mark_writers": writers}
         if self.has_payload:
             out["mark_tiles"] = named
@@ -294,7 +295,7 @@ class MarkFloor:
         if self.config.kind == "target":
             return tiles_ahead(tiles, quarters, self.shape)
         if self.config.kind == "dirt_seen":
-            return nearest_dirt(knowledge == int(TileState.DIRTY), tiles)
+            return nearest_dirt(knowledge, tiles)
         return None
 
     def stats(self, arena: int = 0) -> dict:
@@ -306,14 +307,27 @@ class MarkFloor:
         """(B, cols * rows): every tile's mark strength / ``MarkConfig.strength``, flattened [ix, iy]."""
         return self.strength.reshape(self.n_arenas, -1) / self.config.strength
 
+    def _cells(self, tiles: np.ndarray, dx: int, dy: int, arenas: np.ndarray | None = None):
+        """The tile (dx, dy) from each robot on ``tiles`` (len(arenas), ..., 2) of ``arenas`` (default all): its
+        flat index into the (B, cols, rows) grids (clipped onto the grid) and whether it lies on the grid."""
+        cols, rows = self.shape
+        x, y = tiles[..., 0] + dx, tiles[..., 1] + dy
+        inside = (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
+        first = self._first_cells if arenas is None else np.asarray(arenas) * (cols * rows)
+        np.minimum(np.maximum(x, 0, out=x), cols - 1, out=x)
+        np.minimum(np.maximum(y, 0, out=y), rows - 1, out=y)
+        x *= rows
+        x += y
+        x += first.reshape((-1,) + (1,) * (x.ndim - 1))
+        return x, inside
+
     def _count_reads(self, tiles: np.ndarray) -> np.ndarray:
         """(B,) the perceived tiles holding a mark, summed over each arena's robots."""
-        cells = tiles[:, :, None, :] + self._footprint[None, None, :, :]  # (B, robots, footprint, 2)
-        cols, rows = self.shape
-        inside = (cells[..., 0] >= 0) & (cells[..., 0] < cols) & (cells[..., 1] >= 0) & (cells[..., 1] < rows)
-        x, y = np.clip(cells[..., 0], 0, cols - 1), np.clip(cells[..., 1], 0, rows - 1)
-        at = np.arange(self.n_arenas)[:, None, None]
-        return (inside & (self.read_strength[at, x, y] > 0)).sum(axis=(1, 2))
+        reads = np.zeros(self.n_arenas, np.int64)
+        for dx, dy in self._footprint.tolist():
+            cell, inside = self._cells(tiles, dx, dy)
+            reads += (inside & (self._flat_read[0].take(cell) > 0)).sum(axis=1)
+        return reads
 
 
 _AHEAD = np.array([(1, 0), (0, 1), (-1, 0), (0, -1)], dtype=np.int64)  # the tile ahead per heading quarter
@@ -328,14 +342,20 @@ def tiles_ahead(tiles: np.ndarray, quarters: np.ndarray, shape: tuple[int, int])
     return ahead
 
 
-def nearest_dirt(dirty: np.ndarray, tiles: np.ndarray) -> np.ndarray:
-    """(B, n, 2) each robot's nearest (Manhattan, ties: lowest ix then iy) tile its map ``dirty`` (B, n, cols,
+def nearest_dirt(knowledge: np.ndarray, tiles: np.ndarray) -> np.ndarray:
+    """(B, n, 2) each robot's nearest (Manhattan, ties: lowest ix then iy) tile its map ``knowledge`` (B, n, cols,
     rows) shows DIRTY, from ``tiles`` (B, n, 2); -1 for a robot that knows no dirty tile."""
-    cols, rows = dirty.shape[-2:]
-    distance = (np.abs(np.arange(cols)[:, None] - tiles[..., 0, None, None])
-                + np.abs(np.arange(rows)[None, :] - tiles[..., 1, None, None]))
-    distance = np.where(dirty, distance, np.iinfo(distance.dtype).max)
-    flat = distance.reshape(tiles.shape[:2] + (-1,)).argmin(axis=-1)
+    cols, rows = knowledge.shape[-2:]
+    size = cols * rows
+    far = (cols + rows) * size  # beyond every dirty tile's key
+    kind = np.int32 if far < 2 ** 30 else np.int64
+    # one key per tile, distance * size + flat index, so the smallest is the nearest and, among those, the first
+    key = (knowledge != int(TileState.DIRTY)) * kind(far)
+    key += (np.abs(np.arange(cols, dtype=kind) - tiles[..., 0, None].astype(kind)) * kind(size))[..., :, None]
+    key += (np.abs(np.arange(rows, dtype=kind) - tiles[..., 1, None].astype(kind)) * kind(size))[..., None, :]
+    key += np.arange(size, dtype=kind).reshape(cols, rows)
+    best = key.reshape(tiles.shape[:2] + (-1,)).min(axis=-1)
+    flat = (best % size).astype(np.int64)
     out = np.stack([flat // rows, flat % rows], axis=-1)
-    out[~dirty.any(axis=(-2, -1))] = -1
+    out[best >= far] = -1
     return out

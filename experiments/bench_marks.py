@@ -1,0 +1,71 @@
+"""Marks in a batch of tile arenas: robot-steps/s of make_batch_env vectorised (BatchEnv) against looped.
+
+    python experiments/bench_marks.py [--arenas 1024] [--robots 2] [--steps 200] [--looped-steps 3] [--repeats 3]
+
+For each mark kind (decay 0.01, the default), the same batch two ways in one run: ``BatchEnv``
+(``make_batch_env(marks=...)``, the marks' rules on B floors at once) and ``LoopedBatchEnv`` (B
+single-arena tile envs in turn, as every batch with marks was before); then the batch without
+marks for reference. Full local observations with IR noise, rewards, stats, next-step
+auto-reset, random primitives on the reference 10 x 10 floor. Times are this process's CPU
+time (``time.process_time``), the best of ``--repeats`` runs: one core's figure. The load average is
+printed with them: on a busy machine the figures drop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+import swarm_clean as sc
+from swarm_clean.task.batch import BatchEnv
+from swarm_clean.task.features.marks import KINDS
+from swarm_clean.task.looped import LoopedBatchEnv
+
+
+def robot_steps_per_s(batch, steps: int, repeats: int, seed: int = 0) -> float:
+    """Robot-steps per CPU second of ``steps`` batch steps of random primitives, the best of ``repeats`` runs
+    (each after one untimed step: numba's first calls and the first allocations stay out of the figure)."""
+    rng = np.random.default_rng(seed)
+    actions = rng.integers(0, 3, size=(8, batch.n_arenas, batch.n_robots))
+    best = 0.0
+    for _ in range(repeats):
+        batch.reset()
+        batch.step(actions[0])
+        start = time.process_time()
+        for k in range(steps):
+            batch.step(actions[k % 8])
+        best = max(best, steps * batch.n_arenas * batch.n_robots / (time.process_time() - start))
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arenas", type=int, default=1024)
+    parser.add_argument("--robots", type=int, default=2)
+    parser.add_argument("--steps", type=int, default=200, help="timed steps of the vectorised batch")
+    parser.add_argument("--looped-steps", type=int, default=3, help="timed steps of the looped batch")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs of each batch; the best is printed")
+    args = parser.parse_args()
+    common = dict(n_arenas=args.arenas, seed=0, max_steps=100)
+    print(f"{args.robots} robots, {args.arenas} arenas, reference 10x10 floor; load average at start "
+          f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    print(f"{'marks':>10s} {'vectorised':>12s} {'looped':>10s} {'speed-up':>9s}")
+    for kind in KINDS:
+        marks = sc.MarkConfig(kind=kind)
+        vectorised = sc.make_batch_env(n_robots=args.robots, marks=marks, **common)
+        looped = LoopedBatchEnv(sc.ArenaSpec(), args.robots, args.arenas, seed=0,
+                                env_options=dict(max_steps=100, backend="tiles", marks=marks))
+        assert isinstance(vectorised, BatchEnv)
+        fast = robot_steps_per_s(vectorised, args.steps, args.repeats)
+        slow = robot_steps_per_s(looped, args.looped_steps, args.repeats)
+        print(f"{kind:>10s} {fast:12,.0f} {slow:10,.0f} {fast / slow:8.0f}x")
+    plain = robot_steps_per_s(sc.make_batch_env(n_robots=args.robots, **common), args.steps, args.repeats)
+    print(f"{'none':>10s} {plain:12,.0f} {'':>10s} {'':>9s}")
+    print(f"robot-steps per CPU second (one core); load average at end {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+
+
+if __name__ == "__main__":
+    main()
