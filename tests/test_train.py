@@ -119,14 +119,15 @@ def test_a_second_sigterm_while_the_interrupt_saves_does_not_lose_the_checkpoint
     real_play_round, real_save = play_round, EpisodeEnd.save
     calls = []
 
-    def interrupted_mid_episode_3(arenas, learners, actor, update_interval, timings, on_step=None):
+    def interrupted_mid_episode_3(arenas, learners, actor, update_interval, timings, on_step=None, update_min=0):
         calls.append(1)
 
         def interrupt(step):
             if len(calls) == 3 and step == 4:
                 os.kill(os.getpid(), signal.SIGTERM)
 
-        return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt)
+        return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt,
+                               update_min=update_min)
 
     def save_under_a_second_sigterm(self, run):
         os.kill(os.getpid(), signal.SIGTERM)  # as a second `kill` of an impatient user would
@@ -220,7 +221,7 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
     real_play_round = play_round
     calls = []
 
-    def interrupted_in_third_episode(arenas, learners, actor, update_interval, timings, on_step=None):
+    def interrupted_in_third_episode(arenas, learners, actor, update_interval, timings, on_step=None, update_min=0):
         calls.append(1)
 
         def interrupt(step):
@@ -229,7 +230,8 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
                     os.kill(os.getpid(), signal.SIGTERM)
                 raise KeyboardInterrupt
 
-        return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt)
+        return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt,
+                               update_min=update_min)
 
     monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupted_in_third_episode)
     with pytest.raises(KeyboardInterrupt):

@@ -256,6 +256,10 @@ class TrainConfig:
     ``torch_threads``: the threads of the learners' updates (1, the default, is right for the
     reference's small updates; a batched tile run's large minibatches go faster on every core).
     A run is reproduced bit for bit with the same number.
+    ``update_min``: the fewest transitions a learner updates on (0, the reference: every chunk,
+    however short). Fewer wait for the next chunk, or at a round's end for the next round
+    (``loop.play_round``), so no update is a few arenas' last steps taken with a full update's
+    epochs.
     """
 
     name: str = "reference_run1"
@@ -279,6 +283,7 @@ class TrainConfig:
     imitation: ImitationConfig | None = None
     backend: str = "physics"
     torch_threads: int = 1
+    update_min: int = 0
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -308,6 +313,7 @@ class TrainConfig:
                 raise ValueError("curriculum needs a battery (its success is a return to the base): add battery: {}")
         check_backend("config", self.backend, "discrete")
         check_number("config", "torch_threads", self.torch_threads, minimum=1, maximum=256, integer=True)
+        check_number("config", "update_min", self.update_min, minimum=0, integer=True)
         if self.sharing not in SHARING:
             raise ValueError(f"sharing={self.sharing!r} is not one of {list(SHARING)}")
         if self.imitation is not None and not isinstance(self.imitation, ImitationConfig):

@@ -80,6 +80,16 @@ class _Transitions:
         self.observations, self.actions, self.rewards = [], [], []
         self.episode_starts, self.values, self.log_probs = [], [], []
 
+    @classmethod
+    def of(cls, piece: dict) -> "_Transitions":
+        """The transitions of a held trajectory (``RobotLearner.hold``), as lists again."""
+        t = cls()
+        t.observations = list(piece["observations"])
+        t.actions, t.rewards = piece["actions"].tolist(), piece["rewards"].tolist()
+        t.episode_starts, t.values = piece["episode_starts"].tolist(), piece["values"].tolist()
+        t.log_probs = piece["log_probs"].tolist()
+        return t
+
 
 class RobotLearner:
     """One robot's PPO (or the team's, shared): an SB3 model plus the transitions gathered since its last update.
@@ -126,13 +136,22 @@ class RobotLearner:
 
     @classmethod
     def load(cls, path: str | Path) -> "RobotLearner":
-        """A learner from an SB3 zip written by ``save`` (weights and optimiser state)."""
+        """A learner from an SB3 zip written by ``save`` (weights, optimiser state, held transitions)."""
         with old_module_names():
-            return cls(PPO.load(path, device="cpu"))
+            model = PPO.load(path, device="cpu")
+        held = model.__dict__.pop("held_transitions", None)
+        learner = cls(model)
+        learner._held = list(held or [])
+        return learner
 
     def save(self, path: str | Path) -> None:
-        """Writes the SB3 zip (policy, critic, optimiser)."""
-        self.model.save(path)
+        """Writes the SB3 zip (policy, critic, optimiser, and the transitions ``hold`` keeps for the next update)."""
+        if self._held:  # an attribute of the model only while it is saved: SB3 pickles it with the others
+            self.model.held_transitions = self._held
+        try:
+            self.model.save(path)
+        finally:
+            self.model.__dict__.pop("held_transitions", None)
 
     @property
     def epsilon(self) -> float:
@@ -152,6 +171,7 @@ class RobotLearner:
 
     def _clear(self) -> None:
         self._trajectories: dict[int, _Transitions] = {}
+        self._held: list[dict] = []  # closed trajectories kept for the next update (``hold``)
 
     def store(self, trajectory: int, observation: np.ndarray, action: int, value: float, log_prob: float,
               episode_start: bool) -> None:
@@ -192,8 +212,24 @@ class RobotLearner:
         return transitions
 
     def pending(self) -> int:
-        """Transitions gathered since the last update, all trajectories together."""
-        return sum(len(t.rewards) for t in self._trajectories.values())
+        """Transitions gathered since the last update, all trajectories together (held ones included)."""
+        return (sum(len(t.rewards) for t in self._trajectories.values())
+                + sum(len(piece["rewards"]) for piece in self._held))
+
+    def hold(self, last_values, terminated) -> None:
+        """Closes the gathered trajectories without updating: the next update takes them in first.
+
+        Each is kept with its bootstrap as ``batch`` would have used it now (``last_values[k]``,
+        ``terminated[k]``), so its advantages are those of an update at this moment; only the
+        update waits (``TrainConfig.update_min``). Held transitions are saved with the learner.
+        """
+        for trajectory, t in sorted(self._trajectories.items()):
+            self._held.append({"trajectory": trajectory, "observations": np.stack(t.observations),
+                               "actions": np.array(t.actions, dtype=np.int64), "values": np.array(t.values),
+                               "log_probs": np.array(t.log_probs), "rewards": np.array(t.rewards),
+                               "episode_starts": np.array(t.episode_starts), "last_value": float(last_values[trajectory]),
+                               "terminated": bool(terminated[trajectory])})
+        self._trajectories = {}
 
     def batch(self, last_values, terminated) -> Batch:
         """The gathered transitions with GAE advantages and returns, trajectory after trajectory (SB3's n_envs order).
@@ -204,17 +240,20 @@ class RobotLearner:
         """
         model = self.model
         observations, actions, values, log_probs, advantages, returns = [], [], [], [], [], []
-        trajectories = sorted(self._trajectories.items())
+        # The held trajectories first (each with the bootstrap it was closed with), then today's by number.
+        trajectories = [(piece["trajectory"], _Transitions.of(piece)) for piece in self._held]
+        bootstraps = [(piece["last_value"], piece["terminated"]) for piece in self._held]
+        trajectories += sorted(self._trajectories.items())
+        bootstraps += [(last_values[k], bool(terminated[k])) for k in sorted(self._trajectories)]
         rewards = [np.array(t.rewards, dtype=np.float32) for _, t in trajectories]
         scaler = getattr(model, "reward_scaler", None)
         if scaler is not None:
             rewards = scaler.scale(rewards, [scaler.returns_of(k, r, np.array(t.episode_starts))
                                              for (k, t), r in zip(trajectories, rewards)])
-        for (trajectory, t), trajectory_rewards in zip(trajectories, rewards):
+        for (_, t), trajectory_rewards, (last_value, ended) in zip(trajectories, rewards, bootstraps):
             trajectory_advantages, trajectory_returns = gae(
                 trajectory_rewards, np.array(t.values, dtype=np.float32),
-                np.array(t.episode_starts, dtype=np.float32), last_values[trajectory], bool(terminated[trajectory]),
-                model.gamma, model.gae_lambda)
+                np.array(t.episode_starts, dtype=np.float32), last_value, ended, model.gamma, model.gae_lambda)
             observations += t.observations
             actions += t.actions
             values += t.values

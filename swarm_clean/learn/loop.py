@@ -154,14 +154,17 @@ class LockstepArenas:
 
 
 def play_round(arenas: Arenas, learners: list[RobotLearner], actor: TeamActor, update_interval: int | None,
-               timings: Timings, on_step: Callable[[int], None] | None = None) -> list[dict]:
+               timings: Timings, on_step: Callable[[int], None] | None = None, update_min: int = 0) -> list[dict]:
     """Plays the round ``arenas`` has open, every robot learning; returns each arena's ``task.stats()``.
 
     Each arena plays up to ``update_interval`` env steps (None: its whole episode) with the
     weights of the last update; one that finishes early (a clean floor) waits for the others. The
     transitions go to the learners as trajectories robot * n_arenas + arena (SB3's n_envs order),
     then every learner updates on all arenas' transitions since its last update (a partial chunk
-    left at the end is always used). ``on_step(step)`` is called after each env step of the
+    left at the end is always used). ``update_min``: a learner holding fewer transitions than this
+    does not update yet; it gathers on, and at the round's end keeps them (``RobotLearner.hold``)
+    for its next update, in the next round (``TrainConfig.update_min``; 0: every chunk updates).
+    ``on_step(step)`` is called after each env step of the
     round, before the update that may follow it. The segments' CPU time is added to ``timings``
     (with worker processes also to ``total``, and on its own as ``workers``).
     """
@@ -199,7 +202,10 @@ def play_round(arenas: Arenas, learners: list[RobotLearner], actor: TeamActor, u
         with timings("updates"):
             last_values = actor.values(np.stack(last_observations, axis=1)).reshape(-1)
             for learner in distinct(learners):
-                learner.update(last_values, np.tile(terminated, n_robots))
+                if learner.pending() >= update_min:
+                    learner.update(last_values, np.tile(terminated, n_robots))
+                elif not running:
+                    learner.hold(last_values, np.tile(terminated, n_robots))
             for robot in range(n_robots):
                 actor.sync(robot)
     return stats

@@ -155,7 +155,8 @@ def _train(config: TrainConfig, run: RunDir, *, resume: bool, overwrite: bool, p
         for learner in distinct(learners):
             learner.close()
         try:
-            summary = _write_summary(run, config, state, timings, curriculum, interrupted)
+            held = sum(learner.pending() for learner in distinct(learners))
+            summary = _write_summary(run, config, state, timings, curriculum, interrupted, held)
         except OSError:
             if not (failed or interrupted):
                 raise
@@ -218,7 +219,8 @@ def _play(config: TrainConfig, arenas: Arenas, learners: list[RobotLearner], act
     for learner in learners:
         learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(episodes[0])
     if not imitating:
-        return play_round(arenas, learners, actor, config.update_interval, timings, on_step), None
+        return play_round(arenas, learners, actor, config.update_interval, timings, on_step,
+                          update_min=config.update_min), None
     with timings("imitation"):
         round_stats, cloned = imitation_round(envs, learners, memories, config)
     for robot in range(config.robots):
@@ -247,10 +249,15 @@ def _curriculum_columns(curriculum: Curriculum | None, config: TrainConfig, lear
 
 
 def _write_summary(run: RunDir, config: TrainConfig, state: dict, timings: Timings, curriculum: Curriculum | None,
-                   interrupted: bool) -> dict:
-    """Writes the run's summary (returned), its plots and the curriculum's record, from the metrics written so far."""
+                   interrupted: bool, held: int = 0) -> dict:
+    """Writes the run's summary (returned), its plots and the curriculum's record, from the metrics written so far.
+
+    With ``update_min`` it says how many transitions the learners still hold for an update to come.
+    """
     summary = summarize(run.read_metrics(), config.robots, wall_time=state["wall_time"], timings=timings.seconds)
     summary.update(name=config.name, interrupted=interrupted)
+    if config.update_min:
+        summary["transitions_held"] = held
     if curriculum is not None:
         summary["curriculum"] = {"level": curriculum.level, "unlock_episodes": curriculum.unlock_episodes(),
                                  "evaluations": len(curriculum.history),
