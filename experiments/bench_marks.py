@@ -5,8 +5,10 @@
 For each mark kind (decay 0.01, the default), the same batch two ways in one run: ``BatchEnv``
 (``make_batch_env(marks=...)``, the marks' rules on B floors at once) and ``LoopedBatchEnv`` (B
 single-arena tile envs in turn, as every batch with marks was before); then the batch without
-marks for reference. Full local observations with IR noise, rewards, stats, next-step
-auto-reset, random primitives on the reference 10 x 10 floor. Times are this process's CPU
+marks for reference. As ``swarm-clean bench --backend tiles`` runs a batch: full local
+observations with IR noise but without the whole private maps (``private_maps=False``, as the
+learners' views run it), rewards, stats, next-step auto-reset, 1000-step episodes, random
+primitives on the reference 10 x 10 floor. Times are this process's CPU
 time (``time.process_time``), the best of ``--repeats`` runs: one core's figure. The load average is
 printed with them: on a busy machine the figures drop.
 """
@@ -49,7 +51,7 @@ def main() -> None:
     parser.add_argument("--looped-steps", type=int, default=3, help="timed steps of the looped batch")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs of each batch; the best is printed")
     args = parser.parse_args()
-    common = dict(n_arenas=args.arenas, seed=0, max_steps=100)
+    common = dict(n_arenas=args.arenas, seed=0, private_maps=False)  # as swarm-clean bench --backend tiles runs it
     print(f"{args.robots} robots, {args.arenas} arenas, reference 10x10 floor; load average at start "
           f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print(f"{'marks':>10s} {'vectorised':>12s} {'looped':>10s} {'speed-up':>9s}")
@@ -57,7 +59,7 @@ def main() -> None:
         marks = sc.MarkConfig(kind=kind)
         vectorised = sc.make_batch_env(n_robots=args.robots, marks=marks, **common)
         looped = LoopedBatchEnv(sc.ArenaSpec(), args.robots, args.arenas, seed=0,
-                                env_options=dict(max_steps=100, backend="tiles", marks=marks))
+                                env_options=dict(backend="tiles", marks=marks))
         assert isinstance(vectorised, BatchEnv)
         fast = robot_steps_per_s(vectorised, args.steps, args.repeats)
         slow = robot_steps_per_s(looped, args.looped_steps, args.repeats)
