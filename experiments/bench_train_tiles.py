@@ -2,6 +2,7 @@
 
     python experiments/bench_train.py --backend tiles                 # 1, 2, 6 robots x B = 1, 64, 1024, 4096
     python experiments/bench_train.py --backend tiles --robots 2 --arenas 256 --epochs 4
+    python experiments/bench_train.py --backend tiles --compare HEAD~3 --arenas 64 256   # the update, then and now
 
 Each case trains one config with ``backend: tiles`` and ``n_envs: B`` for two rounds of B
 episodes (``--steps`` each; the reference floors: 10 x 10 for 1 and 2 robots, 20 x 20 for 6),
@@ -10,15 +11,31 @@ independent learners with the reference 2 x 128 MLP, episodic updates, PPO minib
 ``torch_threads`` = every core. Printed per case: robot-steps per wall second of the episode loop
 (from the run's summary; set-up left out), and the shares of its CPU time in simulation, acting
 and updates. The machine's load average is printed beside them.
+
+``--compare REV`` times the PPO update alone instead, side by side in one process: the update of
+the commit REV (its ``learn/update.py`` and ``learn/fast_update.py``, read with ``git show``) and
+this working tree's (and its ``gemm="onednn"`` one, where this torch has oneDNN), alternately on
+the same batch from the same weights and Adam state (one robot's ``ppo_update`` of B x
+``--steps`` transitions, random observations of the tiles env's size, PPOConfig's minibatches of
+64 x B, ``--reps`` times each). Printed per B: the median and fastest seconds per update of each,
+the speedup over REV's, update robot-steps/s (transitions per update second; training's bound
+when the update is all its time), whether it gave REV's floats and the largest difference in a
+weight.
+With ``--json`` the figures go under ``update_compare``, the file's ``cases`` kept.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
+import functools
 import json
 import os
+import statistics
+import subprocess
 import tempfile
 import time
+import types
 
 
 def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: int, seed: int = 0) -> dict:
@@ -43,6 +60,71 @@ def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: 
             "load_average": os.getloadavg()}
 
 
+def update_at(rev: str):
+    """``ppo_update`` as commit ``rev`` wrote it: its update.py over its fast_update.py, loaded as fresh modules."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+    def module(name: str) -> types.ModuleType:
+        source = subprocess.run(["git", "show", f"{rev}:swarm_clean/learn/{name}.py"], cwd=root, check=True,
+                                capture_output=True, text=True).stdout
+        loaded = types.ModuleType(f"{name}_at_{rev}")
+        exec(compile(source, f"{rev}:swarm_clean/learn/{name}.py", "exec"), loaded.__dict__)
+        return loaded
+
+    fast_update, update = module("fast_update"), module("update")
+    update.fast_update = fast_update  # its own fast path, not this tree's
+    return update.ppo_update
+
+
+def compare_updates(rev: str, arenas: int, steps: int, epochs: int | None, threads: int, reps: int) -> dict:
+    """REV's ``ppo_update`` and this tree's, alternately on one batch from one state: seconds per update of each."""
+    import numpy as np
+    import torch
+
+    from swarm_clean.learn import fast_update
+    from swarm_clean.learn.config import PPOConfig, TrainConfig
+    from swarm_clean.learn.learner import create_learners
+    from swarm_clean.learn.loss import Batch
+    from swarm_clean.learn.update import ppo_update
+    from swarm_clean.maps.arena import ArenaSpec
+
+    torch.set_num_threads(threads)
+    ppo = PPOConfig(batch_size=64 * arenas, **({"n_epochs": epochs} if epochs else {}))
+    config = TrainConfig(name="compare", robots=2, arena=ArenaSpec(), steps=steps, n_envs=arenas, backend="tiles",
+                         ppo=ppo)
+    torch.manual_seed(0)
+    model = create_learners(config)[0].model
+    n, rng = arenas * steps, np.random.default_rng(0)
+    batch = Batch.from_arrays(rng.uniform(-1, 1, (n, model.observation_space.shape[0])), rng.integers(3, size=n),
+                              rng.normal(size=n), np.log(rng.uniform(0.2, 0.5, n)), rng.normal(size=n),
+                              rng.normal(size=n))
+    start = copy.deepcopy((model.policy.state_dict(), model.policy.optimizer.state_dict()))
+    updates = {rev: update_at(rev), "now": ppo_update}
+    if fast_update.onednn_available():
+        updates["now onednn"] = functools.partial(ppo_update, gemm="onednn")
+    seconds: dict[str, list[float]] = {name: [] for name in updates}
+    after = {}
+    for rep in range(reps + 1):  # the first round warms up and is left out
+        for name, update in updates.items():
+            model.policy.load_state_dict(start[0])
+            model.policy.optimizer.load_state_dict(start[1])
+            np.random.seed(rep)
+            began = time.perf_counter()
+            update(model, batch)
+            if rep:
+                seconds[name].append(time.perf_counter() - began)
+            after[name] = [p.detach().clone() for p in model.policy.parameters()]
+    figures = {name: {"median_s": statistics.median(s), "min_s": min(s),
+                      "update_robot_steps_per_s": n / statistics.median(s),
+                      "speedup": statistics.median(seconds[rev]) / statistics.median(s),
+                      "same_floats": all(torch.equal(a, b) for a, b in zip(after[name], after[rev])),
+                      "max_weight_difference": max(float((a - b).abs().max()) for a, b in zip(after[name], after[rev]))}
+               for name, s in seconds.items()}
+    return {"rev": rev, "arenas": arenas, "steps": steps, "transitions": n, "epochs": ppo.n_epochs,
+            "batch_size": ppo.batch_size, "threads": threads, "reps": reps, "updates": figures,
+            "load_average": os.getloadavg()}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backend", choices=["tiles"], required=True)
@@ -51,8 +133,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=100, help="env steps per episode (default 100)")
     parser.add_argument("--epochs", type=int, help="PPO epochs per update (default: PPOConfig's 10)")
     parser.add_argument("--threads", type=int, default=os.cpu_count(), help="torch threads (default: every core)")
+    parser.add_argument("--compare", metavar="REV", help="time the update alone: commit REV's against this tree's")
+    parser.add_argument("--reps", type=int, default=10, help="--compare: updates of each, alternately (default 10)")
     parser.add_argument("--json", help="also write the results to this file")
     args = parser.parse_args(argv)
+    if args.compare:
+        return compare_main(args)
     for flag, values in (("--robots", args.robots), ("--arenas", args.arenas), ("--steps", [args.steps]),
                          ("--threads", [args.threads])):
         if min(values) < 1:
@@ -69,8 +155,36 @@ def main(argv: list[str] | None = None) -> int:
                   f"{share['simulation']:>5.0%} {share['acting']:>5.0%} {share['updates']:>5.0%} {r['wall_s']:>7.1f} "
                   f"{r['load_average'][0]:>5.2f}", flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"machine": f"{os.cpu_count()} CPU(s)", "cases": results}, f, indent=2)
+        write_json(args.json, "cases", results)
+    return 0
+
+
+def write_json(path: str, key: str, results: list[dict]) -> None:
+    """Writes ``results`` under ``key`` in the JSON file ``path``, keeping what else it holds."""
+    data = {"machine": f"{os.cpu_count()} CPU(s)", "cases": []}
+    if os.path.exists(path):
+        with open(path) as f:
+            data = json.load(f)
+    data[key] = results
+    with open(path, "w") as f:
+        json.dump(data, f, indent=2)
+
+
+def compare_main(args) -> int:
+    """``--compare REV``: the update alone, REV's against this tree's, per B."""
+    print(f"{'B':>5} {'N':>6} {'threads':>7} {'update':>10} {'median s':>9} {'min s':>7} {'upd robot-steps/s':>17} "
+          f"{'speedup':>7} {'same floats':>11} {'max diff':>8} {'load':>5}")
+    results = []
+    for arenas in args.arenas:
+        r = compare_updates(args.compare, arenas, args.steps, args.epochs, args.threads, args.reps)
+        results.append(r)
+        for name, f in r["updates"].items():
+            print(f"{arenas:>5} {r['transitions']:>6} {args.threads:>7} {name[:10]:>10} {f['median_s']:>9.3f} "
+                  f"{f['min_s']:>7.3f} {f['update_robot_steps_per_s']:>17,.0f} {f['speedup']:>6.2f}x "
+                  f"{f['same_floats']!s:>11} {f['max_weight_difference']:>8.1e} {r['load_average'][0]:>5.2f}",
+                  flush=True)
+    if args.json:
+        write_json(args.json, "update_compare", results)
     return 0
 
 

@@ -12,11 +12,12 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 
-from swarm_clean.learn import fast_update
+from swarm_clean.learn import fast_update, networks
 from swarm_clean.learn.acting import TeamActor
 from swarm_clean.learn.config import PPOConfig, TrainConfig
-from swarm_clean.learn.learner import RobotLearner, create_learners
+from swarm_clean.learn.learner import RobotLearner, SpacesEnv, create_learners
 from swarm_clean.learn.loss import Batch, Coefficients, autograd_gradients
+from swarm_clean.learn.mixture import MixturePolicy
 from swarm_clean.learn.update import ppo_update
 from swarm_clean.maps.arena import ArenaSpec
 
@@ -98,7 +99,7 @@ def test_the_torch_this_project_pins_has_the_internals_of_the_fast_update():
 ])
 def test_the_lean_update_gives_the_parameters_of_sb3_train(ppo, epsilon, terminated, path, monkeypatch):
     if path == "autograd":
-        monkeypatch.setattr(fast_update.MlpGradients, "of", classmethod(lambda cls, policy, params: None))
+        monkeypatch.setattr(fast_update.MlpGradients, "of", classmethod(lambda cls, policy, params, gemm="torch": None))
     if path == "public":
         without_private_ops(monkeypatch)
     n = 1 if ppo["batch_size"] == 64 else 20
@@ -157,26 +158,99 @@ def test_a_convolutional_policy_updates_as_sb3_train():
         assert torch.allclose(after[key], expected[key], atol=1e-6, rtol=1e-5), key
 
 
-@pytest.mark.parametrize("epsilon, ent_coef, n", [(0.0, 0.0, 64), (0.0, 0.05, 64), (0.3, 0.01, 64), (0.3, 0.01, 7)])
-def test_the_hand_written_gradients_are_autograds(epsilon, ent_coef, n):
-    robot = learner(seed=5, ent_coef=ent_coef, net_arch=(16, 16), critic_arch=(24, 24))
-    robot.epsilon = epsilon
-    policy = robot.model.policy
+def random_batch(n, obs=5, seed=6):
+    rng = np.random.default_rng(seed)
+    return Batch.from_arrays(rng.uniform(-1, 1, (n, obs)), rng.integers(3, size=n), rng.normal(size=n),
+                             np.log(rng.uniform(0.2, 0.5, n)), rng.normal(size=n), rng.normal(size=n))
+
+
+@pytest.mark.parametrize("epsilon, ent_coef, sizes, arch", [
+    (0.0, 0.0, [64], {}), (0.0, 0.05, [64], {}), (0.3, 0.01, [64], {}), (0.3, 0.01, [7], {}),
+    # an update's full minibatches then its shorter last one, in the same buffers
+    (0.3, 0.01, [64, 7, 64], {}),
+    (0.1, 0.01, [300, 100], dict(activation_fn=torch.nn.Tanh)),
+    (0.1, 0.01, [4096, 2304], dict(net_arch=(128, 128), critic_arch=None)),  # the reference network, B = 64
+])
+def test_the_hand_written_gradients_are_autograds_bit_for_bit(epsilon, ent_coef, sizes, arch):
+    arch = {"net_arch": (16, 16), "critic_arch": (24, 24), **arch}
+    activation = arch.pop("activation_fn", torch.nn.ReLU)
+    torch.manual_seed(5)
+    ppo = PPOConfig(ent_coef=ent_coef, **arch)
+    model = PPO(MixturePolicy, SpacesEnv(OBS_SPACE, ACT_SPACE), n_steps=64, ent_coef=ent_coef, device="cpu",
+                policy_kwargs=dict(networks.policy_kwargs(ppo, None), activation_fn=activation))
+    policy = model.policy
+    policy.epsilon = epsilon
     params = list(policy.optimizer.param_groups[0]["params"])
-    rng = np.random.default_rng(6)
-    batch = Batch.from_arrays(rng.uniform(-1, 1, (n, 5)), rng.integers(3, size=n), rng.normal(size=n),
-                                       np.log(rng.uniform(0.2, 0.5, n)), rng.normal(size=n), rng.normal(size=n))
     coefficients = Coefficients(clip_range=0.2, ent_coef=ent_coef, vf_coef=0.5)
     by_hand = fast_update.MlpGradients.of(policy, params)
     assert by_hand is not None
-    expected, expected_figures = autograd_gradients(policy, params, batch, coefficients)
-    grads, figures = by_hand(policy, params, batch, coefficients)
-    assert len(grads) == len(params)
-    for param, grad, reference in zip(params, grads, expected):
-        assert grad.shape == param.shape
-        assert torch.allclose(grad, reference, rtol=1e-6, atol=1e-9)
-    for mine, reference in zip(figures, expected_figures):
-        assert torch.allclose(mine, reference, rtol=1e-6, atol=1e-9)
+    for k, n in enumerate(sizes):
+        batch = random_batch(n, seed=6 + k)
+        expected, expected_figures = autograd_gradients(policy, params, batch, coefficients)
+        grads, figures = by_hand(policy, params, batch, coefficients)
+        assert len(grads) == len(params)
+        for param, grad, reference in zip(params, grads, expected):
+            assert grad.shape == param.shape and grad.stride() == param.stride()
+            assert torch.equal(grad, reference)
+        for mine, reference in zip(figures, expected_figures):
+            assert torch.equal(mine, reference)
+
+
+needs_onednn = pytest.mark.skipif(not fast_update.onednn_available(), reason="this torch has no oneDNN linear kernel")
+
+
+@needs_onednn
+@pytest.mark.parametrize("epsilon, sizes, arch", [
+    (0.3, [64, 7], dict(net_arch=(16, 16), critic_arch=(24, 24))),
+    (0.1, [4096, 2304], dict(net_arch=(128, 128))),
+])
+def test_the_onednn_gemms_give_autograds_gradients_to_float_precision(epsilon, sizes, arch):
+    robot = learner(seed=5, **arch)
+    robot.epsilon = epsilon
+    policy = robot.model.policy
+    params = list(policy.optimizer.param_groups[0]["params"])
+    coefficients = Coefficients(clip_range=0.2, ent_coef=0.01, vf_coef=0.5)
+    by_hand = fast_update.MlpGradients.of(policy, params, gemm="onednn")
+    for k, n in enumerate(sizes):
+        batch = random_batch(n, seed=6 + k)
+        expected, expected_figures = autograd_gradients(policy, params, batch, coefficients)
+        grads, figures = by_hand(policy, params, batch, coefficients)
+        for param, grad, reference in zip(params, grads, expected):
+            assert grad.shape == param.shape
+            assert torch.allclose(grad, reference, rtol=1e-4, atol=1e-6 * float(reference.abs().max()))
+        for mine, reference in zip(figures, expected_figures):
+            assert torch.allclose(mine, reference, rtol=1e-5, atol=1e-6)
+
+
+@needs_onednn
+def test_an_update_on_onednn_moves_the_weights_as_the_exact_one_does():
+    exact = learner(seed=7, n_epochs=4, batch_size=16)
+    exact.epsilon = 0.2
+    gather(exact, 40, np.random.default_rng(8))
+    batch = exact.batch([0.5], [False])
+    onednn = twin(exact)
+    before = {k: v.clone() for k, v in exact.model.policy.state_dict().items()}
+    np.random.seed(12)
+    ppo_update(exact.model, batch)
+    np.random.seed(12)
+    ppo_update(onednn.model, batch, gemm="onednn")
+    after, expected = onednn.model.policy.state_dict(), exact.model.policy.state_dict()
+    assert any(not torch.equal(after[key], before[key]) for key in after)
+    for key in after:
+        assert torch.allclose(after[key], expected[key], atol=1e-6, rtol=1e-5), key
+
+
+def test_ppo_update_refuses_a_gemm_it_cannot_use():
+    robot = learner(seed=7)
+    gather(robot, 5, np.random.default_rng(8))
+    batch = robot.batch([0.5], [False])
+    with pytest.raises(ValueError, match="gemm must be one of torch, onednn, got 'mkl'"):
+        ppo_update(robot.model, batch, gemm="mkl")
+    config = TrainConfig(name="cnn", robots=1, arena=ArenaSpec(rows=6, cols=6), ppo=PPOConfig(policy="cnn"))
+    cnn = create_learners(config)[0]
+    gather(cnn, 5, np.random.default_rng(8))
+    with pytest.raises(ValueError, match="gemm 'onednn' needs the plain MLP policy"):
+        ppo_update(cnn.model, cnn.batch([0.5], [False]), gemm="onednn")
 
 
 def test_the_private_ops_are_probed_at_the_first_update_not_at_import():

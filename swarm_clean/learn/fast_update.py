@@ -95,6 +95,21 @@ class FusedAdam:
                   eps=self.group["eps"], maximize=False)
 
 
+@functools.cache
+def onednn_available() -> bool:
+    """Whether this torch has oneDNN's linear kernel (``gemm="onednn"``), tried once on tiny tensors."""
+    try:
+        _onednn_linear(torch.ones((2, 3)), torch.ones((4, 3)), torch.ones(4))
+    except Exception:  # a torch built without oneDNN, or with another signature
+        return False
+    return True
+
+
+def _onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+    """x @ weight.T + bias on oneDNN's kernels (its own order of summation)."""
+    return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
+
+
 class MlpGradients:
     """SB3's minibatch loss and its gradients by hand for the plain MLP policy: no autograd graph.
 
@@ -111,10 +126,16 @@ class MlpGradients:
     autograd bit for bit). The gradients returned are these buffers: valid until the next call.
     (Running actor and critic's first layers as one GEMM, weights stacked, gained nothing
     measurable and changes the floats at some widths: MKL's kernels depend on the strides.)
+
+    ``gemm``: "torch" (torch's own matmul, MKL here: autograd's floats) or "onednn": the forward
+    and input-gradient GEMMs on oneDNN's kernels (``torch.ops.mkldnn._linear_pointwise``), which
+    on AMD CPUs run at about twice MKL's FLOP/s; they sum in another order, so the floats differ
+    from autograd's in the last bits (the tests bound them). The weight gradients stay torch's.
     """
 
-    def __init__(self, actor: list, critic: list, activation: str, params: list[torch.Tensor]):
+    def __init__(self, actor: list, critic: list, activation: str, params: list[torch.Tensor], gemm: str = "torch"):
         self.actor, self.critic, self.activation = actor, critic, activation
+        self.onednn = gemm == "onednn"
         position = {id(p): i for i, p in enumerate(params)}
         self.slots = [position[id(p)] for layer in actor + critic for p in (layer.weight, layer.bias)]
         self.n_params = len(params)
@@ -123,7 +144,7 @@ class MlpGradients:
         self._buffers: dict[str, torch.Tensor] = {}
 
     @classmethod
-    def of(cls, policy, params: list[torch.Tensor]) -> "MlpGradients | None":
+    def of(cls, policy, params: list[torch.Tensor], gemm: str = "torch") -> "MlpGradients | None":
         extractors = (policy.features_extractor, policy.pi_features_extractor, policy.vf_features_extractor)
         if not all(isinstance(e, FlattenExtractor) for e in extractors):
             return None
@@ -136,7 +157,7 @@ class MlpGradients:
         layers = actor + critic
         if sorted(id(p) for layer in layers for p in (layer.weight, layer.bias)) != sorted(id(p) for p in params):
             return None
-        return cls(actor, critic, activations[policy.activation_fn], params)
+        return cls(actor, critic, activations[policy.activation_fn], params, gemm)
 
     def _buffer(self, name: str, rows: int, *shape: int) -> torch.Tensor:
         """A float32 (rows, *shape) tensor kept under ``name``: the first rows of the largest asked for so far
@@ -176,9 +197,14 @@ class MlpGradients:
         """Each layer's input and the network's output: [x, hidden..., out] (the hidden ones in ``name``'s buffers)."""
         outputs = [x]
         for k, layer in enumerate(layers[:-1]):
-            h = self._buffer(f"{name}.h{k}", x.shape[0], layer.out_features)
-            outputs.append(self._activate(torch.addmm(layer.bias, outputs[-1], layer.weight.t(), out=h)))
-        outputs.append(torch.nn.functional.linear(outputs[-1], layers[-1].weight, layers[-1].bias))
+            if self.onednn:
+                h = _onednn_linear(outputs[-1], layer.weight, layer.bias)
+            else:
+                h = torch.addmm(layer.bias, outputs[-1], layer.weight.t(),
+                                out=self._buffer(f"{name}.h{k}", x.shape[0], layer.out_features))
+            outputs.append(self._activate(h))
+        head = _onednn_linear if self.onednn else torch.nn.functional.linear
+        outputs.append(head(outputs[-1], layers[-1].weight, layers[-1].bias))
         return outputs
 
     def _backward(self, name: str, layers: list, outputs: list[torch.Tensor], grad: torch.Tensor) -> list[torch.Tensor]:
@@ -190,7 +216,10 @@ class MlpGradients:
             layer_grads += [torch.sum(grad, 0, out=bias_grad), torch.mm(grad.t(), outputs[k], out=weight_grad)]
             if k == 0:
                 break
-            grad = torch.mm(grad, layers[k].weight, out=self._buffer(f"{name}.grad{k}", *outputs[k].shape))
+            if self.onednn:
+                grad = _onednn_linear(grad, layers[k].weight.t(), None)
+            else:
+                grad = torch.mm(grad, layers[k].weight, out=self._buffer(f"{name}.grad{k}", *outputs[k].shape))
             self._activation_backward(grad, outputs[k])
         return layer_grads[::-1]
 

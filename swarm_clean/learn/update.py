@@ -8,6 +8,8 @@ gradient-norm clipping, ``n_epochs`` passes in ``np.random.permutation`` order, 
 torch has the internals for it (``fast_update.internals()``) it takes the fast path: the plain
 MLP policy's gradients by hand, clipping and Adam fused. Elsewhere it takes the public path SB3
 itself takes (autograd, ``clip_grad_norm_``, ``optimizer.step()``): slower, the same maths.
+``gemm="onednn"`` runs the fast path's GEMMs on oneDNN instead (``fast_update.MlpGradients``):
+faster on AMD CPUs, other floats in the last bits.
 """
 
 from __future__ import annotations
@@ -61,11 +63,17 @@ def _normalized(advantages: torch.Tensor, batch_size: int) -> torch.Tensor:
     return torch.cat(parts) if len(parts) > 1 else parts[0]
 
 
-def ppo_update(model: PPO, batch: Batch) -> None:
+GEMMS = ("torch", "onednn")
+
+
+def ppo_update(model: PPO, batch: Batch, gemm: str = "torch") -> None:
     """One PPO update of ``model``'s policy on ``batch``: SB3's ``PPO.train()``, step for step.
 
     Records SB3's ``train/*`` figures in ``model.logger`` and counts ``model._n_updates`` as SB3 does.
+    ``gemm``: whose matrix products the fast path calls, "torch" (autograd's floats) or "onednn".
     """
+    if gemm not in GEMMS:
+        raise ValueError(f"gemm must be one of {', '.join(GEMMS)}, got {gemm!r}")
     policy = model.policy
     if model.clip_range_vf is not None:
         raise ValueError("ppo_update does not clip the value function; create the PPO with clip_range_vf=None")
@@ -85,7 +93,10 @@ def ppo_update(model: PPO, batch: Batch) -> None:
         fused, gradients = None, autograd_gradients
     else:
         fused = fast_update.FusedAdam(optimizer, params, ops)
-        gradients = fast_update.MlpGradients.of(policy, params) or autograd_gradients
+        gradients = fast_update.MlpGradients.of(policy, params, gemm) or autograd_gradients
+    if gemm == "onednn" and (gradients is autograd_gradients or not fast_update.onednn_available()):
+        raise ValueError("gemm 'onednn' needs the plain MLP policy (ppo.policy: mlp) and a torch with oneDNN's "
+                         "linear kernel; use 'torch'")
     coefficients = Coefficients(model.clip_range(model._current_progress_remaining), float(model.ent_coef),
                                 float(model.vf_coef))
     max_grad_norm = float(model.max_grad_norm)
