@@ -197,3 +197,14 @@ def test_the_global_state_ends_with_the_floor_marks():
     assert state[-n_tiles:].sum() == pytest.approx(2.0)
     plain = sc.parallel_env(arena=ARENA, n_robots=2, seed=0)
     assert plain.state_space.shape[0] == env.state_space.shape[0] - n_tiles
+
+
+def test_robots_sharing_a_tile_deposit_in_robot_order_so_the_highest_id_is_left():
+    marks = Marks(MarkConfig(kind="target", decay=0.1), 3, (4, 4))
+    marks.step([(1, 1), (1, 1), (2, 2)], [(0, 3), (3, 0), (1, 2)])
+    grid = marks.grid()
+    assert grid["writer"][1, 1] == 1 and tuple(grid["tiles"][1, 1]) == (3, 0)
+    marks.step([(2, 2), (2, 2), (0, 0)], [(3, 3), None, (1, 1)])  # robot 1 names nothing: robot 0's mark stays
+    grid = marks.grid()
+    assert grid["writer"][2, 2] == 0 and tuple(grid["tiles"][2, 2]) == (3, 3)
+    assert marks.stats()["deposits"] == 5

@@ -129,6 +129,7 @@ class Marks(Feature):
                 targets[0, robot] = (-1, -1) if tile is None else tile
         self._intent = {}
         self.floor.step(tiles, targets)
+        self._windows = None
 
     def observation_spec(self, task) -> dict[str, Any]:
         """``marks`` and ``mark_writers`` (and, with a payload, ``mark_tiles``) windows."""
@@ -142,8 +143,9 @@ class Marks(Feature):
 
     def observe(self, task, physics, robot: int) -> dict[str, np.ndarray]:
         """The marks robot ``robot`` read this step (the floor before this step's deposits), around its tile."""
-        tile = np.asarray(task.tile_list[robot], dtype=np.int64)
-        return {key: value[0, 0] for key, value in self.floor.window(tile[None, None]).items()}
+        if self._windows is None:  # every robot's, once a step
+            self._windows = self.floor.window(np.asarray(task.tiles, dtype=np.int64)[None])
+        return {key: value[0, robot] for key, value in self._windows.items()}
 
     def global_state(self, task) -> np.ndarray:
         """Every tile's mark strength / ``MarkConfig.strength``, flattened [ix, iy] as the tiles are."""
@@ -159,6 +161,7 @@ class Marks(Feature):
         """Clears every mark and counter."""
         self.floor.reset()
         self._intent: dict[int, tuple[int, int] | None] = {}
+        self._windows: dict[str, np.ndarray] | None = None  # what the robots read, (1, n, ...) per key
 
     def intend(self, robot: int, tile) -> None:
         """Robot ``robot``'s policy heads for ``tile`` (ix, iy) (None: nowhere); "target" marks write it."""
@@ -179,6 +182,7 @@ class Marks(Feature):
         if targets is not None:
             named = np.array([(-1, -1) if tile is None else tile for tile in targets], dtype=np.int64)[None]
         self.floor.step(np.asarray(tiles, dtype=np.int64).reshape(1, -1, 2), named)
+        self._windows = None
 
     def grid(self) -> dict[str, np.ndarray]:
         """The floor's marks now, [ix, iy]: ``strength`` (float32), ``writer`` (int32, -1 none) and,
@@ -204,10 +208,13 @@ class MarkFloor:
             raise ValueError(f"perception={perception!r} is not one of {list(PERCEPTION)}")
         self.config, self.n_arenas, self.shape, self.patch_radius = config, n_arenas, tuple(shape), patch_radius
         self.has_payload = config.kind != "visited"
-        self._footprint = np.array(PERCEPTION[perception], dtype=np.int64)
-        # the footprint cells inside the observation window (a radius below 1 hides the neighbours)
-        self._window_footprint = [(int(dx), int(dy)) for dx, dy in PERCEPTION[perception]
-                                  if abs(dx) <= patch_radius and abs(dy) <= patch_radius]
+        self._footprint = np.array(PERCEPTION[perception], dtype=np.int64).reshape(-1, 2)
+        # the footprint cells inside the observation window (a radius below 1 hides the neighbours), and
+        # where each lies in the flattened window
+        inside = (np.abs(self._footprint) <= patch_radius).all(axis=1)
+        self._window_offsets = self._footprint[inside]
+        side = 2 * patch_radius + 1
+        self._window_slots = (self._window_offsets[:, 0] + patch_radius) * side + self._window_offsets[:, 1] + patch_radius
         grid = (n_arenas,) + self.shape
         self.strength = np.zeros(grid, dtype=np.float32)
         self.payload = np.full(grid + (2,), -1, dtype=np.int32)
@@ -252,40 +259,40 @@ class MarkFloor:
         if self.has_payload:
             np.copyto(self.read_payload, self.payload, where=here[..., None])
         self.reads += self._count_reads(tiles) * live
-        ever = self.ever.reshape(-1)
-        for robot in range(tiles.shape[1]):
-            cell, lays = self._cells(tiles[:, robot], 0, 0)
-            lays &= live
-            if self.has_payload:
-                lays &= targets is not None and targets[:, robot, 0] >= 0
-            cell = cell[lays]
-            if self.has_payload:
-                payload[cell] = targets[lays, robot]
-            strength[cell] = self.config.strength
-            writer[cell] = robot
-            ever[cell] = True
-            self.deposits += lays
+        cell, lays = self._cells(tiles, _HERE)
+        cell, lays = cell[..., 0], lays[..., 0] & live[:, None]
+        if self.has_payload:
+            lays &= targets is not None and targets[..., 0] >= 0
+        cells, robots = cell[lays], np.nonzero(lays)[1].astype(np.int32)
+        strength[cells] = self.config.strength
+        self.ever.reshape(-1)[cells] = True
+        # robots deposit in robot order: where several share a tile, the highest id's mark is left
+        writer[cells] = -1
+        np.maximum.at(writer, cells, robots)
+        if self.has_payload:
+            last = writer[cells] == robots
+            payload[cells[last]] = targets[lays][last]
+        self.deposits += lays.sum(axis=1)
 
     def window(self, tiles: np.ndarray, arenas: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """What the robots on ``tiles`` (len(arenas), n, 2) of ``arenas`` (default all) read, their windows
         [dx, dy] (len(arenas), n, 2r+1, 2r+1): ``marks``, ``mark_writers`` and, with a payload, ``mark_tiles``."""
-        r, side = self.patch_radius, 2 * self.patch_radius + 1
-        shape = tiles.shape[:2] + (side, side)
-        strength = np.zeros(shape, dtype=np.float32)
-        writers = np.full(shape, -1, dtype=np.int32)
-        named = np.full(shape + (2,), -1, dtype=np.int32) if self.has_payload else None
+        side = 2 * self.patch_radius + 1
+        shape = tiles.shape[:2] + (side * side,)
         read_strength, read_writer, read_payload = self._flat_read
-        for dx, dy in self._window_footprint:
-            cell, inside = self._cells(tiles, dx, dy, arenas)
-            seen = read_strength.take(cell)
-            marked = inside & (seen > 0)
-            strength[:, :, dx + r, dy + r] = np.where(marked, seen, 0)
-            writers[:, :, dx + r, dy + r] = np.where(marked, read_writer.take(cell), -1)
-            if self.has_payload:
-                named[:, :, dx + r, dy + r] = np.where(marked[..., None], read_payload.take(cell, axis=0), -1)
-        out = {"marks": strength, "mark_writers": writers}
+        cell, inside = self._cells(tiles, self._window_offsets, arenas)  # (len(arenas), n, window footprint)
+        seen = read_strength.take(cell)
+        marked = inside & (seen > 0)
+        strength = np.zeros(shape, dtype=np.float32)
+        strength[..., self._window_slots] = np.where(marked, seen, 0)
+        writers = np.full(shape, -1, dtype=np.int32)
+        writers[..., self._window_slots] = np.where(marked, read_writer.take(cell), -1)
+        out = {"marks": strength.reshape(shape[:2] + (side, side)),
+               "mark_writers": writers.reshape(shape[:2] + (side, side))}
         if self.has_payload:
-            out["mark_tiles"] = named
+            named = np.full(shape + (2,), -1, dtype=np.int32)
+            named[..., self._window_slots, :] = np.where(marked[..., None], read_payload.take(cell, axis=0), -1)
+            out["mark_tiles"] = named.reshape(shape[:2] + (side, side, 2))
         return out
 
     def targets(self, tiles: np.ndarray, quarters: np.ndarray, knowledge: np.ndarray) -> np.ndarray | None:
@@ -307,29 +314,28 @@ class MarkFloor:
         """(B, cols * rows): every tile's mark strength / ``MarkConfig.strength``, flattened [ix, iy]."""
         return self.strength.reshape(self.n_arenas, -1) / self.config.strength
 
-    def _cells(self, tiles: np.ndarray, dx: int, dy: int, arenas: np.ndarray | None = None):
-        """The tile (dx, dy) from each robot on ``tiles`` (len(arenas), ..., 2) of ``arenas`` (default all): its
-        flat index into the (B, cols, rows) grids (clipped onto the grid) and whether it lies on the grid."""
+    def _cells(self, tiles: np.ndarray, offsets: np.ndarray, arenas: np.ndarray | None = None):
+        """The tiles ``offsets`` (F, 2) away from each robot on ``tiles`` (len(arenas), n, 2) of ``arenas``
+        (default all): (len(arenas), n, F) flat indices into the (B, cols, rows) grids (clipped onto the
+        grid), and whether each lies on the grid."""
         cols, rows = self.shape
-        x, y = tiles[..., 0] + dx, tiles[..., 1] + dy
+        x, y = tiles[..., 0, None] + offsets[:, 0], tiles[..., 1, None] + offsets[:, 1]
         inside = (x >= 0) & (x < cols) & (y >= 0) & (y < rows)
         first = self._first_cells if arenas is None else np.asarray(arenas) * (cols * rows)
         np.minimum(np.maximum(x, 0, out=x), cols - 1, out=x)
         np.minimum(np.maximum(y, 0, out=y), rows - 1, out=y)
         x *= rows
         x += y
-        x += first.reshape((-1,) + (1,) * (x.ndim - 1))
+        x += first[:, None, None]
         return x, inside
 
     def _count_reads(self, tiles: np.ndarray) -> np.ndarray:
         """(B,) the perceived tiles holding a mark, summed over each arena's robots."""
-        reads = np.zeros(self.n_arenas, np.int64)
-        for dx, dy in self._footprint.tolist():
-            cell, inside = self._cells(tiles, dx, dy)
-            reads += (inside & (self._flat_read[0].take(cell) > 0)).sum(axis=1)
-        return reads
+        cell, inside = self._cells(tiles, self._footprint)
+        return (inside & (self._flat_read[0].take(cell) > 0)).sum(axis=(1, 2))
 
 
+_HERE = np.zeros((1, 2), dtype=np.int64)  # the offset of a robot's own tile
 _AHEAD = np.array([(1, 0), (0, 1), (-1, 0), (0, -1)], dtype=np.int64)  # the tile ahead per heading quarter
 
 
