@@ -10,14 +10,17 @@ independent learners with the reference 2 x 128 MLP, episodic updates, PPO minib
 64 x B transitions (as many minibatch steps per update as the reference's one-arena update) and
 ``torch_threads`` = every core. Printed per case: robot-steps per wall second of the episode loop
 (from the run's summary; set-up left out), and the shares of its CPU time in simulation, acting
-and updates. The machine's load average is printed beside them.
+and updates. The machine's load average is printed beside them. ``--gemm onednn`` trains with
+``ppo_update(..., gemm="onednn")`` (swarm_clean.learn.update), floats other than autograd's; with
+``--json`` its cases go under ``cases_onednn``.
 
 ``--compare REV`` times the PPO update alone instead, side by side in one process: the update of
 the commit REV (its ``learn/update.py`` and ``learn/fast_update.py``, read with ``git show``) and
 this working tree's (and its ``gemm="onednn"`` one, where this torch has oneDNN), alternately on
 the same batch from the same weights and Adam state (one robot's ``ppo_update`` of B x
 ``--steps`` transitions, random observations of the tiles env's size, PPOConfig's minibatches of
-64 x B, ``--reps`` times each). Printed per B: the median and fastest seconds per update of each,
+64 x B, ``--reps`` times each). Printed per B: the median and fastest seconds per update of each
+and its median CPU seconds (with one thread, what the update costs whatever else the machine runs),
 the speedup over REV's, update robot-steps/s (transitions per update second; training's bound
 when the update is all its time), whether it gave REV's floats and the largest difference in a
 weight.
@@ -29,6 +32,7 @@ from __future__ import annotations
 import argparse
 import copy
 import functools
+import itertools
 import json
 import os
 import statistics
@@ -38,10 +42,15 @@ import time
 import types
 
 
-def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: int, seed: int = 0) -> dict:
+def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: int, seed: int = 0,
+             gemm: str = "torch") -> dict:
+    from swarm_clean.learn import learner, update
     from swarm_clean.learn.config import PPOConfig, TrainConfig
     from swarm_clean.learn.train import train
     from swarm_clean.maps.arena import ArenaSpec
+
+    # PPOConfig has no option for the update's GEMMs yet: the learners' update is given gemm here.
+    learner.ppo_update = functools.partial(update.ppo_update, gemm=gemm)
 
     arena = ArenaSpec() if robots <= 2 else ArenaSpec(rows=20, cols=20)
     ppo = PPOConfig(batch_size=64 * arenas, **({"n_epochs": epochs} if epochs else {}))
@@ -53,7 +62,7 @@ def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: 
     seconds = summary["time_s"]
     robot_steps = summary["env_steps"] * robots if "env_steps" in summary else 2 * arenas * steps * robots
     busy = seconds["simulation"] + seconds["acting"] + seconds["updates"]
-    return {"robots": robots, "arenas": arenas, "steps": steps, "epochs": ppo.n_epochs, "threads": threads,
+    return {"robots": robots, "arenas": arenas, "steps": steps, "epochs": ppo.n_epochs, "threads": threads, "gemm": gemm,
             "robot_steps": robot_steps, "wall_s": summary["wall_time_s"],
             "robot_steps_per_wall_s": robot_steps / summary["wall_time_s"],
             "share": {k: seconds[k] / busy for k in ("simulation", "acting", "updates")},
@@ -103,18 +112,21 @@ def compare_updates(rev: str, arenas: int, steps: int, epochs: int | None, threa
     if fast_update.onednn_available():
         updates["now onednn"] = functools.partial(ppo_update, gemm="onednn")
     seconds: dict[str, list[float]] = {name: [] for name in updates}
+    cpu_seconds: dict[str, list[float]] = {name: [] for name in updates}
     after = {}
     for rep in range(reps + 1):  # the first round warms up and is left out
         for name, update in updates.items():
             model.policy.load_state_dict(start[0])
             model.policy.optimizer.load_state_dict(start[1])
             np.random.seed(rep)
-            began = time.perf_counter()
+            began, began_cpu = time.perf_counter(), time.process_time()
             update(model, batch)
             if rep:
                 seconds[name].append(time.perf_counter() - began)
+                cpu_seconds[name].append(time.process_time() - began_cpu)
             after[name] = [p.detach().clone() for p in model.policy.parameters()]
     figures = {name: {"median_s": statistics.median(s), "min_s": min(s),
+                      "median_cpu_s": statistics.median(cpu_seconds[name]),
                       "update_robot_steps_per_s": n / statistics.median(s),
                       "speedup": statistics.median(seconds[rev]) / statistics.median(s),
                       "same_floats": all(torch.equal(a, b) for a, b in zip(after[name], after[rev])),
@@ -132,7 +144,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--arenas", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--steps", type=int, default=100, help="env steps per episode (default 100)")
     parser.add_argument("--epochs", type=int, help="PPO epochs per update (default: PPOConfig's 10)")
-    parser.add_argument("--threads", type=int, default=os.cpu_count(), help="torch threads (default: every core)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[os.cpu_count()],
+                        help="torch threads, one case each (default: every core)")
+    parser.add_argument("--gemm", choices=["torch", "onednn"], default="torch",
+                        help="the update's GEMMs (ppo_update's gemm; default torch, autograd's floats)")
     parser.add_argument("--compare", metavar="REV", help="time the update alone: commit REV's against this tree's")
     parser.add_argument("--reps", type=int, default=10, help="--compare: updates of each, alternately (default 10)")
     parser.add_argument("--json", help="also write the results to this file")
@@ -140,22 +155,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.compare:
         return compare_main(args)
     for flag, values in (("--robots", args.robots), ("--arenas", args.arenas), ("--steps", [args.steps]),
-                         ("--threads", [args.threads])):
+                         ("--threads", args.threads)):
         if min(values) < 1:
             parser.error(f"{flag} must be at least 1, got {min(values)}")
-    print(f"{'robots':>6} {'B':>5} {'steps':>5} {'epochs':>6} {'robot-steps/s':>13} {'sim':>5} {'act':>5} "
+    print(f"{'robots':>6} {'B':>5} {'steps':>5} {'epochs':>6} {'threads':>7} {'robot-steps/s':>13} {'sim':>5} {'act':>5} "
           f"{'upd':>5} {'wall s':>7} {'load':>5}")
     results = []
-    for robots in args.robots:
-        for arenas in args.arenas:
-            r = one_case(robots, arenas, args.steps, args.epochs, args.threads)
-            results.append(r)
-            share = r["share"]
-            print(f"{robots:>6} {arenas:>5} {args.steps:>5} {r['epochs']:>6} {r['robot_steps_per_wall_s']:>13,.0f} "
-                  f"{share['simulation']:>5.0%} {share['acting']:>5.0%} {share['updates']:>5.0%} {r['wall_s']:>7.1f} "
-                  f"{r['load_average'][0]:>5.2f}", flush=True)
+    for robots, arenas, threads in itertools.product(args.robots, args.arenas, args.threads):
+        r = one_case(robots, arenas, args.steps, args.epochs, threads, gemm=args.gemm)
+        results.append(r)
+        share = r["share"]
+        print(f"{robots:>6} {arenas:>5} {args.steps:>5} {r['epochs']:>6} {threads:>7} "
+              f"{r['robot_steps_per_wall_s']:>13,.0f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
+              f"{share['updates']:>5.0%} {r['wall_s']:>7.1f} {r['load_average'][0]:>5.2f}", flush=True)
     if args.json:
-        write_json(args.json, "cases", results)
+        write_json(args.json, "cases" if args.gemm == "torch" else f"cases_{args.gemm}", results)
     return 0
 
 
@@ -172,17 +186,18 @@ def write_json(path: str, key: str, results: list[dict]) -> None:
 
 def compare_main(args) -> int:
     """``--compare REV``: the update alone, REV's against this tree's, per B."""
-    print(f"{'B':>5} {'N':>6} {'threads':>7} {'update':>10} {'median s':>9} {'min s':>7} {'upd robot-steps/s':>17} "
+    print(f"{'B':>5} {'N':>6} {'threads':>7} {'update':>10} {'median s':>9} {'min s':>7} {'CPU s':>6} "
+          f"{'upd robot-steps/s':>17} "
           f"{'speedup':>7} {'same floats':>11} {'max diff':>8} {'load':>5}")
     results = []
-    for arenas in args.arenas:
-        r = compare_updates(args.compare, arenas, args.steps, args.epochs, args.threads, args.reps)
+    for arenas, threads in itertools.product(args.arenas, args.threads):
+        r = compare_updates(args.compare, arenas, args.steps, args.epochs, threads, args.reps)
         results.append(r)
         for name, f in r["updates"].items():
-            print(f"{arenas:>5} {r['transitions']:>6} {args.threads:>7} {name[:10]:>10} {f['median_s']:>9.3f} "
-                  f"{f['min_s']:>7.3f} {f['update_robot_steps_per_s']:>17,.0f} {f['speedup']:>6.2f}x "
-                  f"{f['same_floats']!s:>11} {f['max_weight_difference']:>8.1e} {r['load_average'][0]:>5.2f}",
-                  flush=True)
+            print(f"{arenas:>5} {r['transitions']:>6} {threads:>7} {name[:10]:>10} {f['median_s']:>9.3f} "
+                  f"{f['min_s']:>7.3f} {f['median_cpu_s']:>6.3f} {f['update_robot_steps_per_s']:>17,.0f} "
+                  f"{f['speedup']:>6.2f}x {f['same_floats']!s:>11} {f['max_weight_difference']:>8.1e} "
+                  f"{r['load_average'][0]:>5.2f}", flush=True)
     if args.json:
         write_json(args.json, "update_compare", results)
     return 0
