@@ -9,7 +9,7 @@ marks for reference. As ``swarm-clean bench --backend tiles`` runs a batch: full
 observations with IR noise but without the whole private maps (``private_maps=False``, as the
 learners' views run it), rewards, stats, next-step auto-reset, 1000-step episodes, random
 primitives on the reference 10 x 10 floor. Times are this process's CPU
-time (``time.process_time``), the best of ``--repeats`` runs: one core's figure. The load average is
+time (``time.process_time``), the best of ``--repeats`` runs taken in turns: one core's figure. The load average is
 printed with them: on a busy machine the figures drop.
 """
 
@@ -27,20 +27,16 @@ from swarm_clean.task.features.marks import KINDS
 from swarm_clean.task.looped import LoopedBatchEnv
 
 
-def robot_steps_per_s(batch, steps: int, repeats: int, seed: int = 0) -> float:
-    """Robot-steps per CPU second of ``steps`` batch steps of random primitives, the best of ``repeats`` runs
-    (each after one untimed step: numba's first calls and the first allocations stay out of the figure)."""
-    rng = np.random.default_rng(seed)
-    actions = rng.integers(0, 3, size=(8, batch.n_arenas, batch.n_robots))
-    best = 0.0
-    for _ in range(repeats):
-        batch.reset()
-        batch.step(actions[0])
-        start = time.process_time()
-        for k in range(steps):
-            batch.step(actions[k % 8])
-        best = max(best, steps * batch.n_arenas * batch.n_robots / (time.process_time() - start))
-    return best
+def timed(batch, steps: int, seed: int = 0) -> float:
+    """Robot-steps per CPU second of ``steps`` batch steps of random primitives, after one untimed step
+    (numba's first calls and the first allocations stay out of the figure)."""
+    actions = np.random.default_rng(seed).integers(0, 3, size=(8, batch.n_arenas, batch.n_robots))
+    batch.reset()
+    batch.step(actions[0])
+    start = time.process_time()
+    for k in range(steps):
+        batch.step(actions[k % 8])
+    return steps * batch.n_arenas * batch.n_robots / (time.process_time() - start)
 
 
 def main() -> None:
@@ -51,22 +47,29 @@ def main() -> None:
     parser.add_argument("--looped-steps", type=int, default=3, help="timed steps of the looped batch")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs of each batch; the best is printed")
     args = parser.parse_args()
-    common = dict(n_arenas=args.arenas, seed=0, private_maps=False)  # as swarm-clean bench --backend tiles runs it
+    common = {"n_arenas": args.arenas, "seed": 0, "private_maps": False}  # as swarm-clean bench --backend tiles runs it
     print(f"{args.robots} robots, {args.arenas} arenas, reference 10x10 floor; load average at start "
           f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}")
-    print(f"{'marks':>10s} {'vectorised':>12s} {'looped':>10s} {'speed-up':>9s}")
+    batches = {}
     for kind in KINDS:
         marks = sc.MarkConfig(kind=kind)
-        vectorised = sc.make_batch_env(n_robots=args.robots, marks=marks, **common)
-        looped = LoopedBatchEnv(sc.ArenaSpec(), args.robots, args.arenas, seed=0,
-                                env_options=dict(backend="tiles", marks=marks))
-        assert isinstance(vectorised, BatchEnv)
-        fast = robot_steps_per_s(vectorised, args.steps, args.repeats)
-        slow = robot_steps_per_s(looped, args.looped_steps, args.repeats)
+        batches[kind, "vectorised"] = sc.make_batch_env(n_robots=args.robots, marks=marks, **common)
+        assert isinstance(batches[kind, "vectorised"], BatchEnv)
+        batches[kind, "looped"] = LoopedBatchEnv(sc.ArenaSpec(), args.robots, args.arenas, seed=0,
+                                                 env_options={"backend": "tiles", "marks": marks})
+    batches["none", "vectorised"] = sc.make_batch_env(n_robots=args.robots, **common)
+    best = dict.fromkeys(batches, 0.0)
+    for _ in range(args.repeats):  # the cases take turns, so a change of the machine's load hits them alike
+        for case, batch in batches.items():
+            steps = args.looped_steps if case[1] == "looped" else args.steps
+            best[case] = max(best[case], timed(batch, steps))
+    print(f"{'marks':>10s} {'vectorised':>12s} {'looped':>10s} {'speed-up':>9s}")
+    for kind in KINDS:
+        fast, slow = best[kind, "vectorised"], best[kind, "looped"]
         print(f"{kind:>10s} {fast:12,.0f} {slow:10,.0f} {fast / slow:8.0f}x")
-    plain = robot_steps_per_s(sc.make_batch_env(n_robots=args.robots, **common), args.steps, args.repeats)
-    print(f"{'none':>10s} {plain:12,.0f} {'':>10s} {'':>9s}")
-    print(f"robot-steps per CPU second (one core); load average at end {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    print(f"{'none':>10s} {best['none', 'vectorised']:12,.0f}")
+    print(f"robot-steps per CPU second (one core), the best of {args.repeats} runs each; load average at end "
+          f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -72,7 +72,7 @@ def test_batched_marks_equal_separate_tile_envs_step_by_step_through_autoreset(n
 @pytest.mark.parametrize("kind", ["visited", "target", "dirt_seen"])
 def test_same_step_autoreset_keeps_the_marks_last_observation_and_stats(kind):
     marks = sc.MarkConfig(kind=kind, decay=0.2)
-    kwargs = dict(arena=FLOORS[2], n_robots=2, n_arenas=2, seed=3, max_steps=6, marks=marks)
+    kwargs = {"arena": FLOORS[2], "n_robots": 2, "n_arenas": 2, "seed": 3, "max_steps": 6, "marks": marks}
     nxt, same = sc.make_batch_env(**kwargs), sc.make_batch_env(**kwargs, autoreset="same_step")
     nxt.reset(), same.reset()
     actions = np.array([[0, 1], [2, 0]])

@@ -214,7 +214,8 @@ class MarkFloor:
         inside = (np.abs(self._footprint) <= patch_radius).all(axis=1)
         self._window_offsets = self._footprint[inside]
         side = 2 * patch_radius + 1
-        self._window_slots = (self._window_offsets[:, 0] + patch_radius) * side + self._window_offsets[:, 1] + patch_radius
+        dx, dy = self._window_offsets[:, 0] + patch_radius, self._window_offsets[:, 1] + patch_radius
+        self._window_slots = dx * side + dy
         grid = (n_arenas,) + self.shape
         self.strength = np.zeros(grid, dtype=np.float32)
         self.payload = np.full(grid + (2,), -1, dtype=np.int32)
@@ -245,19 +246,21 @@ class MarkFloor:
         payload; -1 deposits nothing)."""
         live = np.ones(self.n_arenas, bool) if live is None else np.asarray(live, bool)
         here = live[:, None, None]
+        stepping = True if live.all() else here  # the arenas that step (numpy is far faster given True than all True)
         strength, writer, payload = self._flat
         if self.config.decay > 0:
-            np.subtract(self.strength, self.config.decay, out=self.strength, where=here)
+            np.subtract(self.strength, self.config.decay, out=self.strength, where=stepping)
             np.maximum(self.strength, 0.0, out=self.strength)
             # the marks that fade out now (a tile without a mark has no writer and names no tile already)
             gone = np.flatnonzero((self.strength <= 1e-6) & (self.writer >= 0) & here)
             strength[gone] = 0.0
             writer[gone] = -1
             payload[gone] = -1
-        np.copyto(self.read_strength, self.strength, where=here)  # what the robots read: the floor before it is marked
-        np.copyto(self.read_writer, self.writer, where=here)
+        # what the robots read: the floor before it is marked
+        np.copyto(self.read_strength, self.strength, where=stepping)
+        np.copyto(self.read_writer, self.writer, where=stepping)
         if self.has_payload:
-            np.copyto(self.read_payload, self.payload, where=here[..., None])
+            np.copyto(self.read_payload, self.payload, where=True if stepping is True else here[..., None])
         self.reads += self._count_reads(tiles) * live
         cell, lays = self._cells(tiles, _HERE)
         cell, lays = cell[..., 0], lays[..., 0] & live[:, None]
