@@ -31,7 +31,9 @@ the observation entry ``marks`` is the (2r+1)^2 window around the robot, ``[dx, 
 
 The rules are written once, in ``MarkFloor``: arrays with a leading arena axis, and the targets
 (``tiles_ahead``, ``nearest_dirt``) likewise. The feature ``Marks`` runs one floor (B = 1); the
-batch of tile arenas (``swarm_clean.task.batch.BatchEnv``) runs B floors with the same code.
+batch of tile arenas (``swarm_clean.task.batch.BatchEnv``) runs B floors with the same code. Only
+the declared targets (``Marks.intend``) are the single feature's alone: in a batch no policy
+declares one, so a batch's "target" marks name the tile ahead, as a single env's do for a learner.
 """
 
 from __future__ import annotations
