@@ -133,11 +133,12 @@ def test_new_floors_draw_the_layout_they_say_and_each_episode_replays_alone():
 
 
 def test_features_run_batched_through_single_tile_envs():
-    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=2, compass=True, comm={"mode": "ideal"}, max_steps=10)
-    assert isinstance(batch, LoopedBatchEnv)  # the radio is not vectorised
+    lidar = {"beams": 8}
+    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=2, compass=True, lidar=lidar, max_steps=10)
+    assert isinstance(batch, LoopedBatchEnv)  # the LiDAR is not vectorised
     observation = batch.reset()
     assert observation["nearest_target"].shape[:2] == (2, 2)
-    single = make_env(n_robots=2, seed=episode_seed(2, 1, 0), compass=True, comm={"mode": "ideal"}, backend="tiles",
+    single = make_env(n_robots=2, seed=episode_seed(2, 1, 0), compass=True, lidar=lidar, backend="tiles",
                       max_steps=10)
     timestep = single.reset()
     actions = np.array([[0, 1], [1, 0]])

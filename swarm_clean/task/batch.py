@@ -16,9 +16,12 @@ The compass (``compass=True``, ``features.compass``), the egocentric patch (``eg
 ``features.egocentric``) and the blocked sensor (``blocked=True``, ``features.blocked``) are vectorised
 too (``kernels.nearest_target``, ``kernels.ego_map``, the step's contacts), and so are the marks on the
 floor (``marks=MarkConfig(...)``): the feature's own ``features.marks.MarkFloor`` with B floors, the
-rules the single-arena ``Marks`` runs on one. With any other feature (radio, battery, LiDAR or your
-own) the batch steps B single-arena tile environments in turn (``LoopedBatchEnv``): every feature
-works, at single-arena speed.
+rules the single-arena ``Marks`` runs on one, and the radio (``comm=CommConfig(...)``):
+``features.radio.Channels`` with B arenas, the rules the single-arena ``RadioChannel`` runs on one,
+over private maps that then keep each entry's ``learned_at`` too; each arena's radio stream is its own
+(``channel_random`` seeded as its single env's, drawn by ``kernels.draw_uniforms``). With any other
+feature (battery, LiDAR or your own) the batch steps B single-arena tile environments in turn
+(``LoopedBatchEnv``): every feature works, at single-arena speed.
 """
 
 from __future__ import annotations
@@ -32,9 +35,11 @@ from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.sim import tile_model, tiles
 from swarm_clean.task import batch_kernels as kernels
 from swarm_clean.task.cleaning import random_start_poses
+from swarm_clean.task.feature import stream_key
 from swarm_clean.task.features.compass import scales as compass_scales
 from swarm_clean.task.features.egocentric import ego_indices
 from swarm_clean.task.features.marks import MarkConfig, MarkFloor
+from swarm_clean.task.features.radio import Channels, CommConfig, RadioChannel, channel_random
 from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
 from swarm_clean.task.stats import EpisodeStats
 from swarm_clean.task.tilemaps import PERCEPTION, TileState
@@ -58,8 +63,8 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 
 class BatchEnv:
-    """B arenas with ``n_robots`` each on the tile backend: the core task, the on/off features of ``FEATURES``
-    and the marks (``marks``: a ``MarkConfig``, or None for none).
+    """B arenas with ``n_robots`` each on the tile backend: the core task, the on/off features of ``FEATURES``,
+    the marks (``marks``: a ``MarkConfig``, or None for none) and the radio (``comm``: a ``CommConfig`` or None).
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -77,7 +82,7 @@ class BatchEnv:
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
                  ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
-                 features=(), marks: MarkConfig | None = None):
+                 features=(), marks: MarkConfig | None = None, comm: CommConfig | None = None):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -127,6 +132,11 @@ class BatchEnv:
         self._arange_b = np.arange(B)
         self._raw_table, self._sigma_table = kernels.ir_tables(self.model)
         self.marks = None if marks is None else MarkFloor(marks, B, self.shape, perception, patch_radius)
+        self.radio = None if comm is None else Channels(comm, B, n)
+        # with the radio: the step each private-map entry was observed, and each arena's radio stream (MT19937)
+        self.learned_at = None if comm is None else np.full((B, n, cols, rows), -1, np.int32)
+        self._radio_key = np.zeros((B if comm else 0, 624), np.uint32)
+        self._radio_pos = np.zeros(B if comm else 0, np.int64)
         self._started = False
 
     # --- episodes ------------------------------------------------------------------------------
@@ -163,7 +173,8 @@ class BatchEnv:
         self.initial_dirt[b] = layout.dirt_mask()
         self.dirt[b] = self.initial_dirt[b]
         self.dirty_initial[b] = self.dirty_remaining[b] = int(self.initial_dirt[b].sum())
-        rng = np.random.RandomState(episode_seed(self.seed, b, k) if seed == "episode" else seed)
+        seed = episode_seed(self.seed, b, k) if seed == "episode" else seed
+        rng = np.random.RandomState(seed)
         poses = (random_start_poses(layout, _Dirt(self.initial_dirt[b]), self.n_robots, rng)
                  if self.start_poses is None else [(ix, iy, np.radians(h)) for ix, iy, h in self.start_poses])
         for i, (ix, iy, yaw) in enumerate(poses):
@@ -182,6 +193,11 @@ class BatchEnv:
         self._blocked[b] = 0.0
         if self.marks is not None:
             self.marks.reset(b)
+        if self.radio is not None:  # the stream its single env's radio draws from (``CleaningTask.reseed``)
+            self.radio.reset(b)
+            self.learned_at[b] = -1
+            stream = channel_random(None if seed is None else [seed, stream_key(RadioChannel.stream or "comm")])
+            _, self._radio_key[b], self._radio_pos[b], _, _ = stream.get_state()
         _, self._mt_key[b], self._mt_pos[b], self._has_gauss[b], self._gauss[b] = rng.get_state()
         scratch = np.zeros((self.n_arenas, self.n_robots), np.int64)  # the start tiles count no reward
         only = np.zeros(self.n_arenas, bool)
@@ -232,9 +248,11 @@ class BatchEnv:
         reward = components.sum(axis=0)
         self.steps += live
         self._perceive(live)
+        r, (cols, rows) = self.patch_radius, self.shape
+        knowledge = self.knowledge[:, :, r:r + cols, r:r + rows]
+        if self.radio is not None:  # as in a task: after perception, before the marks read the maps
+            self._exchange(knowledge, live)
         if self.marks is not None:  # as in a task, the marks' step comes after perception and reads the maps
-            r, (cols, rows) = self.patch_radius, self.shape
-            knowledge = self.knowledge[:, :, r:r + cols, r:r + rows]
             self.marks.step(self.tiles, self.marks.targets(self.tiles, self.quarter, knowledge), live)
         terminated = live & (self.dirty_remaining == 0)
         truncated = live & ~terminated & (self.steps >= self.max_steps)
@@ -269,7 +287,23 @@ class BatchEnv:
 
     def _perceive(self, live: np.ndarray) -> None:
         """``TileMaps.perceive``: each robot of the ``live`` arenas observes its footprint."""
-        kernels.perceive(self.tiles, live, self._footprint, self.grid, self.dirt, self.knowledge, self.patch_radius)
+        kernels.perceive(self.tiles, live, self._footprint, self.grid, self.dirt, self.knowledge, self.patch_radius,
+                         self.steps, _NO_STAMPS if self.learned_at is None else self.learned_at)
+
+    def _exchange(self, knowledge: np.ndarray, live: np.ndarray) -> None:
+        """The radio's slots in the ``live`` arenas over the private maps ``knowledge`` (B, n, cols, rows), each
+        arena's numbers from its own stream."""
+        uniforms, count = None, self.radio.draws_per_step
+        if count:
+            which = np.flatnonzero(live)
+            drawn = np.empty((which.size, count))
+            kernels.draw_uniforms(self._radio_key, self._radio_pos, which, drawn)
+            if which.size == self.n_arenas:
+                uniforms = drawn
+            else:  # an arena that does not step draws nothing (its rows stay 0 and are not read)
+                uniforms = np.zeros((self.n_arenas, count))
+                uniforms[which] = drawn
+        self.radio.exchange(self.steps, self.tiles, knowledge, self.learned_at, uniforms, live)
 
     # --- observations and stats ----------------------------------------------------------------
     def _observe(self, b: np.ndarray | None = None) -> dict:
@@ -339,11 +373,13 @@ class BatchEnv:
             collisions_per_robot=tuple(self.collisions[b].tolist()), coverage=float(visited[free].mean()),
             reward_per_robot=tuple(totals.sum(axis=0).tolist()),
             reward_components={name: tuple(totals[k].tolist()) for k, name in enumerate(COMPONENTS)},
-            features={} if self.marks is None else {"marks": self.marks.stats(b)}).as_dict()
+            features={**({} if self.radio is None else {"comm": self.radio.stats(b)}),
+                      **({} if self.marks is None else {"marks": self.marks.stats(b)})}).as_dict()
 
 
 _YAW = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])  # TilePhysics' yaw per heading quarter
 _SIN_COS = np.stack([np.sin(_YAW), np.cos(_YAW)], axis=1)  # the local observation's heading per quarter
+_NO_STAMPS = np.zeros((0, 0, 0, 0), np.int32)  # ``kernels.perceive``'s learned_at without a radio: none kept
 _COS_Q, _SIN_Q = (np.array([f(float(yaw)) for yaw in _YAW]) for f in (math.cos, math.sin))  # the compass's math.cos/sin
 
 
@@ -355,11 +391,12 @@ class _Dirt:
 
 
 def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius: int = 2,
-                    marks: bool = False) -> int:
+                    marks: bool = False, comm: bool = False) -> int:
     """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes);
-    ``marks``: with the marks' floors (strength, writer, named tile, each twice, and ever-marked)."""
+    ``marks``: with the marks' floors (strength, writer, named tile, each twice, and ever-marked); ``comm``:
+    with the radio (``learned_at`` and a merge's three int64 keys per robot and tile)."""
     cols, rows = arena.cols, arena.rows
     r = patch_radius
-    per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8) + 400
+    per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8 + (4 + 3 * 8 if comm else 0)) + 400
     per_arena = (cols + 2) * (rows + 2) + cols * rows * (3 + (2 * (4 + 4 + 8) + 1 if marks else 0)) + 624 * 4 + 200
     return int(n_arenas * (per_arena + n_robots * per_robot))

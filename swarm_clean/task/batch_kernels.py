@@ -4,7 +4,8 @@ Each kernel is the single-arena rule it names, run for every arena of a batch in
 memory: ``enter`` is ``TileMaps.enter`` as ``StepTracker`` calls it (robot by robot, in index
 order), ``perceive`` is ``TileMaps.perceive``, ``observe_local`` builds ``LocalObservation``'s
 IR readings (the measured table, ``epuck.ir_raw``'s noise) and private-map patch, ``nearest_target``
-is the compass feature's reading and ``ego_map`` the egocentric patch's.
+is the compass feature's reading and ``ego_map`` the egocentric patch's; ``draw_uniforms`` is
+``RandomState.random_sample`` per arena (the radio's streams).
 """
 
 from __future__ import annotations
@@ -84,6 +85,19 @@ def draw_normals(key, pos, has_gauss, gauss, arenas, out):
 
 
 @numba.njit(cache=True, nogil=True)
+def draw_uniforms(key, pos, arenas, out):
+    """``out[row]``'s numbers from arena ``arenas[row]``'s stream: ``RandomState.random_sample``'s doubles
+    (53 bits from two MT19937 outputs each), state kept in ``key``/``pos``."""
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        k = key[b]
+        p = pos[b]
+        for j in range(out.shape[1]):
+            out[row, j], p = _next_double(k, p)
+        pos[b] = p
+
+
+@numba.njit(cache=True, nogil=True)
 def enter(positions, live, last_entered, visits, dirt, dirty_remaining, cleaned_total, cleaned, new):
     """Robot i of each live arena has its centre on ``positions[b, i]``: a tile other than the one it last
     entered counts a visit (``new`` on the first) and is cleaned if dirty (``cleaned``)."""
@@ -107,8 +121,10 @@ def enter(positions, live, last_entered, visits, dirt, dirty_remaining, cleaned_
 
 
 @numba.njit(cache=True, nogil=True)
-def perceive(tiles, live, footprint, grid, dirt, knowledge, r):
-    """Each robot of each live arena observes its footprint's tiles into its private map (padded by ``r``)."""
+def perceive(tiles, live, footprint, grid, dirt, knowledge, r, steps, learned_at):
+    """Each robot of each live arena observes its footprint's tiles into its private map (padded by ``r``),
+    and, unless ``learned_at`` is empty (no radio), stamps them with the arena's step ``steps[b]``."""
+    stamp = learned_at.shape[0] > 0
     n_arenas, n = tiles.shape[0], tiles.shape[1]
     cols, rows = dirt.shape[1], dirt.shape[2]
     for b in range(n_arenas):
@@ -125,6 +141,8 @@ def perceive(tiles, live, footprint, grid, dirt, knowledge, r):
                     else:
                         state = _CLEAN
                     knowledge[b, i, x + r, y + r] = state
+                    if stamp:
+                        learned_at[b, i, x, y] = steps[b]
 
 
 @numba.njit(cache=True, nogil=True)

@@ -30,6 +30,13 @@ Time: ``slots_per_step`` channel slots follow every env step; slot ``k`` of step
 tile and that slot as timestamp; their content is the sender's map, each entry stamped with the
 step it was observed. An entry older than ``max_age`` slots (``slot - learned_at * slots_per_step
 > max_age``) is ignored by the receiver.
+
+The rules are written once, in ``Channels``: arrays with a leading arena axis. The feature
+``RadioChannel`` runs one arena's channel (B = 1); the batch of tile arenas
+(``swarm_clean.task.batch.BatchEnv``) runs B with the same code. Each arena draws from its own
+stream (``channel_random``), a step's numbers at once and in the order one slot after another
+would draw them (per slot: the rt_aloha access draws, one per robot, then with ``error`` one per
+ordered (receiver, sender) pair), so arena b draws exactly what its single env draws.
 """
 
 from __future__ import annotations
@@ -43,7 +50,7 @@ import numpy as np
 from swarm_clean.core.plain import from_mapping, to_dict
 from swarm_clean.maps.arena import ArenaLayout
 from swarm_clean.task.feature import Feature, FeatureSetup
-from swarm_clean.task.tilemaps import merge_maps
+from swarm_clean.task.tilemaps import MERGE_ORDER
 
 MODES = ("ideal", "random_error", "rt_aloha")
 
@@ -115,8 +122,8 @@ class RadioChannel(Feature):
     """One episode's radio: decides who hears whom each slot and merges the received maps.
 
     As a task feature it runs after every step's motion and reports its counters as
-    ``stats()["comm"]``. All robots are handled at once with numpy; the cost of a slot does not
-    grow with a Python loop over robots or tiles.
+    ``stats()["comm"]``. The rules are ``Channels``' on one arena (B = 1), its random numbers drawn
+    from ``random``; all robots are handled at once with numpy, no Python loop over robots or tiles.
     """
 
     name = "comm"
@@ -128,8 +135,7 @@ class RadioChannel(Feature):
         self.n_robots = n_robots
         self.shape = layout.shape
         self.random = random if random is not None else np.random.RandomState()
-        self._not_self = ~np.eye(n_robots, dtype=bool)
-        self.reset()
+        self.channels = Channels(config, 1, n_robots)
 
     @classmethod
     def build(cls, setting: CommConfig, setup: FeatureSetup) -> "RadioChannel":
@@ -147,19 +153,12 @@ class RadioChannel(Feature):
 
     def reseed(self, seed) -> None:
         """Restarts the channel's random stream (access draws and link errors)."""
-        self.random = np.random.RandomState(np.random.MT19937(np.random.SeedSequence(seed)))
+        self.random = channel_random(seed)
 
     # --- the channel ------------------------------------------------------------------------------
     def reset(self) -> None:
         """Forgets the previous episode: counters, neighbour table, channel state."""
-        n = self.n_robots
-        self._transmitted = np.zeros(n, dtype=bool)
-        self._heard_at = np.full((n, n), -1, dtype=np.int64)
-        self._heard_tile = np.full((n, n, 2), -1, dtype=np.int64)
-        self._slot = 0
-        self._counts = dict(slots=0, attempts=0, deliveries=0, collisions=0, link_errors=0)
-        self._age_sum = 0.0
-        self._age_samples = 0
+        self.channels.reset()
 
     def exchange(self, step_index: int, tiles: np.ndarray, knowledge: np.ndarray, learned_at: np.ndarray) -> None:
         """Runs this step's slots; merges received maps into ``knowledge``/``learned_at`` in place.
@@ -172,65 +171,158 @@ class RadioChannel(Feature):
         """
         if knowledge.shape != (self.n_robots,) + self.shape:
             raise ValueError(f"knowledge must have shape {(self.n_robots,) + self.shape}, got {knowledge.shape}")
-        tiles = np.asarray(tiles, dtype=np.int64)
-        offset = tiles[:, None, :] - tiles[None, :, :]
-        in_range = ((offset ** 2).sum(axis=2) <= self.config.range ** 2) & self._not_self
-        for k in range(self.config.slots_per_step):
-            self._slot = step_index * self.config.slots_per_step + k
-            received = self._run_slot(in_range)
-            if received.any():
-                self._merge(received, knowledge, learned_at)
-                self._heard_at[received] = self._slot
-                self._heard_tile = np.where(received[:, :, None], tiles[None, :, :], self._heard_tile)
-            ages = self._slot - np.maximum(self._heard_at[self._not_self], 0)
-            self._age_sum += float(ages.sum())
-            self._age_samples += ages.size
+        count = self.channels.draws_per_step
+        uniforms = self.random.random_sample((1, count)) if count else None
+        self.channels.exchange(np.array([step_index], dtype=np.int64),
+                               np.asarray(tiles, dtype=np.int64)[None], knowledge[None], learned_at[None], uniforms)
 
     def last_heard(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Robot ``i``'s neighbour table: (n, 2) tile each robot was on and (n,) slot, both -1 if never heard."""
-        return self._heard_tile[i].copy(), self._heard_at[i].copy()
+        return self.channels.heard_tile[0, i].copy(), self.channels.heard_at[0, i].copy()
 
     def stats(self) -> dict:
         """Cumulative episode counters: slots, attempts (transmissions), deliveries (one per
         receiver), collisions and link_errors (receptions lost), and mean_age: the mean over slots
         and ordered robot pairs of the slots since a robot last heard the other (from the episode
         start if never)."""
-        out = dict(self._counts)
-        out["mean_age"] = self._age_sum / self._age_samples if self._age_samples else 0.0
+        return self.channels.stats(0)
+
+
+def channel_random(seed) -> np.random.RandomState:
+    """The radio's random stream from ``seed`` (an int, a list of ints, or None for fresh entropy)."""
+    return np.random.RandomState(np.random.MT19937(np.random.SeedSequence(seed)))
+
+
+COUNTERS = ("slots", "attempts", "deliveries", "collisions", "link_errors")
+
+
+class Channels:
+    """The radio of B arenas at once, arrays with a leading arena axis: the rules of the module
+    docstring, written once. ``RadioChannel`` holds one with B = 1; the batch (``task.batch.BatchEnv``)
+    one with B.
+
+    ``heard_at`` (B, n, n) the slot each receiver last heard each sender (-1 never), ``heard_tile``
+    (B, n, n, 2) the sender's tile then; ``counts`` (C, B) the episode's counters (``COUNTERS``).
+    The random numbers are the caller's: ``exchange`` takes each arena's ``draws_per_step`` uniforms.
+    """
+
+    def __init__(self, config: CommConfig, n_arenas: int, n_robots: int):
+        self.config, self.n_arenas, self.n_robots = config, n_arenas, n_robots
+        per_slot = (n_robots if config.mode == "rt_aloha" else 0) + (n_robots ** 2 if config.error > 0 else 0)
+        self.draws_per_step = config.slots_per_step * per_slot  # uniforms an arena draws per env step
+        self._not_self = ~np.eye(n_robots, dtype=bool)
+        B, n = n_arenas, n_robots
+        self.transmitted = np.zeros((B, n), dtype=bool)
+        self.heard_at = np.full((B, n, n), -1, dtype=np.int64)
+        self.heard_tile = np.full((B, n, n, 2), -1, dtype=np.int64)
+        self.slot = np.zeros(B, dtype=np.int64)
+        self.counts = np.zeros((len(COUNTERS), B), dtype=np.int64)
+        self.age_sum = np.zeros(B)
+        self.age_samples = np.zeros(B, dtype=np.int64)
+
+    def reset(self, arenas=slice(None)) -> None:
+        """Forgets the episode of ``arenas`` (an index, a mask or a slice; default all)."""
+        self.transmitted[arenas] = False
+        self.heard_at[arenas] = -1
+        self.heard_tile[arenas] = -1
+        self.slot[arenas] = 0
+        self.counts[:, arenas] = 0
+        self.age_sum[arenas] = 0.0
+        self.age_samples[arenas] = 0
+
+    def exchange(self, step_index: np.ndarray, tiles: np.ndarray, knowledge: np.ndarray, learned_at: np.ndarray,
+                 uniforms: np.ndarray | None = None, live: np.ndarray | None = None) -> None:
+        """This step's slots in the ``live`` arenas (default all); merges the received maps in place.
+
+        Args:
+          step_index: (B,) the env step each arena just took (1 for its first).
+          tiles: (B, n, 2) each robot's tile.
+          knowledge, learned_at: (B, n, cols, rows) the private maps (int8 TileState, int32 step observed).
+          uniforms: (B, draws_per_step) numbers in [0, 1) from each arena's stream (None when it draws none).
+        """
+        config, n = self.config, self.n_robots
+        live = np.ones(self.n_arenas, bool) if live is None else np.asarray(live, bool)
+        offset = tiles[:, :, None, :] - tiles[:, None, :, :]
+        in_range = ((offset ** 2).sum(axis=3) <= config.range ** 2) & self._not_self & live[:, None, None]
+        draws = None if uniforms is None else uniforms.reshape(self.n_arenas, config.slots_per_step, -1)
+        for k in range(config.slots_per_step):
+            slot = step_index * config.slots_per_step + k
+            self.slot = np.where(live, slot, self.slot)
+            received = self._run_slot(in_range, None if draws is None else draws[:, k], live)
+            if received.any():
+                self._merge(received, knowledge, learned_at, slot)
+                self.heard_at = np.where(received, slot[:, None, None], self.heard_at)
+                self.heard_tile = np.where(received[..., None], tiles[:, None, :, :], self.heard_tile)
+            ages = ((slot[:, None, None] - np.maximum(self.heard_at, 0)) * self._not_self).sum(axis=(1, 2))
+            self.age_sum += np.where(live, ages, 0)
+            self.age_samples += live * (n * (n - 1))
+
+    def stats(self, arena: int = 0) -> dict:
+        """Arena ``arena``'s ``RadioChannel.stats()``."""
+        out = {name: int(self.counts[c, arena]) for c, name in enumerate(COUNTERS)}
+        samples = int(self.age_samples[arena])
+        out["mean_age"] = float(self.age_sum[arena]) / samples if samples else 0.0
         return out
 
-    # --- internals ---------------------------------------------------------------------------
-    def _run_slot(self, in_range: np.ndarray) -> np.ndarray:
-        """One slot of the channel; returns the (receiver, sender) bool matrix of delivered packets."""
+    def _run_slot(self, in_range: np.ndarray, draws: np.ndarray | None, live: np.ndarray) -> np.ndarray:
+        """One slot of every arena; returns the (B, receiver, sender) bool array of delivered packets."""
         config, n = self.config, self.n_robots
-        has_neighbour = in_range.any(axis=1)
+        slots, attempts, deliveries, collisions, link_errors = self.counts
+        has_neighbour = in_range.any(axis=2)
+        errors = draws
         if config.mode == "rt_aloha":
-            transmit = has_neighbour & (self.random.random_sample(n) < config.p)
+            transmit = has_neighbour & (draws[:, :n] < config.p)
+            errors = draws[:, n:]
             if config.carrier_sense:
-                busy = (in_range & self._transmitted[None, :]).any(axis=1)
+                busy = (in_range & self.transmitted[:, None, :]).any(axis=2)
                 transmit &= ~busy
-            heard = in_range & transmit[None, :]
-            n_heard = heard.sum(axis=1)
+            heard = in_range & transmit[:, None, :]
+            n_heard = heard.sum(axis=2)
             listening = ~transmit
-            self._counts["collisions"] += int((listening & (n_heard >= 2)).sum())
-            received = heard & (listening & (n_heard == 1))[:, None]
+            collisions += (listening & (n_heard >= 2)).sum(axis=1)
+            received = heard & (listening & (n_heard == 1))[:, :, None]
         else:
             transmit = has_neighbour
             received = in_range.copy()
         if config.error > 0:
-            lost = received & (self.random.random_sample((n, n)) < config.error)
+            lost = received & (errors.reshape(-1, n, n) < config.error)
             received &= ~lost
-            self._counts["link_errors"] += int(lost.sum())
-        self._transmitted = transmit
-        self._counts["slots"] += 1
-        self._counts["attempts"] += int(transmit.sum())
-        self._counts["deliveries"] += int(received.sum())
+            link_errors += lost.sum(axis=(1, 2))
+        self.transmitted = np.where(live[:, None], transmit, self.transmitted)
+        slots += live
+        attempts += transmit.sum(axis=1)
+        deliveries += received.sum(axis=(1, 2))
         return received
 
-    def _merge(self, received: np.ndarray, knowledge: np.ndarray, learned_at: np.ndarray) -> None:
-        """Every receiver merges the received maps (``tilemaps.merge_maps``), ignoring entries past ``max_age``."""
+    def _merge(self, received: np.ndarray, knowledge: np.ndarray, learned_at: np.ndarray, slot: np.ndarray) -> None:
+        """Every receiver merges the received maps (``tilemaps.merge_maps``'s rule), ignoring entries past ``max_age``."""
         oldest = None
         if self.config.max_age is not None:  # stale: slot - learned_at * slots_per_step > max_age
-            oldest = (self._slot - self.config.max_age) / self.config.slots_per_step
-        merge_maps(knowledge, learned_at, received, oldest)
+            oldest = (slot - self.config.max_age) / self.config.slots_per_step
+        merge_batched(knowledge, learned_at, received, oldest)
 
+
+_TIME_BITS = 32  # merge keys pack (place in MERGE_ORDER, learned_at + 1) into one int64, as tilemaps does
+_RANK = np.argsort(np.array(MERGE_ORDER)).astype(np.int64)  # state value -> its place in MERGE_ORDER
+_STATE = np.array(MERGE_ORDER, dtype=np.int8)  # place -> state value
+
+
+def merge_batched(knowledge: np.ndarray, learned_at: np.ndarray, received: np.ndarray,
+                  oldest: np.ndarray | None = None) -> None:
+    """``tilemaps.merge_maps`` in every arena: ``received[b, r, s]`` says receiver r of arena b got sender s's
+    map; ``knowledge``/``learned_at`` (B, n, cols, rows), merged in place; ``oldest`` (B,): entries observed
+    before it are ignored. Arenas where nobody received anything are left as they are."""
+    arenas = np.flatnonzero(received.any(axis=(1, 2)))
+    if arenas.size == 0:
+        return
+    every = arenas.size == received.shape[0]
+    pick = slice(None) if every else arenas
+    time = learned_at[pick].astype(np.int64)
+    own = (_RANK[knowledge[pick]] << _TIME_BITS) | (time + 1)
+    sent = own if oldest is None else np.where(time < oldest[pick, None, None, None], 0, own)
+    links = received[pick]
+    merged = own.copy()
+    for sender in range(links.shape[2]):
+        np.maximum(merged, np.where(links[:, :, sender, None, None], sent[:, sender, None], 0), out=merged)
+    knowledge[pick] = _STATE[merged >> _TIME_BITS]
+    learned_at[pick] = (merged & ((1 << _TIME_BITS) - 1)) - 1
