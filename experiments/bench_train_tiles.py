@@ -11,8 +11,10 @@ independent learners with the reference 2 x 128 MLP, episodic updates, PPO minib
 ``torch_threads`` = every core. Printed per case: robot-steps per wall second of the episode loop
 (from the run's summary; set-up left out), and the shares of its CPU time in simulation, acting
 and updates. The machine's load average is printed beside them. ``--gemm onednn`` trains with
-``ppo_update(..., gemm="onednn")`` (swarm_clean.learn.update), floats other than autograd's; with
-``--json`` its cases go under ``cases_onednn``.
+``ppo_update(..., gemm="onednn")`` (swarm_clean.learn.update), floats other than autograd's
+(``--gemm torch onednn``: both, one after the other). ``--before REV`` trains each case first with
+the update of commit REV (as ``--compare`` loads it), then with this tree's: before and after in
+one run.
 
 ``--compare REV`` times the PPO update alone instead, side by side in one process: the update of
 the commit REV (its ``learn/update.py`` and ``learn/fast_update.py``, read with ``git show``) and
@@ -43,14 +45,15 @@ import types
 
 
 def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: int, seed: int = 0,
-             gemm: str = "torch") -> dict:
+             gemm: str = "torch", before: str | None = None) -> dict:
+    """One training case; ``before``: trained with that commit's ``ppo_update`` instead of this tree's."""
     from swarm_clean.learn import learner, update
     from swarm_clean.learn.config import PPOConfig, TrainConfig
     from swarm_clean.learn.train import train
     from swarm_clean.maps.arena import ArenaSpec
 
     # PPOConfig has no option for the update's GEMMs yet: the learners' update is given gemm here.
-    learner.ppo_update = functools.partial(update.ppo_update, gemm=gemm)
+    learner.ppo_update = update_at(before) if before else functools.partial(update.ppo_update, gemm=gemm)
 
     arena = ArenaSpec() if robots <= 2 else ArenaSpec(rows=20, cols=20)
     ppo = PPOConfig(batch_size=64 * arenas, **({"n_epochs": epochs} if epochs else {}))
@@ -62,7 +65,8 @@ def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: 
     seconds = summary["time_s"]
     robot_steps = summary["env_steps"] * robots if "env_steps" in summary else 2 * arenas * steps * robots
     busy = seconds["simulation"] + seconds["acting"] + seconds["updates"]
-    return {"robots": robots, "arenas": arenas, "steps": steps, "epochs": ppo.n_epochs, "threads": threads, "gemm": gemm,
+    return {"robots": robots, "arenas": arenas, "steps": steps, "epochs": ppo.n_epochs, "threads": threads,
+            "update": f"{before[:10]} (before)" if before else f"now, gemm {gemm}",
             "robot_steps": robot_steps, "wall_s": summary["wall_time_s"],
             "robot_steps_per_wall_s": robot_steps / summary["wall_time_s"],
             "share": {k: seconds[k] / busy for k in ("simulation", "acting", "updates")},
@@ -146,8 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, help="PPO epochs per update (default: PPOConfig's 10)")
     parser.add_argument("--threads", type=int, nargs="+", default=[os.cpu_count()],
                         help="torch threads, one case each (default: every core)")
-    parser.add_argument("--gemm", choices=["torch", "onednn"], default="torch",
-                        help="the update's GEMMs (ppo_update's gemm; default torch, autograd's floats)")
+    parser.add_argument("--gemm", choices=["torch", "onednn"], nargs="+", default=["torch"],
+                        help="the update's GEMMs, one case each (ppo_update's gemm; default torch, autograd's floats)")
+    parser.add_argument("--before", metavar="REV", help="also train each case with commit REV's update, just before")
     parser.add_argument("--compare", metavar="REV", help="time the update alone: commit REV's against this tree's")
     parser.add_argument("--reps", type=int, default=10, help="--compare: updates of each, alternately (default 10)")
     parser.add_argument("--json", help="also write the results to this file")
@@ -158,18 +163,22 @@ def main(argv: list[str] | None = None) -> int:
                          ("--threads", args.threads)):
         if min(values) < 1:
             parser.error(f"{flag} must be at least 1, got {min(values)}")
-    print(f"{'robots':>6} {'B':>5} {'steps':>5} {'epochs':>6} {'threads':>7} {'robot-steps/s':>13} {'sim':>5} {'act':>5} "
+    print(f"{'robots':>6} {'B':>5} {'steps':>5} {'epochs':>6} {'threads':>7} {'update':>18} {'robot-steps/s':>13} "
+          f"{'sim':>5} {'act':>5} "
           f"{'upd':>5} {'wall s':>7} {'load':>5}")
     results = []
+    one_case(args.robots[0], 2, 10, 1, args.threads[0])  # unprinted: the first run in a process pays its warm-up
     for robots, arenas, threads in itertools.product(args.robots, args.arenas, args.threads):
-        r = one_case(robots, arenas, args.steps, args.epochs, threads, gemm=args.gemm)
-        results.append(r)
-        share = r["share"]
-        print(f"{robots:>6} {arenas:>5} {args.steps:>5} {r['epochs']:>6} {threads:>7} "
-              f"{r['robot_steps_per_wall_s']:>13,.0f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
-              f"{share['updates']:>5.0%} {r['wall_s']:>7.1f} {r['load_average'][0]:>5.2f}", flush=True)
+        variants = ([("torch", args.before)] if args.before else []) + [(gemm, None) for gemm in args.gemm]
+        for gemm, before in variants:
+            r = one_case(robots, arenas, args.steps, args.epochs, threads, gemm=gemm, before=before)
+            results.append(r)
+            share = r["share"]
+            print(f"{robots:>6} {arenas:>5} {args.steps:>5} {r['epochs']:>6} {threads:>7} {r['update'][:18]:>18} "
+                  f"{r['robot_steps_per_wall_s']:>13,.0f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
+                  f"{share['updates']:>5.0%} {r['wall_s']:>7.1f} {r['load_average'][0]:>5.2f}", flush=True)
     if args.json:
-        write_json(args.json, "cases" if args.gemm == "torch" else f"cases_{args.gemm}", results)
+        write_json(args.json, "cases", results)
     return 0
 
 
