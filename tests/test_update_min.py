@@ -89,3 +89,13 @@ def _spaces():
     import gymnasium
 
     return gymnasium.spaces.Box(-1.0, 1.0, (4,), np.float32), gymnasium.spaces.Discrete(3)
+
+
+def test_a_shared_learner_saves_its_held_transitions_once(tmp_path):
+    config = dict(update="every:5", update_min=20, sharing="shared", episodes=3)
+    train(tiles_config(**config), tmp_path / "run", progress=False)
+    checkpoint = RunDir(tmp_path / "run").latest_checkpoint()
+    sizes = [path.stat().st_size for path in sorted(checkpoint.glob("robot_*.zip"))]
+    assert sizes[0] > sizes[1]  # robot 0's zip holds round 1's tail
+    assert RobotLearner.load(checkpoint / "robot_0.zip").pending() == 2 * 6
+    assert RobotLearner.load(checkpoint / "robot_1.zip").pending() == 0

@@ -38,8 +38,8 @@ def _rng_state() -> dict:
 def save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> Path:
     """Writes the checkpoint of ``state``'s episode: the learners, the run state and the random generators' states."""
     def write(folder: Path) -> None:
-        for i, learner in enumerate(learners):
-            learner.save(folder / f"robot_{i}.zip")
+        for i, learner in enumerate(learners):  # a shared learner's held transitions go with robot 0's copy only
+            learner.save(folder / f"robot_{i}.zip", held=learner is not learners[0] or i == 0)
         torch.save({**state, **_rng_state()}, folder / "state.pt")
 
     return write_checkpoint(run, state["episodes_done"], write)
@@ -81,13 +81,15 @@ class EpisodeEnd:
 
     def __init__(self, learners: list[RobotLearner], state: dict):
         self.state = {**state, "timings": dict(state["timings"]), **_rng_state()}
-        zips = {}
-        for learner in learners:  # a shared learner is copied once
-            if id(learner) not in zips:
+        zips, keys = {}, []
+        for i, learner in enumerate(learners):  # a shared learner is copied once (twice if robot 0's holds transitions)
+            key = (id(learner), bool(learner.pending()) and (learner is not learners[0] or i == 0))
+            if key not in zips:
                 buffer = io.BytesIO()
-                learner.save(buffer)
-                zips[id(learner)] = buffer.getvalue()
-        self.zips = [zips[id(learner)] for learner in learners]
+                learner.save(buffer, held=key[1])
+                zips[key] = buffer.getvalue()
+            keys.append(key)
+        self.zips = [zips[key] for key in keys]
 
     def save(self, run: RunDir) -> Path | None:
         """Writes this episode end as a checkpoint; None when it is one already (or no episode is done)."""

@@ -9,6 +9,7 @@ overhead.
 
 from __future__ import annotations
 
+import io
 import warnings
 from pathlib import Path
 
@@ -141,13 +142,16 @@ class RobotLearner:
             model = PPO.load(path, device="cpu")
         held = model.__dict__.pop("held_transitions", None)
         learner = cls(model)
-        learner._held = list(held or [])
+        learner._held = _unpack(held) if held is not None else []
         return learner
 
-    def save(self, path: str | Path) -> None:
-        """Writes the SB3 zip (policy, critic, optimiser, and the transitions ``hold`` keeps for the next update)."""
-        if self._held:  # an attribute of the model only while it is saved: SB3 pickles it with the others
-            self.model.held_transitions = self._held
+    def save(self, path: str | Path, held: bool = True) -> None:
+        """Writes the SB3 zip (policy, critic, optimiser, and the transitions ``hold`` keeps for the next update).
+
+        ``held=False`` leaves those out: a shared learner's copies for robots 1.. (only robot 0's is loaded).
+        """
+        if held and self._held:  # an attribute of the model only while it is saved: SB3 pickles it with the others
+            self.model.held_transitions = _pack(self._held)
         try:
             self.model.save(path)
         finally:
@@ -279,6 +283,30 @@ class RobotLearner:
             logger.record(f"episode/{key}", row[key])
         logger.record("episode/epsilon", self.epsilon)
         logger.dump(step=episode)
+
+
+_HELD_ARRAYS = ("observations", "actions", "values", "log_probs", "rewards", "episode_starts")
+
+
+def _pack(held: list[dict]) -> bytes:
+    """Held trajectories as one compressed npz (their arrays end to end, split by length on loading)."""
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, lengths=np.array([len(piece["rewards"]) for piece in held]),
+                        trajectory=np.array([piece["trajectory"] for piece in held]),
+                        last_value=np.array([piece["last_value"] for piece in held]),
+                        terminated=np.array([piece["terminated"] for piece in held]),
+                        **{name: np.concatenate([piece[name] for piece in held]) for name in _HELD_ARRAYS})
+    return buffer.getvalue()
+
+
+def _unpack(data: bytes) -> list[dict]:
+    with np.load(io.BytesIO(data)) as stored:
+        ends = np.cumsum(stored["lengths"])[:-1]
+        parts = {name: np.split(stored[name], ends) for name in _HELD_ARRAYS}
+        return [{"trajectory": int(trajectory), "last_value": float(value), "terminated": bool(terminated),
+                 **{name: parts[name][k] for name in _HELD_ARRAYS}}
+                for k, (trajectory, value, terminated) in enumerate(zip(stored["trajectory"], stored["last_value"],
+                                                                        stored["terminated"]))]
 
 
 def distinct(learners: list[RobotLearner]) -> list[RobotLearner]:
