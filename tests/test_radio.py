@@ -220,3 +220,22 @@ def test_the_radio_changes_maps_only_not_motion_or_rewards():
     np.testing.assert_array_equal(plain_rewards, radio_rewards)
     np.testing.assert_array_equal(plain_poses, radio_poses)
     assert (radio_maps >= plain_maps).all() and (radio_maps > plain_maps).any()
+
+
+@pytest.mark.parametrize("oldest", [None, 4.5])
+def test_the_batched_merge_is_the_tile_maps_merge_in_every_arena(oldest):
+    from swarm_clean.task.features.radio import merge_batched
+    from swarm_clean.task.tilemaps import merge_maps
+    rng = np.random.default_rng(3)
+    B, n, shape = 5, 4, (6, 5)
+    knowledge = rng.integers(0, 5, size=(B, n) + shape).astype(np.int8)
+    learned_at = np.where(knowledge == UNKNOWN, -1, rng.integers(0, 9, size=knowledge.shape)).astype(np.int32)
+    received = rng.random((B, n, n)) < 0.4
+    received[:, np.arange(n), np.arange(n)] = False
+    received[1] = False  # an arena where nobody hears anything
+    expected_maps, expected_times = knowledge.copy(), learned_at.copy()
+    for b in range(B):
+        merge_maps(expected_maps[b], expected_times[b], received[b], oldest)
+    merge_batched(knowledge, learned_at, received, None if oldest is None else np.full(B, oldest))
+    np.testing.assert_array_equal(knowledge, expected_maps)
+    np.testing.assert_array_equal(learned_at, expected_times)

@@ -45,6 +45,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numba
 import numpy as np
 
 from swarm_clean.core.plain import from_mapping, to_dict
@@ -302,7 +303,6 @@ class Channels:
         merge_batched(knowledge, learned_at, received, oldest)
 
 
-_TIME_BITS = 32  # merge keys pack (place in MERGE_ORDER, learned_at + 1) into one int64, as tilemaps does
 _RANK = np.argsort(np.array(MERGE_ORDER)).astype(np.int64)  # state value -> its place in MERGE_ORDER
 _STATE = np.array(MERGE_ORDER, dtype=np.int8)  # place -> state value
 
@@ -311,18 +311,35 @@ def merge_batched(knowledge: np.ndarray, learned_at: np.ndarray, received: np.nd
                   oldest: np.ndarray | None = None) -> None:
     """``tilemaps.merge_maps`` in every arena: ``received[b, r, s]`` says receiver r of arena b got sender s's
     map; ``knowledge``/``learned_at`` (B, n, cols, rows), merged in place; ``oldest`` (B,): entries observed
-    before it are ignored. Arenas where nobody received anything are left as they are."""
-    arenas = np.flatnonzero(received.any(axis=(1, 2)))
-    if arenas.size == 0:
-        return
-    every = arenas.size == received.shape[0]
-    pick = slice(None) if every else arenas
-    time = learned_at[pick].astype(np.int64)
-    own = (_RANK[knowledge[pick]] << _TIME_BITS) | (time + 1)
-    sent = own if oldest is None else np.where(time < oldest[pick, None, None, None], 0, own)
-    links = received[pick]
-    merged = own.copy()
-    for sender in range(links.shape[2]):
-        np.maximum(merged, np.where(links[:, :, sender, None, None], sent[:, sender, None], 0), out=merged)
-    knowledge[pick] = _STATE[merged >> _TIME_BITS]
-    learned_at[pick] = (merged & ((1 << _TIME_BITS) - 1)) - 1
+    before it are ignored."""
+    every = np.full(received.shape[0], -np.inf) if oldest is None else np.asarray(oldest, np.float64)
+    _merge_received(knowledge, learned_at, received, every, _RANK, _STATE, np.empty((2, received.shape[1]), np.int64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _merge_received(knowledge, learned_at, received, oldest, rank, state, scratch):
+    """``merge_batched``, tile by tile: every receiver keeps the largest (place in MERGE_ORDER, learned_at) of
+    its own entry and its senders' (as they were before this slot), skipping those observed before ``oldest[b]``."""
+    n_arenas, n = received.shape[0], received.shape[1]
+    cols, rows = knowledge.shape[2], knowledge.shape[3]
+    keys, times = scratch[0], scratch[1]
+    for b in range(n_arenas):
+        hears = False
+        for r in range(n):
+            for s in range(n):
+                hears |= received[b, r, s]
+        if not hears:
+            continue
+        for x in range(cols):
+            for y in range(rows):
+                for i in range(n):  # every robot's entry before any receiver takes in this slot's maps
+                    times[i] = learned_at[b, i, x, y]
+                    keys[i] = (rank[knowledge[b, i, x, y]] << 32) | (times[i] + 1)
+                for r in range(n):
+                    best = keys[r]
+                    for s in range(n):
+                        if received[b, r, s] and times[s] >= oldest[b] and keys[s] > best:
+                            best = keys[s]
+                    if best != keys[r]:
+                        knowledge[b, r, x, y] = state[best >> 32]
+                        learned_at[b, r, x, y] = (best & 0xFFFFFFFF) - 1
