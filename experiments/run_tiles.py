@@ -52,7 +52,8 @@ def tile_config(path: Path, seed: int, arenas: int):
                                checkpoint_every=max(config.checkpoint_every, n_envs))
 
 
-def train_one(path: str, folder: str, seed: int, arenas: int) -> dict:
+def train_one(path: str, folder: str, seed: int, arenas: int, baselines_from: str | None = None) -> dict:
+    """Trains (or resumes) one run on tiles, then ``evaluate_run``; ``baselines_from``: see there."""
     from swarm_clean.learn.train import train
     from swarm_clean.runs.folder import RunDir
 
@@ -60,7 +61,7 @@ def train_one(path: str, folder: str, seed: int, arenas: int) -> dict:
     resume = RunDir(folder).holds_run()
     summary = train(config, folder, resume=resume, progress=False)
     summary.update(seed=seed, config=Path(path).stem)
-    evaluate_run(Path(folder))
+    evaluate_run(Path(folder), baselines_from)
     return summary
 
 
@@ -72,8 +73,12 @@ def _physics_baselines(name: str) -> dict | None:
     return None
 
 
-def evaluate_run(folder: Path) -> dict:
-    """The run's team (and the baselines) on the 10 unseen seeds in the physics and on tiles -> evaluation.json."""
+def evaluate_run(folder: Path, baselines_from: str | None = None) -> dict:
+    """The run's team (and the baselines) on the 10 unseen seeds in the physics and on tiles -> evaluation.json.
+
+    In the physics the baselines are the physics suite's own for the run's config (or for the reference
+    config ``baselines_from``, where the run adds only what the baselines ignore, e.g. marks); else run here.
+    """
     from swarm_clean.analysis.evaluate import compare, results_json, shared_settings
 
     target = folder / "evaluation.json"
@@ -83,7 +88,7 @@ def evaluate_run(folder: Path) -> dict:
     out = {}
     for backend in ("physics", "tiles"):
         on = dataclasses.replace(settings, backend=backend)
-        baselines = _physics_baselines(folder.parent.name) if backend == "physics" else None
+        baselines = _physics_baselines(baselines_from or folder.parent.name) if backend == "physics" else None
         specs = [f"ppo:{folder}", *([] if baselines else BASELINES)]
         audit = results_json(compare(specs, settings=on, episodes=EVAL_EPISODES, seed=EVAL_SEED))
         result = {spec.split(":")[0]: entry["team"] for spec, entry in audit.items()}
