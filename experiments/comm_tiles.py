@@ -1,18 +1,21 @@
-"""Marks on the floor with the reference learners, trained on tiles at run 6's budget, 5 seeds each, judged in the physics.
+"""The radio and marks with the reference learners, trained on tiles at run 6's budget, 5 seeds each, judged in the physics.
 
-    python experiments/marks_tiles.py --seeds 5 --jobs 2      # trains and evaluates what is missing, then the report
-    python experiments/marks_tiles.py --report                # only the report of what is done
+    python experiments/comm_tiles.py --seeds 5 --jobs 2       # trains and evaluates what is missing, then the report
+    python experiments/comm_tiles.py rt_aloha visited         # some conditions only
+    python experiments/comm_tiles.py --report                 # only the report of what is done
 
-Seed 003's question (issue 28, part 4): do marks on the floor help independent learners? Conditions:
-run 6 without marks (2 robots, 10 x 10, 600 episodes x 1000 steps, episodic updates, one PPO with ε
-per robot: the tile suite's own run 6, ``results/full_tiles/run6_2robots_1000x600``, seeds 6-10)
-and run 6 with each kind of mark (``experiments/marks_ppo_2robots_{visited,target,dirt_seen}.yaml``:
-decay 0.01, strength 1, the learner sees the 5 x 5 marks patch). Every condition trains as
+Seeds 000's and 003's question (issue 28, part 4): do the radio or marks on the floor help independent
+learners? Conditions: run 6 without either (2 robots, 10 x 10, 600 episodes x 1000 steps, episodic
+updates, one PPO with ε per robot: the tile suite's own run 6, ``results/full_tiles/run6_2robots_1000x600``,
+seeds 6-10); run 6 with the radio (``experiments/comm_ppo_2robots_rt_aloha.yaml``: rt-ALOHA p = 0.3,
+range 2 tiles, private maps exchanged); run 6 with each kind of mark
+(``experiments/marks_ppo_2robots_{visited,target,dirt_seen}.yaml``: decay 0.01, strength 1, the learner
+sees the 5 x 5 marks patch). Both features run vectorised in the batch. Every condition trains as
 ``run_tiles.py`` trains the suite (``n_envs`` 16, minibatches 16 x 64) on the same seeds, so the runs
 pair up with run 6's, and is evaluated as the suite is: in the physics (the judge) and on tiles, on the
 10 unseen seeds 5000..5009; in the physics the baselines are run 6's own (they ignore the marks).
 
-The report (``results/marks_tiles/report.md``): per condition, mean ± std over seeds of each seed's
+The report (``results/comm_tiles/report.md``): per condition, mean ± std over seeds of each seed's
 mean tiles cleaned and steps to 90 % in the physics, ``swarm_clean.spread``'s verdict against no
 marks and against random. Per-episode values and seeds are in each run's ``evaluation.json``.
 """
@@ -28,16 +31,19 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-OUT = HERE / "results" / "marks_tiles"
+OUT = HERE / "results" / "comm_tiles"
 NONE = HERE / "results" / "full_tiles" / "run6_2robots_1000x600"
 REFERENCE = "run6_2robots_1000x600"
-KINDS = ("visited", "target", "dirt_seen")
+CONDITIONS = {"rt_aloha": ("comm_ppo_2robots_rt_aloha", "radio rt-ALOHA p = 0.3, range 2"),
+              "visited": ("marks_ppo_2robots_visited", "marks `visited`"),
+              "target": ("marks_ppo_2robots_target", "marks `target`"),
+              "dirt_seen": ("marks_ppo_2robots_dirt_seen", "marks `dirt_seen`")}
 FIRST_SEED = 6
 
 
-def jobs(kinds: list[str], seeds: int) -> list[tuple[str, str, int]]:
-    return [(str(HERE / f"marks_ppo_2robots_{kind}.yaml"), str(OUT / f"marks_ppo_2robots_{kind}" / f"seed_{seed}"), seed)
-            for kind in kinds for seed in range(FIRST_SEED, FIRST_SEED + seeds)]
+def jobs(conditions: list[str], seeds: int) -> list[tuple[str, str, int]]:
+    return [(str(HERE / f"{CONDITIONS[c][0]}.yaml"), str(OUT / CONDITIONS[c][0] / f"seed_{seed}"), seed)
+            for c in conditions for seed in range(FIRST_SEED, FIRST_SEED + seeds)]
 
 
 def _train(job: tuple[str, str, int], arenas: int) -> dict:
@@ -67,7 +73,8 @@ def report() -> str:
     random = {metric: spread.from_population(baseline["random"][metric]["mean"], baseline["random"][metric]["std"], 10)
               for metric in ("tiles_cleaned", "steps_to_90")}
     none = {metric: spread.summary(_per_seed(NONE, metric)) for metric in ("tiles_cleaned", "steps_to_90")}
-    lines = ["Run 6 (2 robots, 10 × 10, 32 dirty tiles, 600 × 1000 steps, independent PPO with ε) trained on tiles, "
+    lines = ["Run 6 (2 robots, 10 × 10, 32 dirty tiles, 600 × 1000 steps, independent PPO with ε) with the radio or "
+             "marks, trained on tiles, "
              "judged in the physics on seeds 5000..5009 (10 episodes per seed). Mean ± std over training seeds of each "
              "seed's mean; random and grassfire over their episodes. Δ: the condition minus the other, Welch's p "
              "(`swarm_clean.analysis.spread`), in bold where beyond the seed spread (p < 0.05).",
@@ -75,8 +82,7 @@ def report() -> str:
              "| condition | seeds | tiles cleaned | steps to 90 % | Δ tiles vs none | Δ steps vs none | "
              "Δ tiles vs random | Δ steps vs random |",
              "|---|---|---|---|---|---|---|---|"]
-    rows = [("none (the tile suite's run 6)", NONE)] + [(f"marks `{kind}`", OUT / f"marks_ppo_2robots_{kind}")
-                                                         for kind in KINDS]
+    rows = [("none (the tile suite's run 6)", NONE)] + [(label, OUT / name) for name, label in CONDITIONS.values()]
     for label, folder in rows:
         if not _per_seed(folder, "tiles_cleaned"):
             continue
@@ -98,7 +104,7 @@ def report() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("kinds", nargs="*", help=f"mark kinds, of {list(KINDS)} (default: all three)")
+    parser.add_argument("conditions", nargs="*", help=f"of {list(CONDITIONS)} (default: all)")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--jobs", type=int, default=2, help="runs at once (processes)")
     parser.add_argument("--arenas", type=int, default=16, help="arenas per round (n_envs), as run_tiles.py")
@@ -106,11 +112,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.jobs < 1 or args.arenas < 1:
         parser.error("--seeds, --jobs and --arenas must be at least 1")
-    unknown = sorted(set(args.kinds) - set(KINDS))
+    unknown = sorted(set(args.conditions) - set(CONDITIONS))
     if unknown:
-        parser.error(f"no mark kind {unknown}; choose from {list(KINDS)}")
+        parser.error(f"no condition {unknown}; choose from {list(CONDITIONS)}")
     if not args.report:
-        planned = jobs(args.kinds or list(KINDS), args.seeds)
+        planned = jobs(args.conditions or list(CONDITIONS), args.seeds)
         start = time.perf_counter()
         with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
             futures = {pool.submit(_train, job, args.arenas): job[1] for job in planned}
