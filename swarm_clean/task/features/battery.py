@@ -24,6 +24,12 @@ charge on the base takes 60 s (``charge_per_second = 1/60``), about 40 steps spe
 Rewards (weights in ``RewardConfig``, see ``RewardConfig.vacuum``): ``return_bonus``,
 ``base_nudge``, ``linger`` and ``depletion``; distances to the base are shortest paths in
 tiles over the true floor.
+
+The rules are written once, in ``Batteries``: arrays with a leading arena axis. The feature
+``Battery`` runs one arena's batteries (B = 1); the batch of tile arenas
+(``swarm_clean.task.batch.BatchEnv``) runs B with the same code. Distances are ``math.hypot``'s
+element by element (numpy's ``hypot`` differs from it in the last bit now and then), so a single
+env's figures stay as they were on either backend.
 """
 
 from __future__ import annotations
@@ -102,7 +108,7 @@ def start_poses(layout: ArenaLayout, n_robots: int) -> list[tuple[int, int, floa
 
 
 class Battery(Feature):
-    """Every robot's battery, its base, and the vacuum's reward terms and ending."""
+    """Every robot's battery, its base, and the vacuum's reward terms and ending: ``Batteries``' rules, B = 1."""
 
     name = "battery"
     config = BatteryConfig
@@ -111,19 +117,12 @@ class Battery(Feature):
     components = ("return_bonus", "base_nudge", "linger", "depletion")
 
     def __init__(self, config: BatteryConfig, n_robots: int, layout: ArenaLayout):
-        if not layout.bases:
-            raise ValueError("battery needs a charging base: draw a 'B' in the map (ArenaSpec.from_map) "
-                             "or use swarm_clean.maps.rooms.generate")
         self.config = config
         self.n_robots = n_robots
         self.layout = layout
-        self.base_tiles = [layout.bases[i % len(layout.bases)] for i in range(n_robots)]
-        self.base_xy = np.array([layout.tile_center(*t) for t in self.base_tiles])
-        walkable = ~layout.obstacle_mask()
-        self._distance_maps = [path_lengths(walkable, [t]) for t in self.base_tiles]
-        far = int(max(d.max() for d in self._distance_maps)) + 1
-        for d in self._distance_maps:
-            d[d < 0] = far  # off the floor (a robot pushed onto an obstacle's tile): as far as can be
+        self.batteries = Batteries(config, 1, n_robots, layout)
+        self.base_tiles = [tuple(t) for t in self.batteries.base_tiles[0].tolist()]
+        self.base_xy = self.batteries.base_xy[0]
 
     @classmethod
     def build(cls, setting: BatteryConfig, setup: FeatureSetup) -> "Battery":
@@ -137,69 +136,25 @@ class Battery(Feature):
     # --- task feature hooks --------------------------------------------------------------------
     def episode_start(self, task, physics) -> None:
         """Full batteries; every robot's way home measured from where it stands."""
-        n = self.n_robots
-        self.level = np.full(n, float(self.config.capacity))
-        self.depleted = np.zeros(n, dtype=bool)
-        self.returned = np.zeros(n, dtype=bool)
-        self.energy_used = np.zeros(n)
-        self.docked = self._docked(task.tile_list)
-        self.left_base = ~self.docked
-        self._poses = physics.pose_list()
-        self._time = physics.time()
-        self._distance = self._base_distance(task.tile_list)
-        self._events = dict(returned=np.zeros(n, bool), depleted=np.zeros(n, bool), closer=np.zeros(n))
+        self.batteries.start(0, task.tiles, np.array(physics.pose_list()), physics.time())
 
     def halted(self, task) -> np.ndarray:
         """Depleted robots and robots that have returned stand still."""
-        return self.depleted | self.returned
+        return self.batteries.halted()[0]
 
     def after_motion(self, task, physics) -> None:
         """Drains and charges every battery for this step; notes who docked, returned or ran out."""
-        config = self.config
-        poses, now = physics.pose_list(), physics.time()
-        elapsed = now - self._time
-        tiles = task.tile_list
-        self.docked = self._docked(tiles)
-        self.left_base |= ~self.docked
-        for i, ((x0, y0, yaw0), (x1, y1, yaw1)) in enumerate(zip(self._poses, poses)):
-            if self.depleted[i]:
-                continue
-            turned = abs((yaw1 - yaw0 + math.pi) % (2 * math.pi) - math.pi)
-            drain = (config.per_metre * math.hypot(x1 - x0, y1 - y0) + config.per_radian * turned
-                     + config.idle_per_second * elapsed)
-            charge = config.charge_per_second * elapsed if self.docked[i] else 0.0
-            self.energy_used[i] += drain
-            self.level[i] = min(max(self.level[i] - drain + charge, 0.0), config.capacity)
-        self._poses, self._time = poses, now
-        newly_depleted = (self.level <= 0.0) & ~self.depleted
-        self.depleted |= newly_depleted
-        fraction = self.fraction()
-        cleaned = _cleaned_fraction(task)
-        done_or_low = (cleaned >= config.return_threshold) | (fraction < config.low_battery)
-        newly_returned = self.docked & self.left_base & done_or_low & ~self.returned & ~self.depleted
-        self.returned |= newly_returned
-        distance = self._base_distance(tiles)
-        self._events = dict(returned=newly_returned, depleted=newly_depleted, closer=self._distance - distance)
-        self._distance = distance
+        self.batteries.step(task.tiles[None], np.array(physics.pose_list())[None], np.array([physics.time()]),
+                            np.array([_cleaned_fraction(task)]))
 
     def reward(self, task, events) -> dict[str, np.ndarray]:
         """The vacuum's terms this step, each (n_robots,), weighted by the task's RewardConfig."""
-        weights, config = task.reward_config, self.config
-        fraction, cleaned = self.fraction(), _cleaned_fraction(task)
-        active = ~self.depleted & ~(self.returned & ~self._events["returned"])
-        homeward = active & ((cleaned >= config.nudge_clean) | (fraction <= config.low_battery))
-        nudge = np.where(fraction <= config.critical_battery, weights.base_nudge_low_battery, weights.base_nudge)
-        due = (cleaned > config.return_threshold) | (fraction < config.low_battery)
-        return {
-            "return_bonus": np.where(self._events["returned"], weights.return_bonus * cleaned, 0.0),
-            "base_nudge": np.where(homeward, nudge * self._events["closer"], 0.0),
-            "linger": np.where(active & due & ~self.docked, weights.linger, 0.0),
-            "depletion": np.where(self._events["depleted"], weights.depletion, 0.0),
-        }
+        terms = self.batteries.reward(task.reward_config, np.array([_cleaned_fraction(task)]))
+        return {name: value[0] for name, value in terms.items()}
 
     def terminates(self, task) -> bool:
         """True once every robot has returned or is depleted; False otherwise (cleaning alone ends nothing)."""
-        return bool((self.returned | self.depleted).all())
+        return bool(self.batteries.finished()[0])
 
     def observation_spec(self, task) -> dict[str, Any]:
         """battery (1,) fraction, base (3,) offset in the robot's frame (m) and distance (m), docked (1,)."""
@@ -214,35 +169,153 @@ class Battery(Feature):
     def observe(self, task, physics, robot: int) -> dict[str, np.ndarray]:
         """Robot ``robot``'s battery fraction, its base relative to it, and whether it is docked."""
         x, y, yaw = physics.pose_list()[robot]
-        dx, dy = self.base_xy[robot, 0] - x, self.base_xy[robot, 1] - y
-        c, s = math.cos(yaw), math.sin(yaw)
-        return {
-            "battery": np.array([self.level[robot] / self.config.capacity]),
-            "base": np.array([c * dx + s * dy, -s * dx + c * dy, math.hypot(dx, dy)]),
-            "docked": np.array([float(self.docked[robot])]),
-        }
+        seen = self.batteries.observe(np.array([[[x, y]]]), np.array([[math.cos(yaw)]]),
+                                      np.array([[math.sin(yaw)]]), robots=[robot])
+        return {key: value[0, 0] for key, value in seen.items()}
 
     def stats(self) -> dict:
         """Per robot: battery level (fraction), returned, depleted, docked, energy used (capacity units)."""
-        return {"level": self.fraction().tolist(), "returned": self.returned.tolist(),
-                "depleted": self.depleted.tolist(), "docked": self.docked.tolist(),
-                "energy_used": self.energy_used.tolist()}
+        return self.batteries.stats(0)
 
     # --- queries ------------------------------------------------------------------------------
+    level = property(lambda self: self.batteries.level[0], doc="(n,) battery levels (capacity units).")
+
     def fraction(self) -> np.ndarray:
         """(n,) battery levels as fractions of a full charge."""
+        return self.batteries.fraction()[0]
+
+
+class Batteries:
+    """The batteries of B arenas at once, arrays (B, n) with a leading arena axis: the rules of the module
+    docstring, written once. ``Battery`` holds one with B = 1; the batch (``task.batch.BatchEnv``) one with B.
+
+    Every arena is on ``layout`` (its bases; a floor with bases is a map, which a batch never redraws).
+    ``start`` begins arena b's episode; ``step`` runs one env step's drain, charge and events from the
+    robots' tiles, poses (x, y, yaw) and the simulated time.
+    """
+
+    def __init__(self, config: BatteryConfig, n_arenas: int, n_robots: int, layout: ArenaLayout):
+        if not layout.bases:
+            raise ValueError("battery needs a charging base: draw a 'B' in the map (ArenaSpec.from_map) "
+                             "or use swarm_clean.maps.rooms.generate")
+        self.config, self.n_arenas, self.n_robots, self.shape = config, n_arenas, n_robots, layout.shape
+        B, n = n_arenas, n_robots
+        bases = [layout.bases[i % len(layout.bases)] for i in range(n)]
+        self.base_tiles = np.broadcast_to(np.array(bases, dtype=np.int64), (B, n, 2))
+        self.base_xy = np.broadcast_to(np.array([layout.tile_center(*t) for t in bases]), (B, n, 2))
+        walkable = ~layout.obstacle_mask()
+        distance_maps = np.array([path_lengths(walkable, [t]) for t in bases])
+        distance_maps[distance_maps < 0] = distance_maps.max() + 1  # off the floor: as far as can be
+        self._distance_maps = distance_maps  # (n, cols, rows) tile moves to each robot's base
+        self.level = np.full((B, n), float(config.capacity))
+        self.depleted, self.returned = np.zeros((B, n), bool), np.zeros((B, n), bool)
+        self.docked, self.left_base = np.zeros((B, n), bool), np.zeros((B, n), bool)
+        self.energy_used = np.zeros((B, n))
+        self.poses, self.time, self.distance = np.zeros((B, n, 3)), np.zeros(B), np.zeros((B, n))
+        self.newly_returned, self.newly_depleted = np.zeros((B, n), bool), np.zeros((B, n), bool)
+        self.closer = np.zeros((B, n))
+
+    def start(self, arena: int, tiles: np.ndarray, poses: np.ndarray, time: float) -> None:
+        """Arena ``arena``'s episode begins with its robots on ``tiles`` (n, 2) at ``poses`` (n, 3) at ``time`` s."""
+        b = arena
+        self.level[b] = float(self.config.capacity)
+        self.depleted[b] = self.returned[b] = self.newly_returned[b] = self.newly_depleted[b] = False
+        self.energy_used[b] = self.closer[b] = 0.0
+        self.docked[b] = (tiles == self.base_tiles[b]).all(axis=1)
+        self.left_base[b] = ~self.docked[b]
+        self.poses[b], self.time[b] = poses, time
+        self.distance[b] = self._base_distance(tiles[None])[0]
+
+    def step(self, tiles: np.ndarray, poses: np.ndarray, now: np.ndarray, cleaned: np.ndarray,
+             live: np.ndarray | None = None) -> None:
+        """One env step of the ``live`` arenas (default all): robots on ``tiles`` (B, n, 2) at ``poses`` (B, n, 3)
+        at ``now`` (B,) s, with ``cleaned`` (B,) of the dirt cleaned by the team."""
+        config = self.config
+        live = np.ones(self.n_arenas, bool) if live is None else np.asarray(live, bool)
+        here = live[:, None]
+        elapsed = (now - self.time)[:, None]
+        docked = (tiles == self.base_tiles).all(axis=2)
+        self.docked = np.where(here, docked, self.docked)
+        self.left_base |= ~docked & here
+        moved = poses - self.poses
+        turned = np.abs(np.remainder(moved[..., 2] + math.pi, 2 * math.pi) - math.pi)
+        drain = (config.per_metre * _hypot(moved[..., 0], moved[..., 1]) + config.per_radian * turned
+                 + config.idle_per_second * elapsed)
+        charge = np.where(docked, config.charge_per_second * elapsed, 0.0)
+        running = here & ~self.depleted
+        self.energy_used = np.where(running, self.energy_used + drain, self.energy_used)
+        level = np.minimum(np.maximum(self.level - drain + charge, 0.0), config.capacity)
+        self.level = np.where(running, level, self.level)
+        self.poses = np.where(here[..., None], poses, self.poses)
+        self.time = np.where(live, now, self.time)
+        self.newly_depleted = (self.level <= 0.0) & ~self.depleted & here
+        self.depleted |= self.newly_depleted
+        done_or_low = (cleaned[:, None] >= config.return_threshold) | (self.fraction() < config.low_battery)
+        self.newly_returned = docked & self.left_base & done_or_low & ~self.returned & ~self.depleted & here
+        self.returned |= self.newly_returned
+        distance = self._base_distance(tiles)
+        self.closer = np.where(here, self.distance - distance, self.closer)
+        self.distance = np.where(here, distance, self.distance)
+
+    def reward(self, weights, cleaned: np.ndarray) -> dict[str, np.ndarray]:
+        """The vacuum's terms of the last step, each (B, n), weighted by ``weights`` (a RewardConfig); ``cleaned``
+        (B,) the share of the dirt cleaned."""
+        config, fraction, cleaned = self.config, self.fraction(), cleaned[:, None]
+        active = ~self.depleted & ~(self.returned & ~self.newly_returned)
+        homeward = active & ((cleaned >= config.nudge_clean) | (fraction <= config.low_battery))
+        nudge = np.where(fraction <= config.critical_battery, weights.base_nudge_low_battery, weights.base_nudge)
+        due = (cleaned > config.return_threshold) | (fraction < config.low_battery)
+        return {
+            "return_bonus": np.where(self.newly_returned, weights.return_bonus * cleaned, 0.0),
+            "base_nudge": np.where(homeward, nudge * self.closer, 0.0),
+            "linger": np.where(active & due & ~self.docked, weights.linger, 0.0),
+            "depletion": np.where(self.newly_depleted, weights.depletion, 0.0),
+        }
+
+    def halted(self) -> np.ndarray:
+        """(B, n) the robots that stand still: depleted or returned."""
+        return self.depleted | self.returned
+
+    def finished(self) -> np.ndarray:
+        """(B,) every robot has returned or is depleted: the episode ends."""
+        return (self.returned | self.depleted).all(axis=1)
+
+    def fraction(self) -> np.ndarray:
+        """(B, n) battery levels as fractions of a full charge."""
         return self.level / self.config.capacity
 
-    def _docked(self, tiles) -> np.ndarray:
-        return np.array([tile == base for tile, base in zip(tiles, self.base_tiles)])
+    def observe(self, xy: np.ndarray, cos_yaw: np.ndarray, sin_yaw: np.ndarray, arenas=slice(None),
+                robots=slice(None)) -> dict[str, np.ndarray]:
+        """``battery`` (1,), ``base`` (3,) and ``docked`` (1,) of ``robots`` (default all) in ``arenas`` (default all),
+        each (len(arenas), len(robots), k), for robots at ``xy`` (..., 2) heading with ``cos_yaw``/``sin_yaw``."""
+        dx = self.base_xy[arenas][:, robots, 0] - xy[..., 0]
+        dy = self.base_xy[arenas][:, robots, 1] - xy[..., 1]
+        c, s = cos_yaw, sin_yaw
+        return {"battery": (self.level[arenas][:, robots] / self.config.capacity)[..., None],
+                "base": np.stack([c * dx + s * dy, -s * dx + c * dy, _hypot(dx, dy)], axis=-1),
+                "docked": self.docked[arenas][:, robots].astype(np.float64)[..., None]}
 
-    def _base_distance(self, tiles) -> np.ndarray:
-        cols, rows = self.layout.shape
-        return np.array([d[min(max(ix, 0), cols - 1), min(max(iy, 0), rows - 1)]
-                         for d, (ix, iy) in zip(self._distance_maps, tiles)], dtype=float)
+    def stats(self, arena: int = 0) -> dict:
+        """Arena ``arena``'s ``Battery.stats()``."""
+        return {"level": self.fraction()[arena].tolist(), "returned": self.returned[arena].tolist(),
+                "depleted": self.depleted[arena].tolist(), "docked": self.docked[arena].tolist(),
+                "energy_used": self.energy_used[arena].tolist()}
+
+    def _base_distance(self, tiles: np.ndarray) -> np.ndarray:
+        """(B, n) tile moves from ``tiles`` (B, n, 2) (clipped onto the grid) to each robot's base."""
+        cols, rows = self.shape
+        x, y = np.clip(tiles[..., 0], 0, cols - 1), np.clip(tiles[..., 1], 0, rows - 1)
+        return self._distance_maps[np.arange(self.n_robots), x, y].astype(float)
+
+
+_python_hypot = np.frompyfunc(math.hypot, 2, 1)
+
+
+def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """``math.hypot`` element by element (numpy's ``hypot`` can differ from it in the last bit)."""
+    return _python_hypot(dx, dy).astype(np.float64)
 
 
 def _cleaned_fraction(task) -> float:
     maps = task.maps
     return 1.0 - maps.dirty_remaining / maps.dirty_initial if maps.dirty_initial else 1.0
-
