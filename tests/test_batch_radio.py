@@ -24,25 +24,31 @@ MODES = {
 }
 
 
-def _play(comm, n_robots, options, autoreset="next_step", B=3, seed=7, max_steps=12):
-    """Steps a batch and B single envs side by side, checking every observation, reward, state and stats."""
-    arena = FLOORS[n_robots]
-    batch = sc.make_batch_env(arena, n_robots, n_arenas=B, seed=seed, max_steps=max_steps, comm=comm,
-                              autoreset=autoreset, **options)
-    assert isinstance(batch, BatchEnv) and batch.radio is not None  # vectorised, not LoopedBatchEnv
-    options = dict(options, max_steps=max_steps, comm=comm)
+def _play(comm, n_robots, options, B=3, seed=7, max_steps=12):
+    """A batch with the radio ``comm`` against B single envs (``play``), on ``FLOORS[n_robots]``; the radio delivers."""
+    options = dict(options, comm=comm)
+    play(FLOORS[n_robots], n_robots, options, lambda stats: stats["comm"]["deliveries"], B, seed, max_steps)
+
+
+def play(arena, n_robots, options, happened, B=3, seed=7, max_steps=12):
+    """Steps a vectorised batch and B single tile envs side by side through next-step auto-reset, checking every
+    observation, reward, ending, state, stats and private map; ``happened(stats)`` must be > 0 in some episode."""
+    batch = sc.make_batch_env(arena, n_robots, n_arenas=B, seed=seed, max_steps=max_steps, **options)
+    assert isinstance(batch, BatchEnv)  # vectorised, not LoopedBatchEnv
+    options = dict(options, max_steps=max_steps)
     singles = [_single(arena, n_robots, seed, b, 0, **options) for b in range(B)]
     episodes = [0] * B
     observation = batch.reset()
     rng = np.random.default_rng(1)
-    deliveries = restarts = ends = 0
+    seen = restarts = ends = 0
     for _ in range(3 * max_steps):
         for b, (env, timestep) in enumerate(singles):
             _same(observation, b, timestep.observation)
             _same_state_and_stats(batch, b, env)
             r, (cols, rows) = batch.patch_radius, batch.shape
             assert np.array_equal(batch.knowledge[b, :, r:r + cols, r:r + rows], env.task.maps.knowledge)
-            assert np.array_equal(batch.learned_at[b], env.task.maps.learned_at)
+            if batch.learned_at is not None:
+                assert np.array_equal(batch.learned_at[b], env.task.maps.learned_at)
         actions = rng.integers(0, 3, size=(B, n_robots))
         observation, reward, terminated, truncated = batch.step(actions)
         for b in range(B):
@@ -58,8 +64,8 @@ def _play(comm, n_robots, options, autoreset="next_step", B=3, seed=7, max_steps
             assert terminated[b] == (timestep.last() and timestep.discount == 0.0)
             assert truncated[b] == (timestep.last() and timestep.discount == 1.0)
             ends += int(timestep.last())
-            deliveries = max(deliveries, env.task.stats()["comm"]["deliveries"])
-    assert restarts >= B and ends >= B and deliveries > 0
+            seen = max(seen, happened(env.task.stats()))
+    assert restarts >= B and ends >= B and seen > 0
 
 
 @pytest.mark.parametrize("n_robots", [2, 6])

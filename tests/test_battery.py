@@ -161,3 +161,27 @@ def test_battery_on_generated_rooms_flattens_through_the_adapter():
     env = sc.gym_env(arena=rooms.generate(2, 0), battery=BatteryConfig(), lidar=sc.LidarConfig(beams=12), seed=0)
     observation, _ = env.reset(seed=0)
     assert env.observation_space.contains(observation)
+
+
+# --- in a batch of tile arenas ------------------------------------------------------------------
+BASED = {2: sc.ArenaSpec.from_map("#######\n#B.d..#\n#.d.o.#\n#..dd.#\n#B..d.#\n#######"),
+         6: sc.ArenaSpec.from_map("########\n#B.d...#\n#.d.o.d#\n#..dd..#\n#B..d..#\n#.d...B#\n########")}
+
+
+@pytest.mark.parametrize("n_robots", [2, 6])
+@pytest.mark.parametrize("config, options", [
+    (BatteryConfig(per_metre=3.0, per_radian=1.0), {}),  # they run out within a few steps: depletion ends it
+    (BatteryConfig(return_threshold=0.0, charge_per_second=0.05), {"compass": True}),  # out and back: returned
+    (BatteryConfig(per_metre=1.0, low_battery=0.6), {"comm": {"mode": "ideal", "range": 3.0}, "ego_map": True,
+                                                     "marks": {"kind": "visited"}, "reward": sc.RewardConfig.vacuum()}),
+])
+def test_batched_battery_equals_separate_tile_envs_step_by_step_through_autoreset(n_robots, config, options):
+    from tests.test_batch_radio import play
+    happened = (lambda stats: sum(stats["battery"]["depleted"]) + sum(stats["battery"]["returned"]))
+    play(BASED[n_robots], n_robots, dict(options, battery=config), happened, max_steps=14)
+
+
+def test_a_batch_with_a_battery_needs_a_base():
+    with pytest.raises(ValueError, match="charging base") as error:
+        sc.make_batch_env(n_robots=2, n_arenas=2, battery={})
+    assert "\n" not in str(error.value)

@@ -19,9 +19,10 @@ floor (``marks=MarkConfig(...)``): the feature's own ``features.marks.MarkFloor`
 rules the single-arena ``Marks`` runs on one, and the radio (``comm=CommConfig(...)``):
 ``features.radio.Channels`` with B arenas, the rules the single-arena ``RadioChannel`` runs on one,
 over private maps that then keep each entry's ``learned_at`` too; each arena's radio stream is its own
-(``channel_random`` seeded as its single env's, drawn by ``kernels.draw_uniforms``). With any other
-feature (battery, LiDAR or your own) the batch steps B single-arena tile environments in turn
-(``LoopedBatchEnv``): every feature works, at single-arena speed.
+(``channel_random`` seeded as its single env's, drawn by ``kernels.draw_uniforms``), and the battery
+(``battery=BatteryConfig(...)``): ``features.battery.Batteries`` with B arenas, the rules the single-arena
+``Battery`` runs on one. With any other feature (the LiDAR or your own) the batch steps B single-arena
+tile environments in turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from swarm_clean.sim import tile_model, tiles
 from swarm_clean.task import batch_kernels as kernels
 from swarm_clean.task.cleaning import random_start_poses
 from swarm_clean.task.feature import stream_key
+from swarm_clean.task.features.battery import Batteries, Battery, BatteryConfig
 from swarm_clean.task.features.compass import scales as compass_scales
 from swarm_clean.task.features.egocentric import ego_indices
 from swarm_clean.task.features.marks import MarkConfig, MarkFloor
@@ -64,7 +66,8 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 class BatchEnv:
     """B arenas with ``n_robots`` each on the tile backend: the core task, the on/off features of ``FEATURES``,
-    the marks (``marks``: a ``MarkConfig``, or None for none) and the radio (``comm``: a ``CommConfig`` or None).
+    the marks (``marks``: a ``MarkConfig``, or None for none), the radio (``comm``: a ``CommConfig`` or None) and
+    the battery (``battery``: a ``BatteryConfig`` or None; the arena must have bases).
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -82,7 +85,8 @@ class BatchEnv:
                  observation: str = "local", reward: RewardConfig | None = None, max_steps: int = 1000,
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
                  ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
-                 features=(), marks: MarkConfig | None = None, comm: CommConfig | None = None):
+                 features=(), marks: MarkConfig | None = None, comm: CommConfig | None = None,
+                 battery: BatteryConfig | None = None):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -115,8 +119,10 @@ class BatchEnv:
         self.same_tile_steps = np.zeros((B, n), np.int64)
         self.collisions = np.zeros((B, n), np.int64)
         self.cleaned = np.zeros((B, n), np.int64)
-        self.totals = np.zeros((len(COMPONENTS), B, n))  # episode sums per component; (C, B, n) sums fast
-        self._components = np.zeros((len(COMPONENTS), B, n))
+        self.battery = None if battery is None else Batteries(battery, B, n, layout)
+        self.component_names = COMPONENTS + (() if battery is None else Battery.components)  # the task's order
+        self.totals = np.zeros((len(self.component_names), B, n))  # episode sums per component; (C, B, n) sums fast
+        self._components = np.zeros((len(self.component_names), B, n))
         self.steps = np.zeros(B, np.int64)
         self.episodes = np.zeros(B, np.int64)
         self.dirty_initial = np.zeros(B, np.int64)
@@ -193,6 +199,8 @@ class BatchEnv:
         self._blocked[b] = 0.0
         if self.marks is not None:
             self.marks.reset(b)
+        if self.battery is not None:
+            self.battery.start(b, self.tiles[b], self._poses(b), 0.0)
         if self.radio is not None:  # the stream its single env's radio draws from (``CleaningTask.reseed``)
             self.radio.reset(b)
             self.learned_at[b] = -1
@@ -223,6 +231,8 @@ class BatchEnv:
         contact, entered = np.empty((B, n), np.int8), np.empty_like(self.tiles)
         kind = np.empty((B, n), np.int8)
         halted = np.broadcast_to(restart[:, None], (B, n))
+        if self.battery is not None:  # depleted and returned robots stand still
+            halted = halted | self.battery.halted()
         tiles.resolve_step(self.grid, self.tiles, self.quarter, actions.astype(np.int64, copy=False),
                            np.ascontiguousarray(halted), new_tiles, new_quarter, contact, entered, kind)
         cleaned, new = np.zeros((B, n), np.int64), np.zeros((B, n), np.int64)
@@ -241,7 +251,12 @@ class BatchEnv:
                          self.time)
         events = StepEvents(wall, obstacle, robot, cleaned, new, self.same_tile_steps, shared, near, finished)
         components = self._components
-        for k, term in enumerate(score(self.reward_config, events).values()):
+        terms = list(score(self.reward_config, events).values())
+        if self.battery is not None:  # as in a task: the battery's step after the motion, its terms after the core's
+            share = np.where(self.dirty_initial > 0, 1.0 - self.dirty_remaining / np.maximum(self.dirty_initial, 1), 1.0)
+            self.battery.step(new_tiles, self._poses(), self.time, share, live)
+            terms += self.battery.reward(self.reward_config, share).values()
+        for k, term in enumerate(terms):
             components[k] = term  # (C, B, n)
         components[:, restart] = 0.0
         self.totals += components
@@ -254,7 +269,7 @@ class BatchEnv:
             self._exchange(knowledge, live)
         if self.marks is not None:  # as in a task, the marks' step comes after perception and reads the maps
             self.marks.step(self.tiles, self.marks.targets(self.tiles, self.quarter, knowledge), live)
-        terminated = live & (self.dirty_remaining == 0)
+        terminated = live & (self.dirty_remaining == 0 if self.battery is None else self.battery.finished())
         truncated = live & ~terminated & (self.steps >= self.max_steps)
         self.done = terminated | truncated
         if self.autoreset == "off":
@@ -340,6 +355,9 @@ class BatchEnv:
             kernels.ego_map(b, self.tiles, self.quarter, self.knowledge, self._ego_index, ego)
         if "blocked" in self.features:
             observation["blocked"] = self._blocked[b][:, :, None]
+        if self.battery is not None:
+            quarter = self.quarter[b]
+            observation.update(self.battery.observe(self._poses(b)[..., :2], _COS_Q[quarter], _SIN_Q[quarter], b))
         if self.marks is not None:  # the features' entries in the task's order: the marks' last
             observation.update(self.marks.window(tiles_b, b))
         return observation
@@ -351,16 +369,25 @@ class BatchEnv:
         truth = np.where(self.dirt, np.int8(TileState.DIRTY), np.int8(TileState.CLEAN))
         truth[self.grid[:, 1:-1, 1:-1] != tiles.FREE] = TileState.OBSTACLE
         B, n = self.n_arenas, self.n_robots
-        ts, (hx, hy) = self.tile_size, self._half
-        poses = np.empty((B, n, 4))
-        poses[..., 0] = ((self.tiles[..., 0] + 0.5) * ts - hx) / hx
-        poses[..., 1] = ((self.tiles[..., 1] + 0.5) * ts - hy) / hy
+        (hx, hy), poses = self._half, np.empty((B, n, 4))
+        poses[..., :2] = self._poses()[..., :2] / (hx, hy)
         poses[..., 2:] = _SIN_COS[self.quarter]
         parts = [truth.reshape(B, -1) / float(TileState.OBSTACLE), poses.reshape(B, -1)]
         if self.marks is not None:
             parts.append(self.marks.state())
         parts = np.concatenate(parts, axis=1)
         return np.clip(parts, -1.0, 1.0).astype(np.float32)
+
+    def _poses(self, arenas=slice(None)) -> np.ndarray:
+        """(len(arenas), n, 3) each robot's (x, y, yaw) in ``arenas`` (default all), as ``TilePhysics.pose_list``
+        gives it: its tile's centre and its heading."""
+        ts, (hx, hy) = self.tile_size, self._half
+        tiles = self.tiles[arenas]
+        poses = np.empty(tiles.shape[:-1] + (3,))
+        poses[..., 0] = (tiles[..., 0] + 0.5) * ts - hx
+        poses[..., 1] = (tiles[..., 1] + 0.5) * ts - hy
+        poses[..., 2] = _YAW[self.quarter[arenas]]
+        return poses
 
     def stats(self, b: int) -> dict:
         """Arena ``b``'s episode so far, as ``task.stats()`` gives it."""
@@ -372,8 +399,9 @@ class BatchEnv:
             dirty_remaining=int(self.dirty_remaining[b]), cleaned_per_robot=tuple(self.cleaned[b].tolist()),
             collisions_per_robot=tuple(self.collisions[b].tolist()), coverage=float(visited[free].mean()),
             reward_per_robot=tuple(totals.sum(axis=0).tolist()),
-            reward_components={name: tuple(totals[k].tolist()) for k, name in enumerate(COMPONENTS)},
-            features={**({} if self.radio is None else {"comm": self.radio.stats(b)}),
+            reward_components={name: tuple(totals[k].tolist()) for k, name in enumerate(self.component_names)},
+            features={**({} if self.battery is None else {"battery": self.battery.stats(b)}),
+                      **({} if self.radio is None else {"comm": self.radio.stats(b)}),
                       **({} if self.marks is None else {"marks": self.marks.stats(b)})}).as_dict()
 
 
@@ -391,12 +419,14 @@ class _Dirt:
 
 
 def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius: int = 2,
-                    marks: bool = False, comm: bool = False) -> int:
+                    marks: bool = False, comm: bool = False, battery: bool = False) -> int:
     """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes);
     ``marks``: with the marks' floors (strength, writer, named tile, each twice, and ever-marked); ``comm``:
-    with the radio (``learned_at`` and a merge's three int64 keys per robot and tile)."""
+    with the radio (``learned_at`` and a merge's three int64 keys per robot and tile); ``battery``: with its
+    per-robot state."""
     cols, rows = arena.cols, arena.rows
     r = patch_radius
-    per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8 + (4 + 3 * 8 if comm else 0)) + 400
+    per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8 + (4 + 3 * 8 if comm else 0)) + 400 \
+        + (200 if battery else 0)
     per_arena = (cols + 2) * (rows + 2) + cols * rows * (3 + (2 * (4 + 4 + 8) + 1 if marks else 0)) + 624 * 4 + 200
     return int(n_arenas * (per_arena + n_robots * per_robot))
