@@ -1,11 +1,12 @@
 """Features in a batch of tile arenas: robot-steps/s of make_batch_env vectorised (BatchEnv) against looped.
 
-    python experiments/bench_features.py [--features marks radio] [--arenas 1024] [--robots 2] [--steps 200]
+    python experiments/bench_features.py [--features battery marks radio] [--arenas 1024] [--robots 2] [--steps 200]
                                          [--looped-steps 3] [--repeats 3]
 
 For each case of the chosen features (the marks: each kind, decay 0.01; the radio: ideal, random
-error and rt-ALOHA at p = 0.3 with carrier sense, range 2 tiles and everyone in range), the same
-batch two ways in one run: ``BatchEnv`` (``make_batch_env(marks=...)`` / ``(comm=...)``, the
+error and rt-ALOHA at p = 0.3 with carrier sense, range 2 tiles and everyone in range; the battery:
+the default, in a dirty 10 x 10 room with a base in two corners, ``ROOM``), the same batch two ways
+in one run: ``BatchEnv`` (``make_batch_env(marks=...)``, ``(comm=...)``, ``(battery=...)``, the
 feature's rules on B arenas at once) and ``LoopedBatchEnv`` (B single-arena tile envs in turn, as
 every batch with the feature was before); then the batch without features for reference. As
 ``swarm-clean bench --backend tiles`` runs a batch: full local observations with IR noise but
@@ -30,7 +31,10 @@ from swarm_clean.task.batch import BatchEnv
 from swarm_clean.task.features.marks import KINDS
 from swarm_clean.task.looped import LoopedBatchEnv
 
+ROOM = sc.ArenaSpec.from_map("\n".join(["#" * 12, "#B" + "d" * 9 + "#"] + ["#" + "d" * 10 + "#"] * 8
+                                        + ["#" + "d" * 9 + "B#", "#" * 12]))
 CASES = {  # feature -> {case: (make_batch_env keyword, setting)}
+    "battery": {"battery": ("battery", sc.BatteryConfig())},
     "marks": {kind: ("marks", sc.MarkConfig(kind=kind)) for kind in KINDS},
     "radio": {
         "ideal r=2": ("comm", sc.CommConfig(mode="ideal", range=2.0)),
@@ -73,9 +77,10 @@ def main() -> None:
     cases = {case: option for feature in args.features for case, option in CASES[feature].items()}
     batches = {}
     for case, (keyword, setting) in cases.items():
-        batches[case, "vectorised"] = sc.make_batch_env(n_robots=args.robots, **{keyword: setting}, **common)
+        arena = ROOM if keyword == "battery" else sc.ArenaSpec()
+        batches[case, "vectorised"] = sc.make_batch_env(arena, args.robots, **{keyword: setting}, **common)
         assert isinstance(batches[case, "vectorised"], BatchEnv)
-        batches[case, "looped"] = LoopedBatchEnv(sc.ArenaSpec(), args.robots, args.arenas, seed=0,
+        batches[case, "looped"] = LoopedBatchEnv(arena, args.robots, args.arenas, seed=0,
                                                  env_options={"backend": "tiles", keyword: setting})
     batches["none", "vectorised"] = sc.make_batch_env(n_robots=args.robots, **common)
     best = dict.fromkeys(batches, 0.0)
@@ -87,7 +92,7 @@ def main() -> None:
     for case in cases:
         fast, slow = best[case, "vectorised"], best[case, "looped"]
         print(f"{case:>18s} {fast:12,.0f} {slow:10,.0f} {fast / slow:8.0f}x")
-    print(f"{'none':>18s} {best['none', 'vectorised']:12,.0f}")
+    print(f"{'none':>18s} {best['none', 'vectorised']:12,.0f} (the reference floor)")
     print(f"robot-steps per CPU second (one core), the best of {args.repeats} runs each; load average at end {load()}")
 
 

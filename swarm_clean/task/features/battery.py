@@ -312,8 +312,13 @@ _python_hypot = np.frompyfunc(math.hypot, 2, 1)
 
 
 def _hypot(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
-    """``math.hypot`` element by element (numpy's ``hypot`` can differ from it in the last bit)."""
-    return _python_hypot(dx, dy).astype(np.float64)
+    """``math.hypot`` element by element (numpy's ``hypot`` can differ from it in the last bit); along an axis
+    (a tile step, standing still) it is the other's size, exactly, so only the rest take a Python call."""
+    out = np.abs(dx + dy)
+    slanted = (dx != 0) & (dy != 0)
+    if slanted.any():
+        out[slanted] = _python_hypot(dx[slanted], dy[slanted]).astype(np.float64)
+    return out
 
 
 def _cleaned_fraction(task) -> float:
