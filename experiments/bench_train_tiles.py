@@ -2,6 +2,7 @@
 
     python experiments/bench_train.py --backend tiles                 # 1, 2, 6 robots x B = 1, 64, 1024, 4096
     python experiments/bench_train.py --backend tiles --robots 2 --arenas 256 --epochs 4
+    python experiments/bench_train.py --backend tiles --robots 2 --arenas 64 --threads 1 --before HEAD~3 --rounds 5
     python experiments/bench_train.py --backend tiles --compare HEAD~3 --arenas 64 256   # the update, then and now
 
 Each case trains one config with ``backend: tiles`` and ``n_envs: B`` for two rounds of B
@@ -14,7 +15,9 @@ and updates. The machine's load average is printed beside them. ``--gemm onednn`
 ``ppo_update(..., gemm="onednn")`` (swarm_clean.learn.update), floats other than autograd's
 (``--gemm torch onednn``: both, one after the other). ``--before REV`` trains each case first with
 the update of commit REV (as ``--compare`` loads it), then with this tree's: before and after in
-one run.
+one run. ``--rounds K`` repeats the variants K times, alternately, and prints each one's medians
+per wall second and per CPU second of the loop (simulation, acting and updates; with one thread,
+what training costs whatever else the machine runs).
 
 ``--compare REV`` times the PPO update alone instead, side by side in one process: the update of
 the commit REV (its ``learn/update.py`` and ``learn/fast_update.py``, read with ``git show``) and
@@ -68,7 +71,7 @@ def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: 
     return {"robots": robots, "arenas": arenas, "steps": steps, "epochs": ppo.n_epochs, "threads": threads,
             "update": f"{before[:10]} (before)" if before else f"now, gemm {gemm}",
             "robot_steps": robot_steps, "wall_s": summary["wall_time_s"],
-            "robot_steps_per_wall_s": robot_steps / summary["wall_time_s"],
+            "robot_steps_per_wall_s": robot_steps / summary["wall_time_s"], "robot_steps_per_cpu_s": robot_steps / busy,
             "share": {k: seconds[k] / busy for k in ("simulation", "acting", "updates")},
             "load_average": os.getloadavg()}
 
@@ -152,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="torch threads, one case each (default: every core)")
     parser.add_argument("--gemm", choices=["torch", "onednn"], nargs="+", default=["torch"],
                         help="the update's GEMMs, one case each (ppo_update's gemm; default torch, autograd's floats)")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="train every variant of a case this many times, alternately; medians printed after")
     parser.add_argument("--before", metavar="REV", help="also train each case with commit REV's update, just before")
     parser.add_argument("--compare", metavar="REV", help="time the update alone: commit REV's against this tree's")
     parser.add_argument("--reps", type=int, default=10, help="--compare: updates of each, alternately (default 10)")
@@ -160,23 +165,31 @@ def main(argv: list[str] | None = None) -> int:
     if args.compare:
         return compare_main(args)
     for flag, values in (("--robots", args.robots), ("--arenas", args.arenas), ("--steps", [args.steps]),
-                         ("--threads", args.threads)):
+                         ("--threads", args.threads), ("--rounds", [args.rounds])):
         if min(values) < 1:
             parser.error(f"{flag} must be at least 1, got {min(values)}")
-    print(f"{'robots':>6} {'B':>5} {'steps':>5} {'epochs':>6} {'threads':>7} {'update':>18} {'robot-steps/s':>13} "
-          f"{'sim':>5} {'act':>5} "
-          f"{'upd':>5} {'wall s':>7} {'load':>5}")
+    print(f"{'robots':>6} {'B':>5} {'steps':>5} {'epochs':>6} {'threads':>7} {'update':>19} {'robot-steps/s':>13} "
+          f"{'per CPU s':>9} {'sim':>5} {'act':>5} {'upd':>5} {'wall s':>7} {'load':>5}")
     results = []
     one_case(args.robots[0], 2, 10, 1, args.threads[0])  # unprinted: the first run in a process pays its warm-up
     for robots, arenas, threads in itertools.product(args.robots, args.arenas, args.threads):
         variants = ([("torch", args.before)] if args.before else []) + [(gemm, None) for gemm in args.gemm]
-        for gemm, before in variants:
-            r = one_case(robots, arenas, args.steps, args.epochs, threads, gemm=gemm, before=before)
-            results.append(r)
-            share = r["share"]
-            print(f"{robots:>6} {arenas:>5} {args.steps:>5} {r['epochs']:>6} {threads:>7} {r['update'][:18]:>18} "
-                  f"{r['robot_steps_per_wall_s']:>13,.0f} {share['simulation']:>5.0%} {share['acting']:>5.0%} "
-                  f"{share['updates']:>5.0%} {r['wall_s']:>7.1f} {r['load_average'][0]:>5.2f}", flush=True)
+        runs: dict[str, list[dict]] = {}
+        for round_ in range(args.rounds):
+            for gemm, before in variants:
+                r = one_case(robots, arenas, args.steps, args.epochs, threads, gemm=gemm, before=before)
+                r["round"] = round_
+                results.append(r)
+                runs.setdefault(r["update"], []).append(r)
+                share = r["share"]
+                print(f"{robots:>6} {arenas:>5} {args.steps:>5} {r['epochs']:>6} {threads:>7} {r['update']:>19} "
+                      f"{r['robot_steps_per_wall_s']:>13,.0f} {r['robot_steps_per_cpu_s']:>9,.0f} "
+                      f"{share['simulation']:>5.0%} {share['acting']:>5.0%} {share['updates']:>5.0%} "
+                      f"{r['wall_s']:>7.1f} {r['load_average'][0]:>5.2f}", flush=True)
+        if args.rounds > 1:
+            for update, rs in runs.items():
+                print(f"# median of {len(rs)}: {update:>19} {statistics.median(x['robot_steps_per_wall_s'] for x in rs):>13,.0f}"
+                      f" per wall s, {statistics.median(x['robot_steps_per_cpu_s'] for x in rs):,.0f} per CPU s")
     if args.json:
         write_json(args.json, "cases", results)
     return 0
