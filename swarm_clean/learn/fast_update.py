@@ -129,8 +129,9 @@ class MlpGradients:
 
     ``gemm``: "torch" (torch's own matmul, MKL here: autograd's floats) or "onednn": the forward
     and input-gradient GEMMs on oneDNN's kernels (``torch.ops.mkldnn._linear_pointwise``), which
-    on AMD CPUs run at about twice MKL's FLOP/s; they sum in another order, so the floats differ
-    from autograd's in the last bits (the tests bound them). The weight gradients stay torch's.
+    on AMD CPUs run at about twice MKL's FLOP/s in isolation (a fifth off the whole update here);
+    they sum in another order, so the floats differ from autograd's in the last bits (the tests
+    bound them). The weight gradients stay torch's (oneDNN would copy both operands transposed).
     """
 
     def __init__(self, actor: list, critic: list, activation: str, params: list[torch.Tensor], gemm: str = "torch"):
