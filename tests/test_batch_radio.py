@@ -83,40 +83,52 @@ def test_the_radio_with_other_vectorised_features_equals_separate_tile_envs(comm
     _play(comm, 2, options)
 
 
-def test_same_step_autoreset_keeps_the_radios_last_stats_and_starts_the_next_episode_idle():
-    kwargs = {"arena": FLOORS[2], "n_robots": 2, "n_arenas": 2, "seed": 3, "max_steps": 6,
-              "comm": {"mode": "rt_aloha", "range": "inf", "p": 0.5}}
+def same_step_against_next_step(kwargs, actions, steps):
+    """Two batches of ``kwargs``, next-step and same-step auto-reset, stepped ``steps`` times with ``actions`` until
+    their episodes end together: the same-step batch keeps the last observation and stats and starts the next
+    episode at once, as the next-step batch does one step later. Returns (next-step batch, same-step batch)."""
     nxt, same = sc.make_batch_env(**kwargs), sc.make_batch_env(**kwargs, autoreset="same_step")
     nxt.reset(), same.reset()
-    actions = np.array([[0, 1], [2, 0]])
-    for _ in range(5):
+    for _ in range(steps - 1):
         nxt.step(actions), same.step(actions)
     last, _, _, _ = nxt.step(actions)
     restarted, _, _, _ = same.step(actions)
     assert same.first.all()
     for key in last:
         assert np.array_equal(same.final_observation[key], last[key]), key
-    assert same.final_stats[0] == nxt.stats(0) and same.final_stats[0]["comm"]["slots"] == 6
-    assert same.stats(0)["comm"] == {"slots": 0, "attempts": 0, "deliveries": 0, "collisions": 0, "link_errors": 0,
-                                     "mean_age": 0.0}
+    assert same.final_stats[0] == nxt.stats(0)
     first, _, _, _ = nxt.step(actions)
     for key in first:
         assert np.array_equal(restarted[key], first[key]), key
+    return nxt, same
 
 
-def test_begin_plays_each_arenas_own_seed_with_the_radio():
-    comm = CommConfig(mode="random_error", range=math.inf, error=0.5)
-    batch = sc.make_batch_env(FLOORS[6], 6, n_arenas=2, autoreset="off", comm=comm, max_steps=8)
-    observation = batch.begin([5, 9])
-    singles = [make_env(FLOORS[6], 6, seed=seed, backend="tiles", comm=comm, max_steps=8) for seed in (5, 9)]
+def begin_against_singles(arena, n_robots, options, seeds, actions, steps):
+    """``begin(seeds)`` plays arena b as ``make_env(seed=seeds[b])``'s first episode, ``steps`` steps of ``actions``."""
+    batch = sc.make_batch_env(arena, n_robots, n_arenas=len(seeds), autoreset="off", max_steps=steps, **options)
+    observation = batch.begin(seeds)
+    singles = [make_env(arena, n_robots, seed=seed, backend="tiles", max_steps=steps, **options) for seed in seeds]
     timesteps = [env.reset() for env in singles]
-    actions = np.array([[0, 0, 1, 2, 0, 0], [1, 0, 0, 0, 2, 0]])
-    for _ in range(8):
+    for _ in range(steps):
         for b, env in enumerate(singles):
             _same(observation, b, timesteps[b].observation)
             _same_state_and_stats(batch, b, env)
         observation, _, _, _ = batch.step(actions)
         timesteps = [env.step(actions[b]) for b, env in enumerate(singles)]
+
+
+def test_same_step_autoreset_keeps_the_radios_last_stats_and_starts_the_next_episode_idle():
+    kwargs = {"arena": FLOORS[2], "n_robots": 2, "n_arenas": 2, "seed": 3, "max_steps": 6,
+              "comm": {"mode": "rt_aloha", "range": "inf", "p": 0.5}}
+    _, same = same_step_against_next_step(kwargs, np.array([[0, 1], [2, 0]]), 6)
+    assert same.final_stats[0]["comm"]["slots"] == 6
+    assert same.stats(0)["comm"] == {"slots": 0, "attempts": 0, "deliveries": 0, "collisions": 0, "link_errors": 0,
+                                     "mean_age": 0.0}
+
+
+def test_begin_plays_each_arenas_own_seed_with_the_radio():
+    comm = CommConfig(mode="random_error", range=math.inf, error=0.5)
+    begin_against_singles(FLOORS[6], 6, {"comm": comm}, [5, 9], np.array([[0, 0, 1, 2, 0, 0], [1, 0, 0, 0, 2, 0]]), 8)
 
 
 def test_a_bad_comm_value_is_a_one_line_error():

@@ -181,6 +181,16 @@ def test_batched_battery_equals_separate_tile_envs_step_by_step_through_autorese
     play(BASED[n_robots], n_robots, dict(options, battery=config), happened, max_steps=14)
 
 
+def test_same_step_autoreset_and_begin_with_the_battery():
+    from tests.test_batch_radio import begin_against_singles, same_step_against_next_step
+    config = BatteryConfig(per_metre=1.0, low_battery=0.6)
+    kwargs = {"arena": BASED[2], "n_robots": 2, "n_arenas": 2, "seed": 3, "max_steps": 6, "battery": config}
+    _, same = same_step_against_next_step(kwargs, np.array([[0, 1], [2, 0]]), 6)
+    assert same.final_stats[0]["battery"]["level"] != [1.0, 1.0] and same.stats(0)["battery"]["level"] == [1.0, 1.0]
+    begin_against_singles(BASED[6], 6, {"battery": config}, [5, 9], np.array([[0, 0, 1, 2, 0, 0], [1, 0, 0, 0, 2, 0]]),
+                          10)
+
+
 def test_a_batch_with_a_battery_needs_a_base():
     with pytest.raises(ValueError, match="charging base") as error:
         sc.make_batch_env(n_robots=2, n_arenas=2, battery={})
