@@ -55,11 +55,12 @@ def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: 
     from swarm_clean.learn.train import train
     from swarm_clean.maps.arena import ArenaSpec
 
-    # PPOConfig has no option for the update's GEMMs yet: the learners' update is given gemm here.
-    learner.ppo_update = update_at(before) if before else functools.partial(update.ppo_update, gemm=gemm)
+    # gemm is the config's ppo.update_gemm; ``before`` swaps the learners' update for that commit's.
+    learner.ppo_update = update_at(before) if before else update.ppo_update
 
     arena = ArenaSpec() if robots <= 2 else ArenaSpec(rows=20, cols=20)
-    ppo = PPOConfig(batch_size=64 * arenas, **({"n_epochs": epochs} if epochs else {}))
+    ppo = PPOConfig(batch_size=64 * arenas, update_gemm="torch" if before else gemm,
+                    **({"n_epochs": epochs} if epochs else {}))
     config = TrainConfig(name=f"bench_tiles_{robots}x{arenas}", robots=robots, arena=arena, steps=steps,
                          episodes=2 * arenas, n_envs=arenas, backend="tiles", ppo=ppo, seed=seed,
                          checkpoint_every=10 ** 9, torch_threads=threads)

@@ -280,3 +280,4 @@ def test_when_the_probe_fails_the_update_takes_the_public_path_to_the_same_param
     assert any(not torch.equal(after[key], before[key]) for key in after)  # the public path moved the weights
     for key in after:
         assert torch.allclose(after[key], expected[key], atol=1e-6, rtol=1e-5), key
+

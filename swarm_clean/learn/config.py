@@ -72,6 +72,8 @@ class PPOConfig:
     or "central" (MAPPO's centralised critic, Yu et al. 2022: the observation and its arena's global
     state, ``swarm_clean.task.observations.global_state``; the actor still reads the observation only,
     so the trained team acts without it). "central" needs ``backend: tiles`` and ``policy: mlp``.
+    ``update_gemm``: "torch" (autograd's floats, the default) or "onednn" (the update's GEMMs on
+    oneDNN: on this AMD CPU about twice MKL's FLOP/s, floats differing in the last bits; mlp only).
     """
 
     learning_rate: float = 3e-4
@@ -92,6 +94,7 @@ class PPOConfig:
     conv_channels: tuple[int, ...] = (16, 32)
     relational: RelationalConfig = field(default_factory=RelationalConfig)
     critic: str = "local"  # or "central": the critic also reads the arena's global state (MAPPO)
+    update_gemm: str = "torch"  # or "onednn": the update's GEMMs on oneDNN (faster here; floats not autograd's)
 
     def __post_init__(self):
         owner = "ppo"
@@ -101,6 +104,10 @@ class PPOConfig:
             raise ValueError(f"ppo.critic={self.critic!r} is not one of {list(CRITICS)}")
         if self.critic == "central" and self.policy != "mlp":
             raise ValueError(f"ppo.critic='central' runs with ppo.policy 'mlp' only (got {self.policy!r})")
+        if self.update_gemm not in ("torch", "onednn"):
+            raise ValueError(f"ppo.update_gemm={self.update_gemm!r} is not one of ['torch', 'onednn']")
+        if self.update_gemm == "onednn" and self.policy != "mlp":
+            raise ValueError(f"ppo.update_gemm='onednn' runs with ppo.policy 'mlp' only (got {self.policy!r})")
         channels = self.conv_channels
         if (not isinstance(channels, (list, tuple)) or not channels
                 or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in channels)):

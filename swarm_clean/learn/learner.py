@@ -133,6 +133,8 @@ class RobotLearner:
                         policy_kwargs=policy_kwargs, device="cpu", verbose=0)
         if ppo.normalize_reward:
             model.reward_scaler = ReturnScaler(ppo.gamma)  # saved and loaded with the model's other attributes
+        if ppo.update_gemm != "torch":
+            model.update_gemm = ppo.update_gemm  # saved too: a resumed run updates as it did
         return cls(model)
 
     @classmethod
@@ -273,7 +275,11 @@ class RobotLearner:
             return
         batch = self.batch(last_values, terminated)
         self.model.num_timesteps += len(batch.actions)
-        ppo_update(self.model, batch)
+        gemm = getattr(self.model, "update_gemm", "torch")
+        if gemm == "torch":
+            ppo_update(self.model, batch)
+        else:
+            ppo_update(self.model, batch, gemm=gemm)
         self._clear()
 
     def log_episode(self, episode: int, row: dict) -> None:
