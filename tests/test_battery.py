@@ -176,16 +176,16 @@ BASED = {2: sc.ArenaSpec.from_map("#######\n#B.d..#\n#.d.o.#\n#..dd.#\n#B..d.#\n
                                                      "marks": {"kind": "visited"}, "reward": sc.RewardConfig.vacuum()}),
 ])
 def test_batched_battery_equals_separate_tile_envs_step_by_step_through_autoreset(n_robots, config, options):
-    from tests.test_batch_radio import play
+    from tests.batch_checks import play
     happened = (lambda stats: sum(stats["battery"]["depleted"]) + sum(stats["battery"]["returned"]))
     play(BASED[n_robots], n_robots, dict(options, battery=config), happened, max_steps=14)
 
 
 def test_same_step_autoreset_and_begin_with_the_battery():
-    from tests.test_batch_radio import begin_against_singles, same_step_against_next_step
+    from tests.batch_checks import begin_against_singles, same_step_against_next_step
     config = BatteryConfig(per_metre=1.0, low_battery=0.6)
     kwargs = {"arena": BASED[2], "n_robots": 2, "n_arenas": 2, "seed": 3, "max_steps": 6, "battery": config}
-    _, same = same_step_against_next_step(kwargs, np.array([[0, 1], [2, 0]]), 6)
+    _, same, _ = same_step_against_next_step(kwargs, np.array([[0, 1], [2, 0]]), 6)
     assert same.final_stats[0]["battery"]["level"] != [1.0, 1.0] and same.stats(0)["battery"]["level"] == [1.0, 1.0]
     begin_against_singles(BASED[6], 6, {"battery": config}, [5, 9], np.array([[0, 0, 1, 2, 0, 0], [1, 0, 0, 0, 2, 0]]),
                           10)
