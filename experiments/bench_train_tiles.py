@@ -48,7 +48,7 @@ import types
 
 
 def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: int, seed: int = 0,
-             gemm: str = "torch", before: str | None = None) -> dict:
+             gemm: str = "torch", before: str | None = None, update_threads: int = 1) -> dict:
     """One training case; ``before``: trained with that commit's ``ppo_update`` instead of this tree's."""
     from swarm_clean.learn import learner, update
     from swarm_clean.learn.config import PPOConfig, TrainConfig
@@ -63,14 +63,16 @@ def one_case(robots: int, arenas: int, steps: int, epochs: int | None, threads: 
                     **({"n_epochs": epochs} if epochs else {}))
     config = TrainConfig(name=f"bench_tiles_{robots}x{arenas}", robots=robots, arena=arena, steps=steps,
                          episodes=2 * arenas, n_envs=arenas, backend="tiles", ppo=ppo, seed=seed,
-                         checkpoint_every=10 ** 9, torch_threads=threads)
+                         checkpoint_every=10 ** 9, torch_threads=threads, update_threads=update_threads)
     with tempfile.TemporaryDirectory() as folder:
         summary = train(config, os.path.join(folder, "run"), progress=False)
     seconds = summary["time_s"]
     robot_steps = summary["env_steps"] * robots if "env_steps" in summary else 2 * arenas * steps * robots
     busy = seconds["simulation"] + seconds["acting"] + seconds["updates"]
     return {"robots": robots, "arenas": arenas, "steps": steps, "epochs": ppo.n_epochs, "threads": threads,
-            "update": f"{before[:10]} (before)" if before else f"now, gemm {gemm}",
+            "update": f"{before[:10]} (before)" if before else f"now, gemm {gemm}"
+                      + (f", {update_threads} at once" if update_threads > 1 else ""),
+            "update_threads": update_threads,
             "robot_steps": robot_steps, "wall_s": summary["wall_time_s"],
             "robot_steps_per_wall_s": robot_steps / summary["wall_time_s"], "robot_steps_per_cpu_s": robot_steps / busy,
             "share": {k: seconds[k] / busy for k in ("simulation", "acting", "updates")},
@@ -156,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="torch threads, one case each (default: every core)")
     parser.add_argument("--gemm", choices=["torch", "onednn"], nargs="+", default=["torch"],
                         help="the update's GEMMs, one case each (ppo_update's gemm; default torch, autograd's floats)")
+    parser.add_argument("--update-threads", type=int, nargs="+", default=[1],
+                        help="TrainConfig.update_threads (independent learners updated at once), one variant each")
     parser.add_argument("--rounds", type=int, default=1,
                         help="train every variant of a case this many times, alternately; medians printed after")
     parser.add_argument("--before", metavar="REV", help="also train each case with commit REV's update, just before")
@@ -166,7 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.compare:
         return compare_main(args)
     for flag, values in (("--robots", args.robots), ("--arenas", args.arenas), ("--steps", [args.steps]),
-                         ("--threads", args.threads), ("--rounds", [args.rounds])):
+                         ("--threads", args.threads), ("--rounds", [args.rounds]),
+                         ("--update-threads", args.update_threads)):
         if min(values) < 1:
             parser.error(f"{flag} must be at least 1, got {min(values)}")
     print(f"{'robots':>6} {'B':>5} {'steps':>5} {'epochs':>6} {'threads':>7} {'update':>19} {'robot-steps/s':>13} "
@@ -174,11 +179,13 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     one_case(args.robots[0], 2, 10, 1, args.threads[0])  # unprinted: the first run in a process pays its warm-up
     for robots, arenas, threads in itertools.product(args.robots, args.arenas, args.threads):
-        variants = ([("torch", args.before)] if args.before else []) + [(gemm, None) for gemm in args.gemm]
+        variants = ([("torch", args.before, 1)] if args.before else []) + [
+            (gemm, None, at_once) for at_once in args.update_threads for gemm in args.gemm]
         runs: dict[str, list[dict]] = {}
         for round_ in range(args.rounds):
-            for gemm, before in variants:
-                r = one_case(robots, arenas, args.steps, args.epochs, threads, gemm=gemm, before=before)
+            for gemm, before, at_once in variants:
+                r = one_case(robots, arenas, args.steps, args.epochs, threads, gemm=gemm, before=before,
+                             update_threads=at_once)
                 r["round"] = round_
                 results.append(r)
                 runs.setdefault(r["update"], []).append(r)

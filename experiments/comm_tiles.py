@@ -23,10 +23,8 @@ marks and against random. Per-episode values and seeds are in each run's ``evalu
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import json
 import sys
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -44,13 +42,6 @@ FIRST_SEED = 6
 def jobs(conditions: list[str], seeds: int) -> list[tuple[str, str, int]]:
     return [(str(HERE / f"{CONDITIONS[c][0]}.yaml"), str(OUT / CONDITIONS[c][0] / f"seed_{seed}"), seed)
             for c in conditions for seed in range(FIRST_SEED, FIRST_SEED + seeds)]
-
-
-def _train(job: tuple[str, str, int], arenas: int) -> dict:
-    from run_tiles import train_one
-
-    path, folder, seed = job
-    return train_one(path, folder, seed, arenas, baselines_from=REFERENCE)
 
 
 def _per_seed(folder: Path, metric: str) -> list[float]:
@@ -116,14 +107,9 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"no condition {unknown}; choose from {list(CONDITIONS)}")
     if not args.report:
-        planned = jobs(args.conditions or list(CONDITIONS), args.seeds)
-        start = time.perf_counter()
-        with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
-            futures = {pool.submit(_train, job, args.arenas): job[1] for job in planned}
-            for future in concurrent.futures.as_completed(futures):
-                summary = future.result()
-                print(f"done {futures[future]}: {summary['wall_time_s'] / 60:.1f} min of training, "
-                      f"at {(time.perf_counter() - start) / 60:.1f} min", file=sys.stderr, flush=True)
+        from run_tiles import train_all
+
+        train_all(jobs(args.conditions or list(CONDITIONS), args.seeds), args.arenas, args.jobs, REFERENCE)
     table = report()
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "report.md").write_text(table + "\n")

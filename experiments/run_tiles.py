@@ -65,6 +65,19 @@ def train_one(path: str, folder: str, seed: int, arenas: int, baselines_from: st
     return summary
 
 
+def train_all(planned: list[tuple[str, str, int]], arenas: int, jobs: int, baselines_from: str | None = None) -> None:
+    """``train_one`` for every (config path, run folder, seed) of ``planned``, ``jobs`` processes at once."""
+    start = time.perf_counter()
+    with concurrent.futures.ProcessPoolExecutor(jobs) as pool:
+        futures = {pool.submit(train_one, path, folder, seed, arenas, baselines_from): folder
+                   for path, folder, seed in planned}
+        for future in concurrent.futures.as_completed(futures):
+            summary = future.result()
+            print(f"done {futures[future]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min "
+                  f"(+ evaluation), at {(time.perf_counter() - start) / 60:.1f} min", file=sys.stderr, flush=True)
+    print(f"all done in {(time.perf_counter() - start) / 60:.1f} min", file=sys.stderr)
+
+
 def _physics_baselines(name: str) -> dict | None:
     for stored in sorted((PHYSICS_OUT / name).glob("seed_*/evaluation.json")):
         values = json.loads(stored.read_text())
@@ -206,14 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         planned = jobs(args.names, args.seeds, args.long_seeds)
         print(f"{len(planned)} run(s) into {OUT}, {args.jobs} process(es), {args.arenas} arenas per round",
               file=sys.stderr)
-        start = time.perf_counter()
-        with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
-            futures = {pool.submit(train_one, path, folder, seed, args.arenas): folder for path, folder, seed in planned}
-            for future in concurrent.futures.as_completed(futures):
-                summary = future.result()
-                print(f"done {futures[future]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min "
-                      f"(+ evaluation), at {(time.perf_counter() - start) / 60:.1f} min", file=sys.stderr, flush=True)
-        print(f"all done in {(time.perf_counter() - start) / 60:.1f} min", file=sys.stderr)
+        train_all(planned, args.arenas, args.jobs)
     table = report()
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "report.md").write_text(table + "\n")

@@ -137,3 +137,13 @@ def test_ctrl_c_in_a_batched_round_keeps_the_finished_rounds_and_resume_is_exact
     train(tiles_config(checkpoint_every=100), tmp_path / "straight", progress=False)
     assert _comparable(run.read_metrics()) == _comparable(RunDir(tmp_path / "straight").read_metrics())
     assert _weights(out) == _weights(tmp_path / "straight")
+
+
+@pytest.mark.parametrize("changes", [{}, {"update": "every:5", "update_min": 20}, {"robots": 3},
+                                     {"ppo": PPOConfig(n_epochs=2, batch_size=8, target_kl=0.01)}])
+def test_learners_updated_in_threads_learn_what_they_learn_one_by_one(tmp_path, changes):
+    train(tiles_config(**changes), tmp_path / "one_by_one", progress=False)
+    train(tiles_config(update_threads=2, **changes), tmp_path / "threads", progress=False)
+    assert _comparable(RunDir(tmp_path / "threads").read_metrics()) == \
+        _comparable(RunDir(tmp_path / "one_by_one").read_metrics())
+    assert _weights(tmp_path / "threads") == _weights(tmp_path / "one_by_one")

@@ -99,39 +99,3 @@ def test_a_shared_learner_saves_its_held_transitions_once(tmp_path):
     assert sizes[0] > sizes[1]  # robot 0's zip holds round 1's tail
     assert RobotLearner.load(checkpoint / "robot_0.zip").pending() == 2 * 6
     assert RobotLearner.load(checkpoint / "robot_1.zip").pending() == 0
-
-
-def _spaces():
-    import gymnasium
-
-    return gymnasium.spaces.Box(-1.0, 1.0, (4,), np.float32), gymnasium.spaces.Discrete(3)
-
-
-def test_a_shared_learner_saves_its_held_transitions_once(tmp_path):
-    config = dict(update="every:5", update_min=20, sharing="shared", episodes=3)
-    train(tiles_config(**config), tmp_path / "run", progress=False)
-    checkpoint = RunDir(tmp_path / "run").latest_checkpoint()
-    sizes = [path.stat().st_size for path in sorted(checkpoint.glob("robot_*.zip"))]
-    assert sizes[0] > sizes[1]  # robot 0's zip holds round 1's tail
-    assert RobotLearner.load(checkpoint / "robot_0.zip").pending() == 2 * 6
-    assert RobotLearner.load(checkpoint / "robot_1.zip").pending() == 0
-
-
-def test_ppo_update_gemm_onednn_reaches_every_update_and_is_saved(tmp_path, monkeypatch):
-    gemms, real = [], learner_module.ppo_update
-
-    def recording(model, batch, gemm="torch"):
-        gemms.append(gemm)
-        return real(model, batch, gemm=gemm)
-
-    monkeypatch.setattr(learner_module, "ppo_update", recording)
-    config = tiles_config(episodes=3, ppo=PPOConfig(n_epochs=2, batch_size=8, update_gemm="onednn"))
-    train(config, tmp_path / "run", progress=False)
-    assert gemms == ["onednn", "onednn"]
-    checkpoint = RunDir(tmp_path / "run").latest_checkpoint()
-    assert RobotLearner.load(checkpoint / "robot_1.zip").model.update_gemm == "onednn"
-    with pytest.raises(ValueError, match="update_gemm") as error:
-        PPOConfig(update_gemm="mkl")
-    assert "\n" not in str(error.value)
-    with pytest.raises(ValueError, match="policy 'mlp' only"):
-        PPOConfig(update_gemm="onednn", policy="cnn")

@@ -266,7 +266,8 @@ class TrainConfig:
     ``update_min``: the fewest transitions a learner updates on (0, the reference: every chunk,
     however short). Fewer wait for the next chunk, or at a round's end for the next round
     (``loop.play_round``), so no update is a few arenas' last steps taken with a full update's
-    epochs.
+    epochs. ``update_threads``: independent learners updated at once, one thread each (with
+    ``torch_threads: 1``: the robots' updates on separate cores); the same floats as one by one.
     """
 
     name: str = "reference_run1"
@@ -291,6 +292,7 @@ class TrainConfig:
     backend: str = "physics"
     torch_threads: int = 1
     update_min: int = 0
+    update_threads: int = 1
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
@@ -321,6 +323,7 @@ class TrainConfig:
         check_backend("config", self.backend, "discrete")
         check_number("config", "torch_threads", self.torch_threads, minimum=1, maximum=256, integer=True)
         check_number("config", "update_min", self.update_min, minimum=0, integer=True)
+        check_number("config", "update_threads", self.update_threads, minimum=1, maximum=256, integer=True)
         if self.sharing not in SHARING:
             raise ValueError(f"sharing={self.sharing!r} is not one of {list(SHARING)}")
         if self.imitation is not None and not isinstance(self.imitation, ImitationConfig):

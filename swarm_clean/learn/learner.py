@@ -269,17 +269,18 @@ class RobotLearner:
         return Batch.from_arrays(np.stack(observations), actions, values, log_probs, np.concatenate(advantages),
                                  np.concatenate(returns))
 
-    def update(self, last_values, terminated) -> None:
-        """One PPO update (n_epochs of clipped-surrogate minibatch steps) on the gathered transitions; see ``batch``."""
+    def update(self, last_values, terminated, permutations: list | None = None) -> None:
+        """One PPO update (n_epochs of clipped-surrogate minibatch steps) on the gathered transitions; see ``batch``.
+
+        ``permutations``: the epochs' minibatch orders, drawn beforehand (``update.draw_permutations``).
+        """
         if not self.pending():
             return
         batch = self.batch(last_values, terminated)
         self.model.num_timesteps += len(batch.actions)
+        more = {} if permutations is None else {"permutations": permutations}
         gemm = getattr(self.model, "update_gemm", "torch")
-        if gemm == "torch":
-            ppo_update(self.model, batch)
-        else:
-            ppo_update(self.model, batch, gemm=gemm)
+        ppo_update(self.model, batch, **more) if gemm == "torch" else ppo_update(self.model, batch, gemm=gemm, **more)
         self._clear()
 
     def log_episode(self, episode: int, row: dict) -> None:

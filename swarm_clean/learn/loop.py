@@ -15,6 +15,7 @@ own worker process with its own generator (K > 1). ``play_round`` is the same fo
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import time
 from collections.abc import Callable
@@ -26,6 +27,7 @@ from swarm_clean.learn.acting import TeamActor
 from swarm_clean.learn.config import TrainConfig
 from swarm_clean.learn.learner import RobotLearner, distinct
 from swarm_clean.learn.rollout import Segment
+from swarm_clean.learn.update import draw_permutations
 from swarm_clean.task.observations import flatten_observation
 
 
@@ -153,8 +155,27 @@ class LockstepArenas:
         self.envs = []
 
 
+def update_learners(learners: list[RobotLearner], last_values, terminated, threads: int = 1) -> None:
+    """Updates ``learners`` (distinct), in order; with ``threads`` > 1 that many at once, the same floats.
+
+    Each learner's minibatch orders are drawn first, in learner order, from numpy's global generator
+    (what the updates one after another would draw), so the threads draw nothing; torch's kernels
+    release the GIL. Updates that may stop early (``target_kl``) run one after another.
+    """
+    if threads == 1 or len(learners) < 2 or any(learner.model.target_kl is not None for learner in learners):
+        for learner in learners:
+            learner.update(last_values, terminated)
+        return
+    orders = [draw_permutations(learner.model, learner.pending()) for learner in learners]
+    with concurrent.futures.ThreadPoolExecutor(min(threads, len(learners))) as pool:
+        for done in [pool.submit(learner.update, last_values, terminated, order)
+                     for learner, order in zip(learners, orders)]:
+            done.result()
+
+
 def play_round(arenas: Arenas, learners: list[RobotLearner], actor: TeamActor, update_interval: int | None,
-               timings: Timings, on_step: Callable[[int], None] | None = None, update_min: int = 0) -> list[dict]:
+               timings: Timings, on_step: Callable[[int], None] | None = None, update_min: int = 0,
+               update_threads: int = 1) -> list[dict]:
     """Plays the round ``arenas`` has open, every robot learning; returns each arena's ``task.stats()``.
 
     Each arena plays up to ``update_interval`` env steps (None: its whole episode) with the
@@ -164,6 +185,7 @@ def play_round(arenas: Arenas, learners: list[RobotLearner], actor: TeamActor, u
     left at the end is always used). ``update_min``: a learner holding fewer transitions than this
     does not update yet; it gathers on, and at the round's end keeps them (``RobotLearner.hold``)
     for its next update, in the next round (``TrainConfig.update_min``; 0: every chunk updates).
+    ``update_threads``: independent learners updated at once (``update_learners``).
     ``on_step(step)`` is called after each env step of the
     round, before the update that may follow it. The segments' CPU time is added to ``timings``
     (with worker processes also to ``total``, and on its own as ``workers``).
@@ -201,11 +223,12 @@ def play_round(arenas: Arenas, learners: list[RobotLearner], actor: TeamActor, u
         running = [arena for arena, segment in zip(running, segments) if not segment.done]
         with timings("updates"):
             last_values = actor.values(np.stack(last_observations, axis=1)).reshape(-1)
+            ends = np.tile(terminated, n_robots)
+            due = [learner for learner in distinct(learners) if learner.pending() >= update_min]
             for learner in distinct(learners):
-                if learner.pending() >= update_min:
-                    learner.update(last_values, np.tile(terminated, n_robots))
-                elif not running:
-                    learner.hold(last_values, np.tile(terminated, n_robots))
+                if learner not in due and not running:
+                    learner.hold(last_values, ends)
+            update_learners(due, last_values, ends, update_threads)
             for robot in range(n_robots):
                 actor.sync(robot)
     return stats

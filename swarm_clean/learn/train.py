@@ -220,7 +220,7 @@ def _play(config: TrainConfig, arenas: Arenas, learners: list[RobotLearner], act
         learner.epsilon = 0.0 if config.epsilon is None else config.epsilon.value(episodes[0])
     if not imitating:
         return play_round(arenas, learners, actor, config.update_interval, timings, on_step,
-                          update_min=config.update_min), None
+                          update_min=config.update_min, update_threads=config.update_threads), None
     with timings("imitation"):
         round_stats, cloned = imitation_round(envs, learners, memories, config)
     for robot in range(config.robots):

@@ -66,11 +66,13 @@ def _normalized(advantages: torch.Tensor, batch_size: int) -> torch.Tensor:
 GEMMS = ("torch", "onednn")
 
 
-def ppo_update(model: PPO, batch: Batch, gemm: str = "torch") -> None:
+def ppo_update(model: PPO, batch: Batch, gemm: str = "torch", permutations: list | None = None) -> None:
     """One PPO update of ``model``'s policy on ``batch``: SB3's ``PPO.train()``, step for step.
 
     Records SB3's ``train/*`` figures in ``model.logger`` and counts ``model._n_updates`` as SB3 does.
     ``gemm``: whose matrix products the fast path calls, "torch" (autograd's floats) or "onednn".
+    ``permutations``: each epoch's minibatch order, drawn beforehand (``draw_permutations``); None
+    draws them here from numpy's global generator, as SB3 does.
     """
     if gemm not in GEMMS:
         raise ValueError(f"gemm must be one of {', '.join(GEMMS)}, got {gemm!r}")
@@ -107,7 +109,7 @@ def ppo_update(model: PPO, batch: Batch, gemm: str = "torch") -> None:
         approx_kl_divs = []
         # The epoch's minibatches are consecutive slices of the batch in permutation order, gathered
         # once per epoch (index_select: the same rows as tensor[indices], in a tenth of the time).
-        indices = torch.as_tensor(np.random.permutation(n))
+        indices = torch.as_tensor(np.random.permutation(n) if permutations is None else permutations[epoch])
         shuffled = Batch(*(tensor.index_select(0, indices) for tensor in batch))
         if model.normalize_advantage:
             shuffled = shuffled._replace(advantages=_normalized(shuffled.advantages, model.batch_size))
@@ -133,6 +135,14 @@ def ppo_update(model: PPO, batch: Batch, gemm: str = "torch") -> None:
     if model.target_kl is None:
         approx_kl_divs = [f.approx_kl().item() for f in figures[len(figures) - len(range(0, n, model.batch_size)):]]
     _record(model, coefficients, figures, approx_kl_divs, batch)
+
+
+def draw_permutations(model: PPO, n: int) -> list | None:
+    """The minibatch orders ``ppo_update`` would draw for ``n`` transitions, drawn now; None where their number
+    is not known beforehand (``target_kl`` may stop an update early)."""
+    if model.target_kl is not None:
+        return None
+    return [np.random.permutation(n) for _ in range(model.n_epochs)]
 
 
 def _record(model: PPO, coefficients: Coefficients, figures: list[Figures], approx_kl_divs: list[float],
