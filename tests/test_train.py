@@ -119,7 +119,7 @@ def test_a_second_sigterm_while_the_interrupt_saves_does_not_lose_the_checkpoint
     real_play_round, real_save = play_round, EpisodeEnd.save
     calls = []
 
-    def interrupted_mid_episode_3(arenas, learners, actor, update_interval, timings, on_step=None, update_min=0):
+    def interrupted_mid_episode_3(arenas, learners, actor, update_interval, timings, on_step=None, **schedule):
         calls.append(1)
 
         def interrupt(step):
@@ -127,7 +127,7 @@ def test_a_second_sigterm_while_the_interrupt_saves_does_not_lose_the_checkpoint
                 os.kill(os.getpid(), signal.SIGTERM)
 
         return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt,
-                               update_min=update_min)
+                               **schedule)
 
     def save_under_a_second_sigterm(self, run):
         os.kill(os.getpid(), signal.SIGTERM)  # as a second `kill` of an impatient user would
@@ -221,7 +221,7 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
     real_play_round = play_round
     calls = []
 
-    def interrupted_in_third_episode(arenas, learners, actor, update_interval, timings, on_step=None, update_min=0):
+    def interrupted_in_third_episode(arenas, learners, actor, update_interval, timings, on_step=None, **schedule):
         calls.append(1)
 
         def interrupt(step):
@@ -231,7 +231,7 @@ def test_an_interrupt_mid_episode_then_resume_is_bit_for_bit_the_uninterrupted_r
                 raise KeyboardInterrupt
 
         return real_play_round(arenas, learners, actor, update_interval, timings, on_step=interrupt,
-                               update_min=update_min)
+                               **schedule)
 
     monkeypatch.setattr("swarm_clean.learn.train.play_round", interrupted_in_third_episode)
     with pytest.raises(KeyboardInterrupt):
