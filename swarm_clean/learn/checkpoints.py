@@ -35,11 +35,17 @@ def _rng_state() -> dict:
     return {"torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state()}
 
 
+def _first_copies(learners: list[RobotLearner]) -> list[bool]:
+    """Whether robot i's zip is its learner's first: only that one carries the held transitions (a shared
+    learner's robots 1.. are never loaded, ``load_checkpoint``)."""
+    return [learners.index(learner) == i for i, learner in enumerate(learners)]
+
+
 def save_checkpoint(run: RunDir, learners: list[RobotLearner], state: dict) -> Path:
     """Writes the checkpoint of ``state``'s episode: the learners, the run state and the random generators' states."""
     def write(folder: Path) -> None:
-        for i, learner in enumerate(learners):  # a shared learner's held transitions go with robot 0's copy only
-            learner.save(folder / f"robot_{i}.zip", held=learner is not learners[0] or i == 0)
+        for i, (learner, first) in enumerate(zip(learners, _first_copies(learners))):
+            learner.save(folder / f"robot_{i}.zip", held=first)
         torch.save({**state, **_rng_state()}, folder / "state.pt")
 
     return write_checkpoint(run, state["episodes_done"], write)
@@ -82,8 +88,8 @@ class EpisodeEnd:
     def __init__(self, learners: list[RobotLearner], state: dict):
         self.state = {**state, "timings": dict(state["timings"]), **_rng_state()}
         zips, keys = {}, []
-        for i, learner in enumerate(learners):  # a shared learner is copied once (twice if robot 0's holds transitions)
-            key = (id(learner), bool(learner.pending()) and (learner is not learners[0] or i == 0))
+        for learner, first in zip(learners, _first_copies(learners)):  # a shared learner is copied once (twice
+            key = (id(learner), first and bool(learner.pending()))  # when its first copy holds transitions)
             if key not in zips:
                 buffer = io.BytesIO()
                 learner.save(buffer, held=key[1])

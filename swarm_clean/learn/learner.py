@@ -12,6 +12,7 @@ from __future__ import annotations
 import io
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import gymnasium
 import numpy as np
@@ -81,15 +82,14 @@ class _Transitions:
         self.observations, self.actions, self.rewards = [], [], []
         self.episode_starts, self.values, self.log_probs = [], [], []
 
-    @classmethod
-    def of(cls, piece: dict) -> "_Transitions":
-        """The transitions of a held trajectory (``RobotLearner.hold``), as lists again."""
-        t = cls()
-        t.observations = list(piece["observations"])
-        t.actions, t.rewards = piece["actions"].tolist(), piece["rewards"].tolist()
-        t.episode_starts, t.values = piece["episode_starts"].tolist(), piece["values"].tolist()
-        t.log_probs = piece["log_probs"].tolist()
-        return t
+
+class _Held(NamedTuple):
+    """A trajectory ``RobotLearner.hold`` closed: its transitions and the bootstrap it was closed with."""
+
+    trajectory: int
+    transitions: _Transitions
+    last_value: float
+    terminated: bool
 
 
 class RobotLearner:
@@ -177,7 +177,7 @@ class RobotLearner:
 
     def _clear(self) -> None:
         self._trajectories: dict[int, _Transitions] = {}
-        self._held: list[dict] = []  # closed trajectories kept for the next update (``hold``)
+        self._held: list[_Held] = []  # closed trajectories kept for the next update (``hold``)
 
     def store(self, trajectory: int, observation: np.ndarray, action: int, value: float, log_prob: float,
               episode_start: bool) -> None:
@@ -220,7 +220,7 @@ class RobotLearner:
     def pending(self) -> int:
         """Transitions gathered since the last update, all trajectories together (held ones included)."""
         return (sum(len(t.rewards) for t in self._trajectories.values())
-                + sum(len(piece["rewards"]) for piece in self._held))
+                + sum(len(held.transitions.rewards) for held in self._held))
 
     def hold(self, last_values, terminated) -> None:
         """Closes the gathered trajectories without updating: the next update takes them in first.
@@ -229,12 +229,8 @@ class RobotLearner:
         ``terminated[k]``), so its advantages are those of an update at this moment; only the
         update waits (``TrainConfig.update_min``). Held transitions are saved with the learner.
         """
-        for trajectory, t in sorted(self._trajectories.items()):
-            self._held.append({"trajectory": trajectory, "observations": np.stack(t.observations),
-                               "actions": np.array(t.actions, dtype=np.int64), "values": np.array(t.values),
-                               "log_probs": np.array(t.log_probs), "rewards": np.array(t.rewards),
-                               "episode_starts": np.array(t.episode_starts), "last_value": float(last_values[trajectory]),
-                               "terminated": bool(terminated[trajectory])})
+        self._held += [_Held(k, t, float(last_values[k]), bool(terminated[k]))
+                       for k, t in sorted(self._trajectories.items())]
         self._trajectories = {}
 
     def batch(self, last_values, terminated) -> Batch:
@@ -247,8 +243,8 @@ class RobotLearner:
         model = self.model
         observations, actions, values, log_probs, advantages, returns = [], [], [], [], [], []
         # The held trajectories first (each with the bootstrap it was closed with), then today's by number.
-        trajectories = [(piece["trajectory"], _Transitions.of(piece)) for piece in self._held]
-        bootstraps = [(piece["last_value"], piece["terminated"]) for piece in self._held]
+        trajectories = [(held.trajectory, held.transitions) for held in self._held]
+        bootstraps = [(held.last_value, held.terminated) for held in self._held]
         trajectories += sorted(self._trajectories.items())
         bootstraps += [(last_values[k], bool(terminated[k])) for k in sorted(self._trajectories)]
         rewards = [np.array(t.rewards, dtype=np.float32) for _, t in trajectories]
@@ -278,9 +274,10 @@ class RobotLearner:
             return
         batch = self.batch(last_values, terminated)
         self.model.num_timesteps += len(batch.actions)
-        more = {} if permutations is None else {"permutations": permutations}
-        gemm = getattr(self.model, "update_gemm", "torch")
-        ppo_update(self.model, batch, **more) if gemm == "torch" else ppo_update(self.model, batch, gemm=gemm, **more)
+        options = {} if permutations is None else {"permutations": permutations}
+        if getattr(self.model, "update_gemm", "torch") != "torch":  # the default is left out, as SB3's own call does
+            options["gemm"] = self.model.update_gemm
+        ppo_update(self.model, batch, **options)
         self._clear()
 
     def log_episode(self, episode: int, row: dict) -> None:
@@ -292,28 +289,34 @@ class RobotLearner:
         logger.dump(step=episode)
 
 
-_HELD_ARRAYS = ("observations", "actions", "values", "log_probs", "rewards", "episode_starts")
+_HELD_LISTS = ("actions", "values", "log_probs", "rewards", "episode_starts")
 
 
-def _pack(held: list[dict]) -> bytes:
-    """Held trajectories as one compressed npz (their arrays end to end, split by length on loading)."""
+def _pack(held: list[_Held]) -> bytes:
+    """Held trajectories as one compressed npz: their transitions end to end, split by length on loading."""
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, lengths=np.array([len(piece["rewards"]) for piece in held]),
-                        trajectory=np.array([piece["trajectory"] for piece in held]),
-                        last_value=np.array([piece["last_value"] for piece in held]),
-                        terminated=np.array([piece["terminated"] for piece in held]),
-                        **{name: np.concatenate([piece[name] for piece in held]) for name in _HELD_ARRAYS})
+    np.savez_compressed(buffer, lengths=[len(h.transitions.rewards) for h in held],
+                        trajectory=[h.trajectory for h in held], last_value=[h.last_value for h in held],
+                        terminated=[h.terminated for h in held],
+                        observations=np.concatenate([np.stack(h.transitions.observations) for h in held]),
+                        **{name: np.concatenate([getattr(h.transitions, name) for h in held]) for name in _HELD_LISTS})
     return buffer.getvalue()
 
 
-def _unpack(data: bytes) -> list[dict]:
+def _unpack(data: bytes) -> list[_Held]:
     with np.load(io.BytesIO(data)) as stored:
         ends = np.cumsum(stored["lengths"])[:-1]
-        parts = {name: np.split(stored[name], ends) for name in _HELD_ARRAYS}
-        return [{"trajectory": int(trajectory), "last_value": float(value), "terminated": bool(terminated),
-                 **{name: parts[name][k] for name in _HELD_ARRAYS}}
-                for k, (trajectory, value, terminated) in enumerate(zip(stored["trajectory"], stored["last_value"],
-                                                                        stored["terminated"]))]
+        observations = np.split(stored["observations"], ends)
+        lists = {name: np.split(stored[name], ends) for name in _HELD_LISTS}
+        held = []
+        for k, (trajectory, value, terminated) in enumerate(zip(stored["trajectory"], stored["last_value"],
+                                                                stored["terminated"])):
+            t = _Transitions()
+            t.observations = list(observations[k])
+            for name in _HELD_LISTS:
+                setattr(t, name, lists[name][k].tolist())
+            held.append(_Held(int(trajectory), t, float(value), bool(terminated)))
+        return held
 
 
 def distinct(learners: list[RobotLearner]) -> list[RobotLearner]:

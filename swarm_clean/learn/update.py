@@ -137,11 +137,9 @@ def ppo_update(model: PPO, batch: Batch, gemm: str = "torch", permutations: list
     _record(model, coefficients, figures, approx_kl_divs, batch)
 
 
-def draw_permutations(model: PPO, n: int) -> list | None:
-    """The minibatch orders ``ppo_update`` would draw for ``n`` transitions, drawn now; None where their number
-    is not known beforehand (``target_kl`` may stop an update early)."""
-    if model.target_kl is not None:
-        return None
+def draw_permutations(model: PPO, n: int) -> list:
+    """The minibatch orders ``ppo_update`` would draw for ``n`` transitions, drawn now: every epoch's (with
+    ``target_kl`` an update may stop early and draw fewer, so such updates draw their own)."""
     return [np.random.permutation(n) for _ in range(model.n_epochs)]
 
 

@@ -12,17 +12,19 @@ Seeds: arena b's k-th episode is the first episode of
 ``make_env(floor, n_robots, seed=episode_seed(seed, b, k), backend="tiles")`` (with
 ``new_floors=True`` on ``floor = floor_spec(arena, seed, b, k)``), so each is reproducible on its own.
 
-The compass (``compass=True``, ``features.compass``), the egocentric patch (``ego_map=True``,
-``features.egocentric``) and the blocked sensor (``blocked=True``, ``features.blocked``) are vectorised
-too (``kernels.nearest_target``, ``kernels.ego_map``, the step's contacts), and so are the marks on the
-floor (``marks=MarkConfig(...)``): the feature's own ``features.marks.MarkFloor`` with B floors, the
-rules the single-arena ``Marks`` runs on one, and the radio (``comm=CommConfig(...)``):
-``features.radio.Channels`` with B arenas, the rules the single-arena ``RadioChannel`` runs on one,
-over private maps that then keep each entry's ``learned_at`` too; each arena's radio stream is its own
-(``channel_random`` seeded as its single env's, drawn by ``kernels.draw_uniforms``), and the battery
-(``battery=BatteryConfig(...)``): ``features.battery.Batteries`` with B arenas, the rules the single-arena
-``Battery`` runs on one. With any other feature (the LiDAR or your own) the batch steps B single-arena
-tile environments in turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
+Vectorised features:
+
+- the compass (``compass=True``), the egocentric patch (``ego_map=True``) and the blocked sensor
+  (``blocked=True``): ``kernels.nearest_target``, ``kernels.ego_map`` and the step's contacts;
+- the marks (``marks=MarkConfig(...)``), the radio (``comm=CommConfig(...)``) and the battery
+  (``battery=BatteryConfig(...)``): each feature's own rules over arrays with a leading arena axis
+  (``features.marks.MarkFloor``, ``features.radio.Channels``, ``features.battery.Batteries``), which
+  the single-arena feature runs with B = 1. With the radio the private maps keep each entry's
+  ``learned_at``, and each arena draws from its own radio stream, seeded as its single env's
+  (``channel_random``, drawn by ``kernels.draw_uniforms``).
+
+With any other feature (the LiDAR or your own) the batch steps B single-arena tile environments in
+turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
 """
 
 from __future__ import annotations

@@ -228,20 +228,15 @@ class MarkFloor:
         self.deposits = np.zeros(n_arenas, np.int64)
         self.reads = np.zeros(n_arenas, np.int64)
         self._first_cells = np.arange(n_arenas) * (self.shape[0] * self.shape[1])  # each arena's first flat index
-        self._views()
 
-    def _views(self) -> None:
-        """Flat views, one row per tile (the grids stay where they are: ``reset`` clears them in place)."""
-        self._flat = self.strength.reshape(-1), self.writer.reshape(-1), self.payload.reshape(-1, 2)
-        self._flat_read = self.read_strength.reshape(-1), self.read_writer.reshape(-1), self.read_payload.reshape(-1, 2)
+    @property
+    def _flat(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Flat views of the grids, one row per tile (made at each use: a copy or pickle keeps no stale view)."""
+        return self.strength.reshape(-1), self.writer.reshape(-1), self.payload.reshape(-1, 2)
 
-    def __getstate__(self) -> dict:
-        # A pickle or deepcopy would turn the views into arrays of their own, cut off from the grids.
-        return {k: v for k, v in self.__dict__.items() if k not in ("_flat", "_flat_read")}
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._views()
+    @property
+    def _flat_read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.read_strength.reshape(-1), self.read_writer.reshape(-1), self.read_payload.reshape(-1, 2)
 
     def reset(self, arenas=slice(None)) -> None:
         """Clears every mark and counter of ``arenas`` (an index, a mask or a slice; default all)."""
