@@ -65,12 +65,12 @@ def train_one(path: str, folder: str, seed: int, arenas: int, baselines_from: st
     return summary
 
 
-def train_all(planned: list[tuple[str, str, int]], arenas: int, jobs: int, baselines_from: str | None = None) -> None:
-    """``train_one`` for every (config path, run folder, seed) of ``planned``, ``jobs`` processes at once."""
+def train_all(planned: list[tuple], arenas: int, jobs: int, baselines_from: str | None = None) -> None:
+    """``train_one`` for every (config path, run folder, seed[, baselines_from]) of ``planned``, ``jobs`` processes at once."""
     start = time.perf_counter()
     with concurrent.futures.ProcessPoolExecutor(jobs) as pool:
-        futures = {pool.submit(train_one, path, folder, seed, arenas, baselines_from): folder
-                   for path, folder, seed in planned}
+        futures = {pool.submit(train_one, path, folder, seed, arenas, own[0] if own else baselines_from): folder
+                   for path, folder, seed, *own in planned}
         for future in concurrent.futures.as_completed(futures):
             summary = future.result()
             print(f"done {futures[future]}: {summary['episodes']} episodes in {summary['wall_time_s'] / 60:.1f} min "
@@ -79,7 +79,9 @@ def train_all(planned: list[tuple[str, str, int]], arenas: int, jobs: int, basel
 
 
 def _physics_baselines(name: str) -> dict | None:
-    for stored in sorted((PHYSICS_OUT / name).glob("seed_*/evaluation.json")):
+    """The physics suite's baselines for the reference config ``name``, or those of any run under the folder ``name``."""
+    root = Path(name) if Path(name).is_absolute() else PHYSICS_OUT / name
+    for stored in sorted(root.glob("seed_*/evaluation.json")):
         values = json.loads(stored.read_text())
         if all(policy in values for policy in BASELINES):
             return {policy: values[policy] for policy in BASELINES}
@@ -90,7 +92,8 @@ def evaluate_run(folder: Path, baselines_from: str | None = None) -> dict:
     """The run's team (and the baselines) on the 10 unseen seeds in the physics and on tiles -> evaluation.json.
 
     In the physics the baselines are the physics suite's own for the run's config (or for the reference
-    config ``baselines_from``, where the run adds only what the baselines ignore, e.g. marks); else run here.
+    config ``baselines_from``, where the run adds only what the baselines ignore, e.g. marks; or those of
+    the runs under the absolute folder ``baselines_from``); where there are none yet they are run here.
     """
     from swarm_clean.analysis.evaluate import compare, results_json, shared_settings
 
