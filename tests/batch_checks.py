@@ -25,7 +25,8 @@ def _same_state_and_stats(batch, b, env):
 
 def play(arena, n_robots, options, happened, B=3, seed=7, max_steps=12):
     """Steps a vectorised batch and B single tile envs side by side through next-step auto-reset, checking every
-    observation, reward, ending, state, stats and private map; ``happened(stats)`` must be > 0 in some episode."""
+    observation (its entries, in order), reward, ending, state, stats and private map; ``happened(stats)`` must be
+    > 0 in some episode."""
     batch = sc.make_batch_env(arena, n_robots, n_arenas=B, seed=seed, max_steps=max_steps, **options)
     assert isinstance(batch, BatchEnv)  # vectorised, not LoopedBatchEnv
     options = dict(options, max_steps=max_steps)
@@ -37,6 +38,7 @@ def play(arena, n_robots, options, happened, B=3, seed=7, max_steps=12):
     for _ in range(3 * max_steps):
         for b, (env, timestep) in enumerate(singles):
             _same(observation, b, timestep.observation)
+            assert list(observation) == list(timestep.observation[0])  # the same entries, in the task's order
             for key, value in observation.items():
                 assert value.dtype == timestep.observation[0][key].dtype, key
             _same_state_and_stats(batch, b, env)

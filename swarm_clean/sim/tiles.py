@@ -153,43 +153,53 @@ def neighbourhood_codes(grid: np.ndarray, tiles: np.ndarray, quarter: np.ndarray
     return (occupied.astype(np.int64) << np.arange(8)).sum(axis=2)
 
 
-@numba.njit(cache=True, nogil=True)
 def cast_rays(grid, origins, dirs, max_range, tile_size, distances, normals):
     """Exact ray casts against the walls and obstacles (the grid's blocked squares) of one arena.
 
     ``origins`` (n, 2) m from the floor's (-x, -y) corner, ``dirs`` (n, beams, 2) unit vectors;
     writes ``distances`` (n, beams) m (``max_range`` + 1 when nothing is within ``max_range``) and
-    ``normals`` (n, beams, 2) the outward normal of the face hit. A grid traversal in tile units
-    (Amanatides & Woo).
+    ``normals`` (n, beams, 2) the outward normal of the face hit (``cast_rays_batched`` with B = 1).
+    """
+    cast_rays_batched(grid[None], np.zeros(1, np.int64), origins[None], dirs[None], max_range, tile_size,
+                      distances[None], normals[None])
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_rays_batched(grids, arenas, origins, dirs, max_range, tile_size, distances, normals):
+    """``cast_rays`` in the arenas ``arenas`` of ``grids`` (B, cols+2, rows+2), rows following ``arenas``:
+    ``origins`` (rows, n, 2), ``dirs`` (rows, n, beams, 2), ``distances`` (rows, n, beams) and ``normals``
+    (rows, n, beams, 2). A grid traversal in tile units (Amanatides & Woo).
     """
     limit = max_range / tile_size
-    for i in range(origins.shape[0]):
-        ox, oy = origins[i, 0] / tile_size, origins[i, 1] / tile_size
-        for r in range(dirs.shape[1]):
-            dx, dy = dirs[i, r, 0], dirs[i, r, 1]
-            cx, cy = int(np.floor(ox)), int(np.floor(oy))
-            step_x = 1 if dx > 0 else -1
-            step_y = 1 if dy > 0 else -1
-            inv_x = abs(1.0 / dx) if abs(dx) > 1e-12 else 1e30
-            inv_y = abs(1.0 / dy) if abs(dy) > 1e-12 else 1e30
-            t_x = ((cx + 1 - ox) if dx > 0 else (ox - cx)) * inv_x
-            t_y = ((cy + 1 - oy) if dy > 0 else (oy - cy)) * inv_y
-            distances[i, r] = max_range + 1.0
-            normals[i, r, 0], normals[i, r, 1] = 0.0, 0.0
-            while True:
-                if t_x < t_y:
-                    cx += step_x
-                    t = t_x
-                    t_x += inv_x
-                    nx, ny = -float(step_x), 0.0
-                else:
-                    cy += step_y
-                    t = t_y
-                    t_y += inv_y
-                    nx, ny = 0.0, -float(step_y)
-                if t > limit:
-                    break
-                if grid[cx + 1, cy + 1] != FREE:
-                    distances[i, r] = t * tile_size
-                    normals[i, r, 0], normals[i, r, 1] = nx, ny
-                    break
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        for i in range(origins.shape[1]):
+            ox, oy = origins[row, i, 0] / tile_size, origins[row, i, 1] / tile_size
+            for r in range(dirs.shape[2]):
+                dx, dy = dirs[row, i, r, 0], dirs[row, i, r, 1]
+                cx, cy = int(np.floor(ox)), int(np.floor(oy))
+                step_x = 1 if dx > 0 else -1
+                step_y = 1 if dy > 0 else -1
+                inv_x = abs(1.0 / dx) if abs(dx) > 1e-12 else 1e30
+                inv_y = abs(1.0 / dy) if abs(dy) > 1e-12 else 1e30
+                t_x = ((cx + 1 - ox) if dx > 0 else (ox - cx)) * inv_x
+                t_y = ((cy + 1 - oy) if dy > 0 else (oy - cy)) * inv_y
+                distances[row, i, r] = max_range + 1.0
+                normals[row, i, r, 0], normals[row, i, r, 1] = 0.0, 0.0
+                while True:
+                    if t_x < t_y:
+                        cx += step_x
+                        t = t_x
+                        t_x += inv_x
+                        nx, ny = -float(step_x), 0.0
+                    else:
+                        cy += step_y
+                        t = t_y
+                        t_y += inv_y
+                        nx, ny = 0.0, -float(step_y)
+                    if t > limit:
+                        break
+                    if grids[b, cx + 1, cy + 1] != FREE:
+                        distances[row, i, r] = t * tile_size
+                        normals[row, i, r, 0], normals[row, i, r, 1] = nx, ny
+                        break

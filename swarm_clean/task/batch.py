@@ -16,15 +16,16 @@ Vectorised features:
 
 - the compass (``compass=True``), the egocentric patch (``ego_map=True``) and the blocked sensor
   (``blocked=True``): ``kernels.nearest_target``, ``kernels.ego_map`` and the step's contacts;
-- the marks (``marks=MarkConfig(...)``), the radio (``comm=CommConfig(...)``) and the battery
-  (``battery=BatteryConfig(...)``): each feature's own rules over arrays with a leading arena axis
-  (``features.marks.MarkFloor``, ``features.radio.Channels``, ``features.battery.Batteries``), which
-  the single-arena feature runs with B = 1. With the radio the private maps keep each entry's
-  ``learned_at``, and each arena draws from its own radio stream, seeded as its single env's
-  (``channel_random``, drawn by ``kernels.draw_uniforms``).
+- the marks (``marks=MarkConfig(...)``), the radio (``comm=CommConfig(...)``), the battery
+  (``battery=BatteryConfig(...)``) and the LiDAR with its mapping (``lidar=LidarConfig(...)``): each
+  feature's own rules over arrays with a leading arena axis (``features.marks.MarkFloor``,
+  ``features.radio.Channels``, ``features.battery.Batteries``, ``features.lidar.LidarRings`` through
+  ``batch_lidar``), which the single-arena feature runs with B = 1. With the radio the private maps
+  keep each entry's ``learned_at``; the radio and the LiDAR draw from each arena's own streams, seeded
+  as its single env's (``kernels.draw_uniforms``, ``kernels.draw_normals_counted``).
 
-With any other feature (the LiDAR or your own) the batch steps B single-arena tile environments in
-turn (``LoopedBatchEnv``): every feature works, at single-arena speed.
+With any other feature (your own) the batch steps B single-arena tile environments in turn
+(``LoopedBatchEnv``): every feature works, at single-arena speed.
 """
 
 from __future__ import annotations
@@ -37,11 +38,13 @@ import numpy as np
 from swarm_clean.maps.arena import ArenaSpec
 from swarm_clean.sim import tile_model, tiles
 from swarm_clean.task import batch_kernels as kernels
+from swarm_clean.task.batch_lidar import BatchLidar
 from swarm_clean.task.cleaning import random_start_poses
 from swarm_clean.task.feature import stream_key
 from swarm_clean.task.features.battery import Batteries, Battery, BatteryConfig
 from swarm_clean.task.features.compass import scales as compass_scales
 from swarm_clean.task.features.egocentric import ego_indices
+from swarm_clean.task.features.lidar import LidarConfig
 from swarm_clean.task.features.marks import MarkConfig, MarkFloor
 from swarm_clean.task.features.radio import Channels, CommConfig, RadioChannel, channel_random
 from swarm_clean.task.rewards import COMPONENTS, RewardConfig, StepEvents, score
@@ -68,8 +71,9 @@ def floor_spec(arena: ArenaSpec, seed: int | None, index: int, episode: int) -> 
 
 class BatchEnv:
     """B arenas with ``n_robots`` each on the tile backend: the core task, the on/off features of ``FEATURES``,
-    the marks (``marks``: a ``MarkConfig``, or None for none), the radio (``comm``: a ``CommConfig`` or None) and
-    the battery (``battery``: a ``BatteryConfig`` or None; the arena must have bases).
+    the marks (``marks``: a ``MarkConfig``, or None for none), the radio (``comm``: a ``CommConfig`` or None),
+    the battery (``battery``: a ``BatteryConfig`` or None; the arena must have bases) and the LiDAR (``lidar``:
+    a ``LidarConfig`` or None).
 
     ``reset()`` starts every arena and returns the observation dict; ``step(actions)`` takes
     ``(B, n)`` primitives and returns ``(observation, reward, terminated, truncated)``. An arena
@@ -88,7 +92,7 @@ class BatchEnv:
                  patch_radius: int = 2, perception: str = "cross", new_floors: bool = False,
                  ir_noise: bool = True, autoreset: str = "next_step", start_poses=None, private_maps: bool = True,
                  features=(), marks: MarkConfig | None = None, comm: CommConfig | None = None,
-                 battery: BatteryConfig | None = None):
+                 battery: BatteryConfig | None = None, lidar: LidarConfig | None = None):
         self.arena, self.n_robots, self.n_arenas, self.seed = arena, n_robots, n_arenas, seed
         self.observation_mode, self.reward_config = observation, reward or RewardConfig()
         self.max_steps, self.patch_radius, self.new_floors = int(max_steps), patch_radius, new_floors
@@ -145,6 +149,7 @@ class BatchEnv:
         self.learned_at = None if comm is None else np.full((B, n, cols, rows), -1, np.int32)
         self._radio_key = np.zeros((B if comm else 0, 624), np.uint32)
         self._radio_pos = np.zeros(B if comm else 0, np.int64)
+        self.lidar = None if lidar is None else BatchLidar(lidar, B, n, layout, _YAW)
         self._started = False
 
     # --- episodes ------------------------------------------------------------------------------
@@ -214,6 +219,9 @@ class BatchEnv:
         only[b] = True
         self._enter(self.tiles, scratch, scratch.copy(), only)
         self._perceive(only)
+        if self.lidar is not None:  # as in a task: the first scan after the first perception
+            self.lidar.start(b, seed)
+            self._scan(np.array([b]))
 
     # --- the step ------------------------------------------------------------------------------
     def step(self, actions) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
@@ -265,6 +273,8 @@ class BatchEnv:
         reward = components.sum(axis=0)
         self.steps += live
         self._perceive(live)
+        if self.lidar is not None:  # as in a task: after perception, before the radio sends the maps
+            self._scan(np.flatnonzero(live))
         r, (cols, rows) = self.patch_radius, self.shape
         knowledge = self.knowledge[:, :, r:r + cols, r:r + rows]
         if self.radio is not None:  # as in a task: after perception, before the marks read the maps
@@ -306,6 +316,11 @@ class BatchEnv:
         """``TileMaps.perceive``: each robot of the ``live`` arenas observes its footprint."""
         kernels.perceive(self.tiles, live, self._footprint, self.grid, self.dirt, self.knowledge, self.patch_radius,
                          self.steps, _NO_STAMPS if self.learned_at is None else self.learned_at)
+
+    def _scan(self, arenas: np.ndarray) -> None:
+        """The LiDAR's scan and mapping in ``arenas``, into the private maps (stamped when they keep ``learned_at``)."""
+        self.lidar.scan(arenas, self.grid, self._poses(arenas), self.quarter[arenas], self.knowledge, self.patch_radius,
+                        _NO_STAMPS if self.learned_at is None else self.learned_at, self.steps)
 
     def _exchange(self, knowledge: np.ndarray, live: np.ndarray) -> None:
         """The radio's slots in the ``live`` arenas over the private maps ``knowledge`` (B, n, cols, rows), each
@@ -360,6 +375,8 @@ class BatchEnv:
         if self.battery is not None:
             quarter = self.quarter[b]
             observation.update(self.battery.observe(self._poses(b)[..., :2], _COS_Q[quarter], _SIN_Q[quarter], b))
+        if self.lidar is not None:
+            observation.update(self.lidar.observe(b))
         if self.marks is not None:  # the features' entries in the task's order: the marks' last
             observation.update(self.marks.window(tiles_b, b))
         return observation
@@ -396,6 +413,8 @@ class BatchEnv:
         visited = self.visits[b].any(axis=0)
         free = self.grid[b, 1:-1, 1:-1] == tiles.FREE
         totals = self.totals[:, b]
+        r, (cols, rows) = self.patch_radius, self.shape
+        lidar = None if self.lidar is None else self.lidar.stats(b, self.knowledge[b, :, r:r + cols, r:r + rows], ~free)
         return EpisodeStats(
             steps=int(self.steps[b]), dirty_initial=int(self.dirty_initial[b]),
             dirty_remaining=int(self.dirty_remaining[b]), cleaned_per_robot=tuple(self.cleaned[b].tolist()),
@@ -403,6 +422,7 @@ class BatchEnv:
             reward_per_robot=tuple(totals.sum(axis=0).tolist()),
             reward_components={name: tuple(totals[k].tolist()) for k, name in enumerate(self.component_names)},
             features={**({} if self.battery is None else {"battery": self.battery.stats(b)}),
+                      **({} if lidar is None else {"lidar": lidar}),
                       **({} if self.radio is None else {"comm": self.radio.stats(b)}),
                       **({} if self.marks is None else {"marks": self.marks.stats(b)})}).as_dict()
 
@@ -421,14 +441,15 @@ class _Dirt:
 
 
 def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius: int = 2,
-                    marks: bool = False, comm: bool = False, battery: bool = False) -> int:
+                    marks: bool = False, comm: bool = False, battery: bool = False, lidar_beams: int = 0) -> int:
     """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes);
     ``marks``: with the marks' floors (strength, writer, named tile, each twice, and ever-marked); ``comm``:
     with the radio (``learned_at`` and a merge's three int64 keys per robot and tile); ``battery``: with its
-    per-robot state."""
+    per-robot state; ``lidar_beams``: with a LiDAR of that many beams (readings, normals, a scan's directions
+    and casts, the observation) and its mapped tiles."""
     cols, rows = arena.cols, arena.rows
     r = patch_radius
     per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8 + (4 + 3 * 8 if comm else 0)) + 400 \
-        + (200 if battery else 0)
+        + (200 if battery else 0) + lidar_beams * 73 + (cols * rows if lidar_beams else 0)
     per_arena = (cols + 2) * (rows + 2) + cols * rows * (3 + (2 * (4 + 4 + 8) + 1 if marks else 0)) + 624 * 4 + 200
     return int(n_arenas * (per_arena + n_robots * per_robot))

@@ -11,6 +11,7 @@ from swarm_clean.task.batch import BatchEnv, estimated_bytes
 from swarm_clean.task.environment import _validate_start_poses, check_backend, check_settings
 from swarm_clean.task.features.battery import Battery
 from swarm_clean.task.features.battery import start_poses as base_start_poses
+from swarm_clean.task.features.lidar import Lidar
 from swarm_clean.task.features.marks import Marks
 from swarm_clean.task.features.radio import RadioChannel
 from swarm_clean.task.looped import LoopedBatchEnv
@@ -40,8 +41,8 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
       private_maps: False leaves ``private_map`` (the whole map per robot, which no learner's vector
         holds) out of the observations: a copy less per step for the vectorised batch.
       features, **built_in: as for ``make_env``; the batch computes those of ``BatchEnv.FEATURES`` (``compass``,
-        ``ego_map``, ``blocked``, each True), ``marks``, ``comm`` (the radio) and ``battery`` itself; any other
-        (``lidar``, your own) makes it a ``LoopedBatchEnv``.
+        ``ego_map``, ``blocked``, each True), ``marks``, ``comm`` (the radio), ``battery`` and ``lidar`` (with
+        its mapping) itself; your own (``features``) makes it a ``LoopedBatchEnv``.
 
     The other arguments are ``make_env``'s (discrete actions only). The memory a request needs is estimated first: more than the machine has free is refused.
     """
@@ -64,12 +65,13 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
     marks = Marks.setting(wanted["marks"], "make_batch_env") if "marks" in wanted else None
     comm = RadioChannel.setting(wanted["comm"], "make_batch_env") if "comm" in wanted else None
     battery = Battery.setting(wanted["battery"], "make_batch_env") if "battery" in wanted else None
+    lidar = Lidar.setting(wanted["lidar"], "make_batch_env") if "lidar" in wanted else None
     require_memory(f"make_batch_env: {n_arenas} arenas of {arena.cols} x {arena.rows} tiles with {n_robots} robots",
                    estimated_bytes(arena, n_robots, n_arenas, patch_radius, marks is not None, comm is not None,
-                                   battery is not None),
+                                   battery is not None, 0 if lidar is None else lidar.beams),
                    "use fewer arenas")
     vectorised = {name for name in BatchEnv.FEATURES if wanted.get(name) is True}  # what the batch computes itself
-    if features or set(wanted) - vectorised - {"marks", "comm", "battery"} or backend == "physics":
+    if features or set(wanted) - vectorised - {"marks", "comm", "battery", "lidar"} or backend == "physics":
         options = dict(observation=observation, reward=reward, max_steps=max_steps, patch_radius=patch_radius,
                        perception=perception, start_poses=start_poses, features=features, backend=backend,
                        **built_in)
@@ -86,4 +88,4 @@ def make_batch_env(arena: ArenaSpec | None = None, n_robots: int = 1, *, n_arena
     return BatchEnv(arena, n_robots, int(n_arenas), seed=seed, observation=observation, reward=reward,
                     max_steps=max_steps, patch_radius=patch_radius, perception=perception, new_floors=new_floors,
                     ir_noise=ir_noise, autoreset=autoreset, start_poses=start_poses, private_maps=private_maps,
-                    features=vectorised, marks=marks, comm=comm, battery=battery)
+                    features=vectorised, marks=marks, comm=comm, battery=battery, lidar=lidar)

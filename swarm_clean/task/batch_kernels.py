@@ -5,7 +5,8 @@ memory: ``enter`` is ``TileMaps.enter`` as ``StepTracker`` calls it (robot by ro
 order), ``perceive`` is ``TileMaps.perceive``, ``observe_local`` builds ``LocalObservation``'s
 IR readings (the measured table, ``epuck.ir_raw``'s noise) and private-map patch, ``nearest_target``
 is the compass feature's reading and ``ego_map`` the egocentric patch's; ``draw_uniforms`` is
-``RandomState.random_sample`` per arena (the radio's streams).
+``RandomState.random_sample`` per arena (the radio's streams), ``draw_normals_counted`` its
+``standard_normal`` with a count per arena (the LiDAR's streams).
 """
 
 from __future__ import annotations
@@ -56,31 +57,41 @@ def _next_double(k, p):
     return ((a >> np.uint32(5)) * 67108864.0 + (c >> np.uint32(6))) / 9007199254740992.0, p
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _normal(k, p, has, cached):
+    """One number of ``RandomState.standard_normal``'s legacy Gaussian (the polar method, its cached second
+    value): returns (number, p, has, cached) with the stream's new state."""
+    if has:
+        return cached, p, False, 0.0
+    while True:
+        u1, p = _next_double(k, p)
+        u2, p = _next_double(k, p)
+        x1, x2 = 2.0 * u1 - 1.0, 2.0 * u2 - 1.0
+        r2 = x1 * x1 + x2 * x2
+        if r2 < 1.0 and r2 != 0.0:
+            break
+    f = np.sqrt(-2.0 * np.log(r2) / r2)
+    return f * x2, p, True, f * x1
+
+
 @numba.njit(cache=True, nogil=True)
 def draw_normals(key, pos, has_gauss, gauss, arenas, out):
     """``out[row]``'s numbers (flattened) from arena ``arenas[row]``'s stream: ``RandomState.standard_normal``'s
     legacy Gaussian (MT19937, the polar method, its cached second value), state kept in the four arrays."""
-    count = out.shape[1]
+    counts = np.full(arenas.shape[0], out.shape[1], np.int64)
+    draw_normals_counted(key, pos, has_gauss, gauss, arenas, counts, out)
+
+
+@numba.njit(cache=True, nogil=True)
+def draw_normals_counted(key, pos, has_gauss, gauss, arenas, counts, out):
+    """``draw_normals`` with ``counts[row]`` numbers for row ``row`` (the first of ``out[row]``; the rest unset)."""
     for row in range(arenas.shape[0]):
         b = arenas[row]
         k = key[b]
         p = pos[b]
         has, cached = has_gauss[b], gauss[b]
-        for j in range(count):
-            if has:
-                out[row, j] = cached
-                has, cached = False, 0.0
-                continue
-            while True:
-                u1, p = _next_double(k, p)
-                u2, p = _next_double(k, p)
-                x1, x2 = 2.0 * u1 - 1.0, 2.0 * u2 - 1.0
-                r2 = x1 * x1 + x2 * x2
-                if r2 < 1.0 and r2 != 0.0:
-                    break
-            f = np.sqrt(-2.0 * np.log(r2) / r2)
-            cached, has = f * x1, True
-            out[row, j] = f * x2
+        for j in range(counts[row]):
+            out[row, j], p, has, cached = _normal(k, p, has, cached)
         pos[b], has_gauss[b], gauss[b] = p, has, cached
 
 

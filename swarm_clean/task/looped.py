@@ -1,8 +1,8 @@
 """LoopedBatchEnv: the batch interface over B single-arena environments, stepped in turn.
 
-``make_batch_env`` uses it where the vectorised ``BatchEnv`` has no rule of its own: with any
-feature but the compass, the egocentric patch, the blocked sensor, the marks, the radio and the
-battery (the LiDAR, your own), or on the physics backend. Each arena is
+``make_batch_env`` uses it where the vectorised ``BatchEnv`` has no rule of its own: with a
+feature of your own (every built-in is vectorised: the compass, the egocentric patch, the blocked
+sensor, the marks, the radio, the battery and the LiDAR), or on the physics backend. Each arena is
 ``make_env(floor, n_robots, seed=episode_seed(seed, b, k), backend=...)`` for its k-th episode, the
 same seeds ``BatchEnv`` uses, so every feature works batched (at single-arena speed).
 """

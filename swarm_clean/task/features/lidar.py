@@ -18,6 +18,14 @@ move. Entries are stamped with the env step, like perception. The tile of a hit 
 stepping ``margin`` from the measured point into the surface, along its normal (MuJoCo reports
 it; a real robot estimates it from neighbouring beams): a beam that clips a box's corner then
 still marks the box, not the floor beside it.
+
+The rules are written once, in ``LidarRings``: arrays with a leading arena axis, compiled loops
+over robots and beams. The feature ``Lidar`` runs one arena's (B = 1) on either backend: walls
+and obstacles come from the backend (``physics.cast_static_rays``: ``mj_multiRay`` in MuJoCo, the
+exact grid cast on tiles), the other robots' shells, the noise and the mapping from here. The
+batch of tile arenas (``swarm_clean.task.batch_lidar``) runs B with the same code; each arena
+draws its noise from its own stream, one number per reading within range, robot by robot and
+beam by beam, as ``Lidar`` draws from ``random``.
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numba
 import numpy as np
 from dm_env import specs
 
@@ -68,7 +77,8 @@ class LidarConfig:
 
 
 class Lidar(Feature):
-    """Every robot's LiDAR readings, and the tiles they map."""
+    """Every robot's LiDAR readings, and the tiles they map: ``LidarRings``' rules on one arena (B = 1),
+    the noise drawn from ``random``."""
 
     name = "lidar"
     config = LidarConfig
@@ -80,26 +90,23 @@ class Lidar(Feature):
         self.n_robots = n_robots
         self.layout = layout
         self.random = random if random is not None else np.random.RandomState()
-        self.angles = 2 * np.pi * np.arange(config.beams) / config.beams
-        self.margin = layout.spec.tile_size / 4
-        # Sample points along a beam for the free cells: 4 per tile side.
-        self._samples = np.arange(0.0, config.range, layout.spec.tile_size / 4)
+        self.rings = LidarRings(config, 1, n_robots, layout)
         self._truth_blocked = layout.obstacle_mask()
-        self._beam_robot = np.repeat(np.arange(n_robots), config.beams).reshape(n_robots, config.beams)
-        self._sample_robot = np.repeat(self._beam_robot[:, :, None], self._samples.size, axis=2)
-        self.distances = np.full((n_robots, config.beams), float(config.range))
-        self.hit_static = np.zeros((n_robots, config.beams), dtype=bool)
-        self.normals = np.zeros((n_robots, config.beams, 2))
 
     @classmethod
     def build(cls, setting: LidarConfig, setup: FeatureSetup) -> "Lidar":
         """The LiDAR ``make_env(lidar=...)`` installs."""
         return cls(setting, setup.n_robots, setup.layout)
 
+    distances = property(lambda self: self.rings.distances[0], doc="(n, beams) the last readings (m).")
+    hit_static = property(lambda self: self.rings.hit_static[0], doc="(n, beams) True where a wall or obstacle was hit.")
+    normals = property(lambda self: self.rings.normals[0], doc="(n, beams, 2) the surface normals (x, y) there.")
+    mapped = property(lambda self: self.rings.mapped[0], doc="(n, cols, rows) True where the LiDAR mapped the tile.")
+
     # --- task feature hooks --------------------------------------------------------------------
     def episode_start(self, task, physics) -> None:
         """Clears the counters; the robots take their first scan where they stand."""
-        self.mapped = np.zeros((self.n_robots,) + self.layout.shape, dtype=bool)
+        self.rings.reset(0)
         self._scan_and_map(task, physics)
 
     def after_motion(self, task, physics) -> None:
@@ -108,7 +115,7 @@ class Lidar(Feature):
 
     def reseed(self, seed) -> None:
         """Restarts the readings' noise stream."""
-        self.random = np.random.RandomState(np.random.MT19937(np.random.SeedSequence(seed)))
+        self.random = lidar_random(seed)
 
     def observation_spec(self, task) -> dict[str, Any]:
         """lidar (beams,) metres; the private maps' bounds widen to hold FREE."""
@@ -122,79 +129,206 @@ class Lidar(Feature):
 
     def observe(self, task, physics, robot: int) -> dict[str, np.ndarray]:
         """Robot ``robot``'s last readings, beam 0 ahead, counter-clockwise."""
-        return {"lidar": self.distances[robot].copy()}
+        return {"lidar": self.rings.distances[0, robot].copy()}
 
     def stats(self) -> dict:
         """Per robot: tiles the LiDAR mapped, and the share of them whose map entry (blocked or
         not) matches the ground truth now."""
-        accuracy = []
-        for i in range(self.n_robots):
-            mapped = self.mapped[i]
-            if not mapped.any():
-                accuracy.append(1.0)
-                continue
-            believed = self._knowledge[i][mapped] == int(TileState.OBSTACLE)
-            accuracy.append(float((believed == self._truth_blocked[mapped]).mean()))
-        return {"cells_mapped": self.mapped.sum(axis=(1, 2)).tolist(), "mapping_accuracy": accuracy}
+        return self.rings.stats(0, self._knowledge, self._truth_blocked)
 
     # --- the scan ------------------------------------------------------------------------------
     def scan(self, physics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(n, beams) noisy distances (m) from each robot's centre, (n, beams) True where a wall or
-        obstacle was hit, and (n, beams, 2) the surface normals (x, y) there."""
-        config, n, beams = self.config, self.n_robots, self.config.beams
+        """Scans from where the robots stand: (n, beams) noisy distances (m) from each robot's centre, (n, beams)
+        True where a wall or obstacle was hit, and (n, beams, 2) the surface normals (x, y) there."""
         poses = np.array(physics.pose_list())
-        angles = self.angles[None, :] + poses[:, 2:3]
-        dirs = np.stack([np.cos(angles), np.sin(angles)], axis=2)  # (n, beams, 2)
-        distances, normals = physics.cast_static_rays(poses, dirs, float(config.range), HEIGHT)
-        static = distances < config.range
-        if n > 1:  # other robots' shells: circles of BODY_RADIUS around their centres
-            offsets = poses[None, :, :2] - poses[:, None, :2]  # (n, n, 2): robot j seen from robot i
-            along = np.einsum("ibk,ijk->ibj", dirs, offsets)  # (n, beams, n)
-            miss2 = (offsets ** 2).sum(axis=2)[:, None, :] - along ** 2
-            inside = epuck.BODY_RADIUS ** 2 - miss2
-            reach = np.where((inside >= 0) & (along > 0), along - np.sqrt(np.maximum(inside, 0.0)), np.inf)
-            reach[np.arange(n), :, np.arange(n)] = np.inf  # not itself
-            nearest = reach.min(axis=2)
-            robot_first = nearest < distances
-            distances = np.where(robot_first, nearest, distances)
-            static &= ~robot_first
-        if config.noise > 0:
-            hit = distances < config.range
-            distances[hit] += config.noise * self.random.standard_normal(int(hit.sum()))
-            np.clip(distances, 0.0, config.range, out=distances)
-        return distances, static, normals
+        self._poses, self._dirs = poses[None, :, :2], self.rings.directions(poses[:, 2])[None]
+        static, normals = physics.cast_static_rays(poses, self._dirs[0], float(self.config.range), HEIGHT)
+        self.rings.read(_ONE, self._poses, self._dirs, static[None], normals[None], self._draw)
+        return self.distances.copy(), self.hit_static.copy(), self.normals.copy()
+
+    def _draw(self, counts: np.ndarray) -> np.ndarray:
+        return self.random.standard_normal(int(counts[0]))[None]
 
     def _scan_and_map(self, task, physics) -> None:
-        self.distances, self.hit_static, self.normals = self.scan(physics)
+        self.scan(physics)
         self._knowledge = task.maps.knowledge
         if self.config.mapping:
-            self._map(task, np.array(physics.pose_list()))
+            maps = task.maps
+            self.rings.map(_ONE, self._poses, self._dirs, maps.knowledge[None], 0, maps.learned_at[None],
+                           np.array([task.step_index], np.int64))
 
-    def _map(self, task, poses: np.ndarray) -> None:
-        """Marks FREE along every beam and OBSTACLE at wall/obstacle hits, in each robot's private map."""
-        maps = task.maps
-        cols, rows = self.layout.shape
-        per_tile = 1.0 / self.layout.spec.tile_size
-        angles = self.angles[None, :] + poses[:, 2:3]
-        dirs = np.stack([np.cos(angles), np.sin(angles)], axis=2)  # (n, beams, 2)
-        origin = (poses[:, None, :2] + np.array(self.layout.size) / 2) * per_tile  # in tiles
-        # Free: points along each beam up to margin before its reading; hits: margin into the surface.
-        open_ = self._samples[None, None, :] <= (self.distances - self.margin)[:, :, None]  # (n, beams, samples)
-        along = origin[:, :, None, :] + dirs[:, :, None, :] * (self._samples * per_tile)[None, None, :, None]
-        hit = self.hit_static
-        ends = origin + (dirs * self.distances[:, :, None] - self.margin * self.normals) * per_tile
-        n_free = int(open_.sum())
-        tiles = np.floor(np.concatenate([along[open_], ends[hit]])).astype(np.int64)
-        robots = np.concatenate([self._sample_robot[open_], self._beam_robot[hit]])
-        inside = (tiles[:, 0] >= 0) & (tiles[:, 0] < cols) & (tiles[:, 1] >= 0) & (tiles[:, 1] < rows)
-        cells = (robots * cols + tiles[:, 0]) * rows + tiles[:, 1]
-        knowledge, learned_at, mapped = maps.knowledge.reshape(-1), maps.learned_at.reshape(-1), self.mapped.reshape(-1)
-        free_cells, hit_cells = cells[:n_free][inside[:n_free]], cells[n_free:][inside[n_free:]]
-        free_cells = free_cells[knowledge[free_cells] == int(TileState.UNKNOWN)]
-        knowledge[free_cells] = int(TileState.FREE)
-        current = knowledge[hit_cells]
-        hit_cells = hit_cells[(current == int(TileState.UNKNOWN)) | (current == int(TileState.FREE))]
-        knowledge[hit_cells] = int(TileState.OBSTACLE)
-        for changed in (free_cells, hit_cells):
-            learned_at[changed] = task.step_index
-            mapped[changed] = True
+
+_ONE = np.zeros(1, np.int64)  # the single arena's index
+
+
+def lidar_random(seed) -> np.random.RandomState:
+    """The LiDAR's noise stream from ``seed`` (an int, a list of ints, or None for fresh entropy)."""
+    return np.random.RandomState(np.random.MT19937(np.random.SeedSequence(seed)))
+
+
+class LidarRings:
+    """The LiDAR of B arenas at once, arrays with a leading arena axis: the readings and the mapping rule of
+    the module docstring, written once. ``Lidar`` holds one with B = 1; the batch (``task.batch_lidar``)
+    one with B.
+
+    ``distances`` (B, n, beams) m, ``hit_static`` (B, n, beams) True where a wall or obstacle was hit,
+    ``normals`` (B, n, beams, 2) the surface normals there, ``mapped`` (B, n, cols, rows) the tiles the
+    LiDAR mapped this episode. The walls and obstacles are the caller's (``read`` takes them cast), and
+    so are the random numbers (``read`` asks ``draw`` for each arena's).
+    """
+
+    def __init__(self, config: LidarConfig, n_arenas: int, n_robots: int, layout: ArenaLayout):
+        self.config, self.n_arenas, self.n_robots = config, n_arenas, n_robots
+        self.angles = 2 * np.pi * np.arange(config.beams) / config.beams
+        tile_size = layout.spec.tile_size
+        self.margin, self.per_tile = tile_size / 4, 1.0 / tile_size
+        self.half = np.array(layout.size) / 2
+        self.samples = np.arange(0.0, config.range, tile_size / 4)  # points along a beam: 4 per tile side
+        self._scaled_samples = self.samples * self.per_tile
+        B, n, beams = n_arenas, n_robots, config.beams
+        self.distances = np.full((B, n, beams), float(config.range))
+        self.hit_static = np.zeros((B, n, beams), dtype=bool)
+        self.normals = np.zeros((B, n, beams, 2))
+        self.mapped = np.zeros((B, n) + layout.shape, dtype=bool)
+        self._counts = np.zeros(B, np.int64)
+
+    def directions(self, yaws: np.ndarray) -> np.ndarray:
+        """(..., beams, 2) the unit vectors (x, y) of the beams of robots heading ``yaws`` (...,) (radians)."""
+        angles = self.angles + np.asarray(yaws)[..., None]
+        return np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+
+    def reset(self, arenas=slice(None)) -> None:
+        """Forgets what the LiDAR mapped in ``arenas`` (an index, a mask or a slice; default all)."""
+        self.mapped[arenas] = False
+
+    def read(self, arenas: np.ndarray, positions: np.ndarray, dirs: np.ndarray, static: np.ndarray,
+             normals: np.ndarray, draw) -> None:
+        """The readings of arenas ``arenas`` (int64): the nearest of the walls and obstacles and the other
+        robots' shells, plus noise, clipped to [0, range].
+
+        Args (rows follow ``arenas``):
+          positions: (rows, n, 2) each robot's centre (x, y), m; dirs: (rows, n, beams, 2), ``directions``.
+          static, normals: (rows, n, beams) the distances (m, ``range`` where none is nearer) to the walls and
+            obstacles, and (rows, n, beams, 2) the normals of the faces hit.
+          draw: ``draw(counts)`` -> (rows, max(counts)) standard normals, ``counts[row]`` from arena
+            ``arenas[row]``'s stream in a row's first columns (called only when the noise is on).
+        """
+        self.distances[arenas], self.normals[arenas] = static, normals
+        counts = self._counts[:arenas.shape[0]]
+        _robot_shells(arenas, positions, dirs, epuck.BODY_RADIUS ** 2, float(self.config.range), self.distances,
+                      self.hit_static, counts)
+        if self.config.noise > 0:
+            _add_noise(arenas, draw(counts), float(self.config.noise), float(self.config.range), self.distances)
+
+    def map(self, arenas: np.ndarray, positions: np.ndarray, dirs: np.ndarray, knowledge: np.ndarray, pad: int,
+            learned_at: np.ndarray, steps: np.ndarray) -> None:
+        """Marks FREE along every beam and OBSTACLE at wall/obstacle hits, in each robot's private map, from the
+        last readings of arenas ``arenas`` (``positions``/``dirs`` as ``read`` took them).
+
+        ``knowledge`` (B, n, cols + 2 pad, rows + 2 pad) the private maps (a ring ``pad`` wide around them);
+        ``learned_at`` (B, n, cols, rows) stamped with ``steps[b]`` where a tile changes (an empty array: none kept).
+        """
+        _map_beams(arenas, positions, dirs, self.distances, self.hit_static, self.normals, self.samples,
+                   self._scaled_samples, self.margin, self.per_tile, self.half[0], self.half[1], knowledge, pad,
+                   learned_at, steps, self.mapped)
+
+    def stats(self, arena: int, knowledge: np.ndarray, truth_blocked: np.ndarray) -> dict:
+        """Arena ``arena``'s ``Lidar.stats()``, its private maps ``knowledge`` (n, cols, rows) and blocked tiles
+        ``truth_blocked`` (cols, rows) as they are now."""
+        mapped, accuracy = self.mapped[arena], []
+        for i in range(self.n_robots):
+            if not mapped[i].any():
+                accuracy.append(1.0)
+                continue
+            believed = knowledge[i][mapped[i]] == int(TileState.OBSTACLE)
+            accuracy.append(float((believed == truth_blocked[mapped[i]]).mean()))
+        return {"cells_mapped": mapped.sum(axis=(1, 2)).tolist(), "mapping_accuracy": accuracy}
+
+
+@numba.njit(cache=True, nogil=True)
+def _robot_shells(arenas, positions, dirs, radius2, max_range, distances, hit_static, counts):
+    """Other robots' shells (circles of radius sqrt(``radius2``) around their centres) in front of the walls:
+    ``distances`` and ``hit_static`` of arena ``arenas[row]`` updated; ``counts[row]`` its readings within range."""
+    n, beams = dirs.shape[1], dirs.shape[2]
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        count = 0
+        for i in range(n):
+            for r in range(beams):
+                dx, dy = dirs[row, i, r, 0], dirs[row, i, r, 1]
+                nearest = np.inf
+                for j in range(n):
+                    if j == i:  # not itself
+                        continue
+                    ox = positions[row, j, 0] - positions[row, i, 0]
+                    oy = positions[row, j, 1] - positions[row, i, 1]
+                    along = dx * ox + dy * oy
+                    inside = radius2 - ((ox * ox + oy * oy) - along * along)
+                    if inside >= 0 and along > 0:
+                        nearest = min(nearest, along - np.sqrt(inside))
+                reading = distances[b, i, r]
+                hit_static[b, i, r] = reading < max_range and not nearest < reading
+                if nearest < reading:
+                    distances[b, i, r] = reading = nearest
+                count += reading < max_range
+        counts[row] = count
+
+
+@numba.njit(cache=True, nogil=True)
+def _add_noise(arenas, normal, noise, max_range, distances):
+    """Every reading of arena ``arenas[row]`` within range (robot by robot, beam by beam) plus ``noise`` times the
+    row's next number of ``normal``; all clipped to [0, ``max_range``]."""
+    n, beams = distances.shape[1], distances.shape[2]
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        k = 0
+        for i in range(n):
+            for r in range(beams):
+                reading = distances[b, i, r]
+                if reading < max_range:
+                    reading = reading + noise * normal[row, k]
+                    k += 1
+                distances[b, i, r] = min(max(reading, 0.0), max_range)
+
+
+@numba.njit(cache=True, nogil=True)
+def _map_beams(arenas, positions, dirs, distances, hit_static, normals, samples, scaled_samples, margin, per_tile,
+               half_x, half_y, knowledge, pad, learned_at, steps, mapped):
+    """``LidarRings.map``: robot by robot, UNKNOWN tiles at the sample points up to ``margin`` before each reading
+    become FREE, then the tile ``margin`` into the surface of each wall/obstacle hit becomes OBSTACLE unless the
+    robot's map holds it DIRTY or CLEAN."""
+    stamp = learned_at.shape[0] > 0
+    n, beams = dirs.shape[1], dirs.shape[2]
+    cols, rows = mapped.shape[2], mapped.shape[3]
+    for row in range(arenas.shape[0]):
+        b = arenas[row]
+        for i in range(n):
+            ox, oy = (positions[row, i, 0] + half_x) * per_tile, (positions[row, i, 1] + half_y) * per_tile
+            for r in range(beams):
+                dx, dy = dirs[row, i, r, 0], dirs[row, i, r, 1]
+                reach = distances[b, i, r] - margin
+                for s in range(samples.shape[0]):
+                    if not samples[s] <= reach:
+                        break
+                    x, y = int(np.floor(ox + dx * scaled_samples[s])), int(np.floor(oy + dy * scaled_samples[s]))
+                    if 0 <= x < cols and 0 <= y < rows and knowledge[b, i, x + pad, y + pad] == _UNKNOWN:
+                        knowledge[b, i, x + pad, y + pad] = _FREE
+                        mapped[b, i, x, y] = True
+                        if stamp:
+                            learned_at[b, i, x, y] = steps[b]
+            for r in range(beams):
+                if not hit_static[b, i, r]:
+                    continue
+                reading = distances[b, i, r]
+                x = int(np.floor(ox + (dirs[row, i, r, 0] * reading - margin * normals[b, i, r, 0]) * per_tile))
+                y = int(np.floor(oy + (dirs[row, i, r, 1] * reading - margin * normals[b, i, r, 1]) * per_tile))
+                if 0 <= x < cols and 0 <= y < rows:
+                    state = knowledge[b, i, x + pad, y + pad]
+                    if state == _UNKNOWN or state == _FREE:
+                        knowledge[b, i, x + pad, y + pad] = _OBSTACLE
+                        mapped[b, i, x, y] = True
+                        if stamp:
+                            learned_at[b, i, x, y] = steps[b]
+
+
+_UNKNOWN, _FREE, _OBSTACLE = int(TileState.UNKNOWN), int(TileState.FREE), int(TileState.OBSTACLE)
