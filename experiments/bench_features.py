@@ -1,12 +1,13 @@
 """Features in a batch of tile arenas: robot-steps/s of make_batch_env vectorised (BatchEnv) against looped.
 
-    python experiments/bench_features.py [--features battery marks radio] [--arenas 1024] [--robots 2] [--steps 200]
-                                         [--looped-steps 3] [--repeats 3]
+    python experiments/bench_features.py [--features battery lidar marks radio] [--arenas 1024] [--robots 2]
+                                         [--steps 200] [--looped-steps 3] [--repeats 3]
 
 For each case of the chosen features (the marks: each kind, decay 0.01; the radio: ideal, random
 error and rt-ALOHA at p = 0.3 with carrier sense, range 2 tiles and everyone in range; the battery:
-the default, in a dirty 10 x 10 room with a base in two corners, ``ROOM``), the same batch two ways
-in one run: ``BatchEnv`` (``make_batch_env(marks=...)``, ``(comm=...)``, ``(battery=...)``, the
+the default, in a dirty 10 x 10 room with a base in two corners, ``ROOM``; the LiDAR: the default
+36 beams, 2 m, 1 cm noise, with and without its mapping), the same batch two ways in one run:
+``BatchEnv`` (``make_batch_env(marks=...)``, ``(comm=...)``, ``(battery=...)``, ``(lidar=...)``, the
 feature's rules on B arenas at once) and ``LoopedBatchEnv`` (B single-arena tile envs in turn, as
 every batch with the feature was before); then the batch without features for reference. As
 ``swarm-clean bench --backend tiles`` runs a batch: full local observations with IR noise but
@@ -35,6 +36,7 @@ ROOM = sc.ArenaSpec.from_map("\n".join(["#" * 12, "#B" + "d" * 9 + "#"] + ["#" +
                                         + ["#" + "d" * 9 + "B#", "#" * 12]))
 CASES = {  # feature -> {case: (make_batch_env keyword, setting)}
     "battery": {"battery": ("battery", sc.BatteryConfig())},
+    "lidar": {"36 beams": ("lidar", sc.LidarConfig()), "36 beams no map": ("lidar", sc.LidarConfig(mapping=False))},
     "marks": {kind: ("marks", sc.MarkConfig(kind=kind)) for kind in KINDS},
     "radio": {
         "ideal r=2": ("comm", sc.CommConfig(mode="ideal", range=2.0)),

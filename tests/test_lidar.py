@@ -108,3 +108,45 @@ def test_map_observations_stay_inside_their_specs_and_spaces_with_free_cells():
             spec[key].validate(observation[key])
         assert space.contains(flatten_observation(observation))
         timestep = env.step([0])
+
+
+def _map_by_numpy(rings, positions, dirs, knowledge, learned_at, mapped, step):
+    """The mapping rule, sample by sample over every beam in plain numpy (what ``LidarRings.map`` must equal)."""
+    n, (cols, rows) = knowledge.shape[0], knowledge.shape[1:]
+    origin = (positions[:, None, :] + rings.half) * rings.per_tile
+    distances, hit = rings.distances[0], rings.hit_static[0]
+    open_ = rings.samples[None, None, :] <= (distances - rings.margin)[:, :, None]
+    along = origin[:, :, None, :] + dirs[:, :, None, :] * (rings.samples * rings.per_tile)[None, None, :, None]
+    ends = origin + (dirs * distances[:, :, None] - rings.margin * rings.normals[0]) * rings.per_tile
+    for i in range(n):
+        for points, wanted in ((along[i][open_[i]], (TileState.UNKNOWN,)),
+                               (ends[i][hit[i]], (TileState.UNKNOWN, TileState.FREE))):
+            for x, y in np.floor(points).astype(np.int64).tolist():
+                if 0 <= x < cols and 0 <= y < rows and knowledge[i, x, y] in wanted:
+                    knowledge[i, x, y] = TileState.FREE if len(wanted) == 1 else TileState.OBSTACLE
+                    learned_at[i, x, y], mapped[i, x, y] = step, True
+
+
+@pytest.mark.parametrize("unknown_share", [0.02, 0.1, 0.6])
+def test_the_compiled_mapping_equals_the_rule_sample_by_sample_with_few_or_many_unknown_tiles(unknown_share):
+    # Robots anywhere (the physics' poses), maps mostly known: the beams that pass no UNKNOWN tile are skipped.
+    from swarm_clean.task.features.lidar import LidarRings
+
+    layout = sc.ArenaSpec(rows=9, cols=11, seed=2).layout()
+    rng = np.random.default_rng(3)
+    rings = LidarRings(sc.LidarConfig(beams=72, range=2.5), 1, 4, layout)
+    for trial in range(20):
+        positions = rng.uniform(-1.0, 1.0, size=(4, 2)) * np.array(layout.size) / 2
+        dirs = rings.directions(rng.uniform(-np.pi, np.pi, size=4))
+        rings.distances[0] = rng.uniform(0.0, 2.5, size=(4, 72))
+        rings.hit_static[0] = rng.random((4, 72)) < 0.7
+        rings.normals[0] = np.array([(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)])[rng.integers(0, 4, (4, 72))]
+        knowledge = rng.choice([1, 2, 3, 4], size=(4,) + layout.shape).astype(np.int8)
+        knowledge[rng.random(knowledge.shape) < unknown_share] = TileState.UNKNOWN
+        expected = [knowledge.copy(), np.full(knowledge.shape, -1, np.int32), np.zeros(knowledge.shape, bool)]
+        _map_by_numpy(rings, positions, dirs, *expected, trial)
+        learned_at, rings.mapped[0] = np.full(knowledge.shape, -1, np.int32), False
+        rings.map(np.zeros(1, np.int64), positions[None], dirs[None], knowledge[None], 0, learned_at[None],
+                  np.array([trial]))
+        assert np.array_equal(knowledge, expected[0]) and np.array_equal(learned_at, expected[1])
+        assert np.array_equal(rings.mapped[0], expected[2])

@@ -319,7 +319,8 @@ class BatchEnv:
 
     def _scan(self, arenas: np.ndarray) -> None:
         """The LiDAR's scan and mapping in ``arenas``, into the private maps (stamped when they keep ``learned_at``)."""
-        self.lidar.scan(arenas, self.grid, self._poses(arenas), self.quarter[arenas], self.knowledge, self.patch_radius,
+        which = slice(None) if arenas.size == self.n_arenas else arenas  # every arena: views, not copies
+        self.lidar.scan(arenas, self.grid, self._poses(which), self.quarter[which], self.knowledge, self.patch_radius,
                         _NO_STAMPS if self.learned_at is None else self.learned_at, self.steps)
 
     def _exchange(self, knowledge: np.ndarray, live: np.ndarray) -> None:

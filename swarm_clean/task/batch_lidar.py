@@ -64,7 +64,8 @@ class BatchLidar:
 
     def observe(self, arenas: np.ndarray) -> dict[str, np.ndarray]:
         """The ``lidar`` entry of arenas ``arenas``: (len, n, beams) the last readings (m)."""
-        return {"lidar": self.rings.distances[arenas]}
+        distances = self.rings.distances
+        return {"lidar": distances.copy() if arenas.shape[0] == distances.shape[0] else distances[arenas]}
 
     def stats(self, b: int, knowledge: np.ndarray, truth_blocked: np.ndarray) -> dict:
         """Arena ``b``'s ``Lidar.stats()``: its private maps ``knowledge`` (n, cols, rows), its blocked tiles."""

@@ -203,7 +203,7 @@ class LidarRings:
 
     def read(self, arenas: np.ndarray, positions: np.ndarray, dirs: np.ndarray, static: np.ndarray,
              normals: np.ndarray, draw) -> None:
-        """The readings of arenas ``arenas`` (int64): the nearest of the walls and obstacles and the other
+        """The readings of arenas ``arenas`` (distinct int64 indices, in order): the nearest of the walls and obstacles and the other
         robots' shells, plus noise, clipped to [0, range].
 
         Args (rows follow ``arenas``):
@@ -213,7 +213,8 @@ class LidarRings:
           draw: ``draw(counts)`` -> (rows, max(counts)) standard normals, ``counts[row]`` from arena
             ``arenas[row]``'s stream in a row's first columns (called only when the noise is on).
         """
-        self.distances[arenas], self.normals[arenas] = static, normals
+        which = slice(None) if arenas.shape[0] == self.n_arenas else arenas  # every arena: no gather
+        self.distances[which], self.normals[which] = static, normals
         counts = self._counts[:arenas.shape[0]]
         _robot_shells(arenas, positions, dirs, epuck.BODY_RADIUS ** 2, float(self.config.range), self.distances,
                       self.hit_static, counts)
@@ -296,17 +297,25 @@ def _map_beams(arenas, positions, dirs, distances, hit_static, normals, samples,
                half_x, half_y, knowledge, pad, learned_at, steps, mapped):
     """``LidarRings.map``: robot by robot, UNKNOWN tiles at the sample points up to ``margin`` before each reading
     become FREE, then the tile ``margin`` into the surface of each wall/obstacle hit becomes OBSTACLE unless the
-    robot's map holds it DIRTY or CLEAN."""
+    robot's map holds it DIRTY or CLEAN.
+
+    The free samples are most of the cost, and only those on an UNKNOWN tile change anything: a beam whose
+    segment passes none of the robot's few UNKNOWN tiles (each widened by ``_SLACK``, far beyond rounding) is
+    skipped, which changes nothing but the time once the robot has seen most of its floor."""
     stamp = learned_at.shape[0] > 0
     n, beams = dirs.shape[1], dirs.shape[2]
     cols, rows = mapped.shape[2], mapped.shape[3]
+    unknown = np.empty((cols * rows, 2), np.int64)
     for row in range(arenas.shape[0]):
         b = arenas[row]
         for i in range(n):
             ox, oy = (positions[row, i, 0] + half_x) * per_tile, (positions[row, i, 1] + half_y) * per_tile
-            for r in range(beams):
+            count = _unknown_tiles(knowledge, b, i, pad, cols, rows, unknown)
+            for r in range(beams if count else 0):
                 dx, dy = dirs[row, i, r, 0], dirs[row, i, r, 1]
                 reach = distances[b, i, r] - margin
+                if count <= _FEW_UNKNOWN and not _meets_any(ox, oy, dx, dy, reach * per_tile, unknown, count):
+                    continue
                 for s in range(samples.shape[0]):
                     if not samples[s] <= reach:
                         break
@@ -329,6 +338,40 @@ def _map_beams(arenas, positions, dirs, distances, hit_static, normals, samples,
                         mapped[b, i, x, y] = True
                         if stamp:
                             learned_at[b, i, x, y] = steps[b]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _unknown_tiles(knowledge, b, i, pad, cols, rows, out):
+    """The tiles robot ``i`` of arena ``b`` holds UNKNOWN in its map (padded by ``pad``), into ``out``; their count."""
+    count = 0
+    for x in range(cols):
+        for y in range(rows):
+            if knowledge[b, i, x + pad, y + pad] == _UNKNOWN:
+                out[count, 0], out[count, 1] = x, y
+                count += 1
+    return count
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _meets_any(ox, oy, dx, dy, length, tiles, count):
+    """Whether the segment from (ox, oy) along (dx, dy) for ``length`` (tile units) meets one of ``tiles[:count]``,
+    each square widened by ``_SLACK`` on every side (a slab test)."""
+    for k in range(count):
+        low, high = 0.0, length + _SLACK
+        for origin, direction, cell in ((ox, dx, tiles[k, 0]), (oy, dy, tiles[k, 1])):
+            if direction == 0.0:
+                if origin < cell - _SLACK or origin > cell + 1 + _SLACK:
+                    high = -1.0
+            else:
+                near, far = (cell - _SLACK - origin) / direction, (cell + 1 + _SLACK - origin) / direction
+                low, high = max(low, min(near, far)), min(high, max(near, far))
+        if low <= high:
+            return True
+    return False
+
+
+_FEW_UNKNOWN = 16  # up to this many UNKNOWN tiles, a beam is tested against each before it is sampled
+_SLACK = 1e-6  # tiles: the test's widening, against the sample points' rounding (~1e-15 tiles)
 
 
 _UNKNOWN, _FREE, _OBSTACLE = int(TileState.UNKNOWN), int(TileState.FREE), int(TileState.OBSTACLE)
