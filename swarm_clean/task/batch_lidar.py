@@ -28,6 +28,8 @@ class BatchLidar:
         self._dirs = self.rings.directions(yaws)  # (4, beams, 2) per heading quarter: the yaws TilePhysics gives
         self._half = np.array(layout.size) / 2
         self._tile_size = layout.spec.tile_size
+        shape = (n_arenas, n_robots, config.beams)
+        self._dirs_all, self._casts = np.empty(shape + (2,)), (np.empty(shape), np.empty(shape + (2,)))
         # Each arena's noise stream (MT19937 and the Gaussian's cached value) as arrays for the kernel.
         self._key = np.zeros((n_arenas, 624), np.uint32)
         self._pos = np.zeros(n_arenas, np.int64)
@@ -48,8 +50,10 @@ class BatchLidar:
         rings, range_ = self.rings, float(self.config.range)
         shape = (arenas.shape[0], rings.n_robots, self.config.beams)
         positions = np.ascontiguousarray(poses[..., :2])
-        dirs = self._dirs[quarter]
-        static, normals = np.empty(shape), np.empty(shape + (2,))
+        if shape[0] == rings.n_arenas:  # a step of every arena: the same buffers each time (no fresh pages)
+            dirs, static, normals = np.take(self._dirs, quarter, axis=0, out=self._dirs_all), *self._casts
+        else:
+            dirs, static, normals = self._dirs[quarter], np.empty(shape), np.empty(shape + (2,))
         tiles.cast_rays_batched(grid, arenas, positions + self._half, dirs, range_, self._tile_size, static, normals)
         np.minimum(static, range_, out=static)  # as TilePhysics.cast_static_rays returns them
         rings.read(arenas, positions, dirs, static, normals, lambda counts: self._draw(arenas, counts))
