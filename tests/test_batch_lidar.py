@@ -31,7 +31,8 @@ def test_the_vacuums_settings_lidar_battery_and_marks_together_equal_separate_ti
     # The vacuum's LiDAR and battery (experiments/vacuum_team.yaml) on a generated room, with marks on top.
     options = {"lidar": LidarConfig(beams=36, range=2.0, noise=0.01), "battery": sc.BatteryConfig(capacity=0.03),
                "marks": sc.MarkConfig(kind="dirt_seen"), "patch_radius": 5}
-    play(rooms.generate(2, seed=4, bases=2), 2, options, lambda stats: _mapped(stats) * stats["marks"]["deposits"] * any(stats["battery"]["depleted"]))
+    play(rooms.generate(2, seed=4, bases=2), 2, options,
+         lambda stats: _mapped(stats) * stats["marks"]["deposits"] * any(stats["battery"]["depleted"]))
 
 
 @pytest.mark.parametrize("comm", [sc.CommConfig(mode="ideal", range=3.0),

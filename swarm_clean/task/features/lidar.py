@@ -99,7 +99,7 @@ class Lidar(Feature):
         return cls(setting, setup.n_robots, setup.layout)
 
     distances = property(lambda self: self.rings.distances[0], doc="(n, beams) the last readings (m).")
-    hit_static = property(lambda self: self.rings.hit_static[0], doc="(n, beams) True where a wall or obstacle was hit.")
+    hit_static = property(lambda self: self.rings.hit_static[0], doc="(n, beams) True where a wall/obstacle was hit.")
     normals = property(lambda self: self.rings.normals[0], doc="(n, beams, 2) the surface normals (x, y) there.")
     mapped = property(lambda self: self.rings.mapped[0], doc="(n, cols, rows) True where the LiDAR mapped the tile.")
 
@@ -203,8 +203,8 @@ class LidarRings:
 
     def read(self, arenas: np.ndarray, positions: np.ndarray, dirs: np.ndarray, static: np.ndarray,
              normals: np.ndarray, draw) -> None:
-        """The readings of arenas ``arenas`` (distinct int64 indices, in order): the nearest of the walls and obstacles and the other
-        robots' shells, plus noise, clipped to [0, range].
+        """The readings of arenas ``arenas`` (distinct int64 indices, in order): the nearest of the walls and
+        obstacles and the other robots' shells, plus noise, clipped to [0, range].
 
         Args (rows follow ``arenas``):
           positions: (rows, n, 2) each robot's centre (x, y), m; dirs: (rows, n, beams, 2), ``directions``.
