@@ -27,6 +27,13 @@ def test_the_default_lidar_with_noise_clipped_at_its_range_equals_separate_tile_
     play(FLOORS[2], 2, {"lidar": LidarConfig(noise=0.3, range=0.5)}, _mapped, max_steps=8)
 
 
+@pytest.mark.parametrize("options", [{"observation": "paper", "compass": True}, {"observation": "portable",
+                                     "perception": "tile", "ego_map": True, "blocked": True, "patch_radius": 3}])
+def test_the_lidar_in_the_other_observation_modes_equals_separate_tile_envs(options):
+    # The paper mode's batch gives the features' entries too, as its single envs do.
+    play(FLOORS[2], 2, {"lidar": LidarConfig(beams=16, noise=0.05), **options}, _mapped)
+
+
 def test_the_vacuums_settings_lidar_battery_and_marks_together_equal_separate_tile_envs():
     # The vacuum's LiDAR and battery (experiments/vacuum_team.yaml) on a generated room, with marks on top.
     options = {"lidar": LidarConfig(beams=36, range=2.0, noise=0.01), "battery": sc.BatteryConfig(capacity=0.03),

@@ -24,8 +24,7 @@ Vectorised features:
   keep each entry's ``learned_at``; the radio and the LiDAR draw from each arena's own streams, seeded
   as its single env's (``kernels.draw_uniforms``, ``kernels.draw_normals_counted``).
 
-With any other feature (your own) the batch steps B single-arena tile environments in turn
-(``LoopedBatchEnv``): every feature works, at single-arena speed.
+With a feature of your own the batch steps B single-arena tile envs in turn (``LoopedBatchEnv``), at their speed.
 """
 
 from __future__ import annotations
@@ -340,29 +339,13 @@ class BatchEnv:
 
     # --- observations and stats ----------------------------------------------------------------
     def _observe(self, b: np.ndarray | None = None) -> dict:
-        """Every entry of arenas ``b`` (default all), arrays (len(b), n, ...); the IR noise is one (n, 8)
-        draw per observation from the arena's episode stream (``kernels.draw_normals``: the same numbers)."""
+        """Every entry of arenas ``b`` (default all), arrays (len(b), n, ...): the observation mode's, then the
+        features' in the task's order (in the paper mode too, as a single env gives them)."""
         b = self._arange_b if b is None else b
-        n, (cols, rows), r = self.n_robots, self.shape, self.patch_radius
+        n, r = self.n_robots, self.patch_radius
         tiles_b = self.tiles[b]
-        if self.observation_mode == "paper":
-            scale = np.maximum(np.array(self.shape) - 1, 1)
-            return {"grid_position": (tiles_b / scale).astype(np.float32)}
-        proximity = np.empty((len(b), n, 8))
-        local_map = np.empty((len(b), n, 2 * r + 1, 2 * r + 1), np.int8)
-        position, heading = np.empty((len(b), n, 2)), np.empty((len(b), n, 2))
-        noise = np.empty((len(b), n * 8))
-        if self.ir_noise:
-            kernels.draw_normals(self._mt_key, self._mt_pos, self._has_gauss, self._gauss, b, noise)
-        kernels.observe_local(b, self.grid, self.tiles, self.quarter, self.knowledge, r, self._raw_table,
-                              self._sigma_table, noise, self.ir_noise, proximity, local_map, position, heading,
-                              float(self.tile_size), _SIN_COS)
-        inner = self.knowledge[:, :, r:r + cols, r:r + rows]
-        observation = {"tile": tiles_b.astype(np.int32),
-                       **({} if self.observation_mode == "portable" else {"position": position}),
-                       "heading": heading, "proximity": proximity, "local_map": local_map,
-                       **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]}
-                          if self.private_maps else {})}
+        observation = ({"grid_position": (tiles_b / np.maximum(np.array(self.shape) - 1, 1)).astype(np.float32)}
+                       if self.observation_mode == "paper" else self._local(b, tiles_b))  # paper: no IR, no noise
         if "compass" in self.features:
             observation["nearest_target"] = target = np.empty((len(b), n, 4))
             kernels.nearest_target(b, self.tiles, self.quarter, self.knowledge, r, _COS_Q, _SIN_Q,
@@ -381,6 +364,24 @@ class BatchEnv:
         if self.marks is not None:  # the features' entries in the task's order: the marks' last
             observation.update(self.marks.window(tiles_b, b))
         return observation
+
+    def _local(self, b: np.ndarray, tiles_b: np.ndarray) -> dict:
+        """The local (or portable) mode's entries; the IR noise one (n, 8) draw from the arena's stream per call."""
+        n, (cols, rows), r = self.n_robots, self.shape, self.patch_radius
+        proximity = np.empty((len(b), n, 8))
+        local_map = np.empty((len(b), n, 2 * r + 1, 2 * r + 1), np.int8)
+        position, heading = np.empty((len(b), n, 2)), np.empty((len(b), n, 2))
+        noise = np.empty((len(b), n * 8))
+        if self.ir_noise:
+            kernels.draw_normals(self._mt_key, self._mt_pos, self._has_gauss, self._gauss, b, noise)
+        kernels.observe_local(b, self.grid, self.tiles, self.quarter, self.knowledge, r, self._raw_table,
+                              self._sigma_table, noise, self.ir_noise, proximity, local_map, position, heading,
+                              float(self.tile_size), _SIN_COS)
+        inner = self.knowledge[:, :, r:r + cols, r:r + rows]
+        return {"tile": tiles_b.astype(np.int32),
+                **({} if self.observation_mode == "portable" else {"position": position}),
+                "heading": heading, "proximity": proximity, "local_map": local_map,
+                **({"private_map": inner.copy() if len(b) == self.n_arenas else inner[b]} if self.private_maps else {})}
 
     def state(self) -> np.ndarray:
         """Every arena's global state (B, S) float32, ``observations.global_state`` of its single env: the
@@ -446,8 +447,7 @@ def estimated_bytes(arena: ArenaSpec, n_robots: int, n_arenas: int, patch_radius
     """The memory ``BatchEnv`` holds for ``n_arenas`` arenas, state and one step's observations (bytes);
     ``marks``: with the marks' floors (strength, writer, named tile, each twice, and ever-marked); ``comm``:
     with the radio (``learned_at`` and a merge's three int64 keys per robot and tile); ``battery``: with its
-    per-robot state; ``lidar_beams``: with a LiDAR of that many beams (readings, normals, a scan's directions
-    and casts, the observation) and its mapped tiles."""
+    per-robot state; ``lidar_beams``: with a LiDAR of that many beams (its scans and observation, mapped tiles)."""
     cols, rows = arena.cols, arena.rows
     r = patch_radius
     per_robot = (cols + 2 * r) * (rows + 2 * r) * 2 + cols * rows * (4 + 1 + 8 + (4 + 3 * 8 if comm else 0)) + 400 \
