@@ -219,7 +219,8 @@ class LidarRings:
         _robot_shells(arenas, positions, dirs, epuck.BODY_RADIUS ** 2, float(self.config.range), self.distances,
                       self.hit_static, counts)
         if self.config.noise > 0:
-            _add_noise(arenas, draw(counts), float(self.config.noise), float(self.config.range), self.distances)
+            _add_noise(arenas, draw(counts), float(self.config.noise), float(self.config.range),
+                       self.distances.reshape(self.n_arenas, -1))
 
     def map(self, arenas: np.ndarray, positions: np.ndarray, dirs: np.ndarray, knowledge: np.ndarray, pad: int,
             learned_at: np.ndarray, steps: np.ndarray) -> None:
@@ -276,20 +277,16 @@ def _robot_shells(arenas, positions, dirs, radius2, max_range, distances, hit_st
 
 
 @numba.njit(cache=True, nogil=True)
-def _add_noise(arenas, normal, noise, max_range, distances):
-    """Every reading of arena ``arenas[row]`` within range (robot by robot, beam by beam) plus ``noise`` times the
-    row's next number of ``normal``; all clipped to [0, ``max_range``]."""
-    n, beams = distances.shape[1], distances.shape[2]
+def _add_noise(arenas, normal, noise, max_range, readings):
+    """Every reading of arena ``arenas[row]`` within range (``readings`` (B, n * beams): robot by robot, beam by
+    beam) plus ``noise`` times the row's next number of ``normal``; all clipped to [0, ``max_range``]."""
     for row in range(arenas.shape[0]):
-        b = arenas[row]
-        k = 0
-        for i in range(n):
-            for r in range(beams):
-                reading = distances[b, i, r]
-                if reading < max_range:
-                    reading = reading + noise * normal[row, k]
-                    k += 1
-                distances[b, i, r] = min(max(reading, 0.0), max_range)
+        b, k = arenas[row], 0
+        for j in range(readings.shape[1]):
+            reading = readings[b, j]
+            if reading < max_range:
+                reading, k = reading + noise * normal[row, k], k + 1
+            readings[b, j] = min(max(reading, 0.0), max_range)
 
 
 @numba.njit(cache=True, nogil=True)
