@@ -36,6 +36,10 @@ gives the env its compass, ego map and blocked bit (``shared_settings``)::
         --policy ppo:experiments/results/learners/portable_shared_2robots_update_min/seed_200 \\
         --policy experiments/recurrent.py:RecurrentRobot --episodes 10 --seed 5000
 
+``--lstm-hidden 0`` trains the control without memory instead: SB3's own ``PPO("MlpPolicy")`` through
+the same view with the same settings and layers, judged through the package's ``PPOPolicy`` (run it
+with ``--out results/recurrent/mlp_control``: the report lists such subfolders beside the study).
+
 ``--report`` evaluates random primitives on the same floors (``random.json``), reads the portable
 learner's and the planners' committed evaluations, and writes ``experiments/reports/recurrent.md``.
 """
@@ -173,6 +177,7 @@ def train_seed(seed: int, timesteps: int, config: dict, learner, folder: Path) -
     """Trains seed ``seed`` into ``folder`` (model.zip, progress.csv, metrics.csv); returns its timing."""
     import torch
     from sb3_contrib import RecurrentPPO
+    from stable_baselines3 import PPO
     from stable_baselines3.common.logger import configure
 
     from swarm_clean.interfaces.vector import sb3_vec_env
@@ -184,12 +189,15 @@ def train_seed(seed: int, timesteps: int, config: dict, learner, folder: Path) -
         warnings.filterwarnings("ignore", message="The `render_mode` attribute")
         env = sb3_vec_env(learner.arena, learner.robots, n_arenas=config["n_arenas"], seed=seed,
                           **vec_options(learner))
-    policy_kwargs = {"lstm_hidden_size": config["lstm_hidden"], "activation_fn": torch.nn.ReLU,
-                     "net_arch": {"pi": config["net_arch"], "vf": config["net_arch"]}}
+    policy_kwargs = {"activation_fn": torch.nn.ReLU, "net_arch": {"pi": config["net_arch"], "vf": config["net_arch"]}}
+    if config["lstm_hidden"]:
+        algorithm, policy = RecurrentPPO, "MlpLstmPolicy"
+        policy_kwargs["lstm_hidden_size"] = config["lstm_hidden"]
+    else:  # the control without memory: SB3's own PPO through the same view, with the same settings
+        algorithm, policy = PPO, "MlpPolicy"
     load, start, cpu = os.getloadavg(), time.perf_counter(), _cpu_seconds()
     try:
-        model = RecurrentPPO("MlpLstmPolicy", env, seed=seed, device="cpu", verbose=0, policy_kwargs=policy_kwargs,
-                             **config["ppo"])
+        model = algorithm(policy, env, seed=seed, device="cpu", verbose=0, policy_kwargs=policy_kwargs, **config["ppo"])
         model.set_logger(configure(str(folder), ["csv"]))
         model.learn(total_timesteps=timesteps, callback=_episode_figures_callback(learner.robots, folder))
         model.save(folder / "model.zip")
@@ -311,10 +319,17 @@ def evaluate_seed(config: dict, learner, folder: Path) -> dict:
     """The evaluation.json of the model in ``folder``: its team in the physics on the evaluation seeds."""
     import torch
 
+    from swarm_clean.learn.trained import PPOPolicy
+
     torch.set_num_threads(1)
     path = folder / "model.zip"
-    summary = evaluate_team(lambda: [RecurrentRobot(path) for _ in range(learner.robots)], judge_settings(learner),
-                            eval_seeds(config), "experiments/recurrent.py:RecurrentRobot")
+    if config["lstm_hidden"]:
+        make_team = lambda: [RecurrentRobot(path) for _ in range(learner.robots)]
+    else:  # the control: the package's PPO policy, sampled and seeded per episode and robot as RecurrentRobot
+        shared = PPOPolicy.from_checkpoint(path, observation=learner.observation)
+        make_team = lambda: [shared.for_robot() for _ in range(learner.robots)]
+    summary = evaluate_team(make_team, judge_settings(learner), eval_seeds(config),
+                            "experiments/recurrent.py:RecurrentRobot")
     summary["model"] = {"path": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path),
                         "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
     return summary
@@ -424,6 +439,12 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
     random = random_evaluation(config, learner, out)
     link = lambda p: os.path.relpath(p, report.parent)
     plot_learning(folders, out / "learning_curve.png")
+    arena = config["arena"]
+    env = judge_settings(learner).replace(observation="portable").make_env(seed=0)
+    dirty = int(env.task.maps.dirty_initial)
+    env.close()
+    floor = (f"{arena['rows']} × {arena['cols']} ({dirty} dirty tiles, dirt {arena['dirt']}, obstacles "
+             f"{arena['obstacles']}; the portable learner's)")
 
     def fmt(values, digits=1):
         found = spread.summary(values)
@@ -461,7 +482,7 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
         "",
         "## Setting",
         "",
-        f"- Floor: the reference 10 × 10 floor ({config['arena']}), {config['robots']} robots, random start "
+        f"- Floor: {floor}, {config['robots']} robots, random start "
         f"poses per episode, episodes of at most {config['max_steps']} steps (or until clean); the learner's reward "
         f"table ({', '.join(f'{k} {v:g}' for k, v in config['reward'].items() if v)}).",
         f"- Observation: the portable learner's (`observation: {config['observation']}`, "
@@ -478,21 +499,25 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
         f"{done / portable_steps:.0%} of which this is.",
         f"- Evaluation: in MuJoCo on the unseen seeds {config['eval_seed']}–{config['eval_seed'] + config['eval_episodes'] - 1}"
         ", one episode each, actions sampled (as the portable learner is judged); the portable learner's and the "
-        f"planners' figures are read from their committed files ([evaluations]({link(LEARNER_RESULTS)}/), "
+        f"planners' figures are read from their committed files ([seed_200/evaluation.json]"
+        f"({link(LEARNER_RESULTS / 'seed_200' / 'evaluation.json')}) and the other seeds', "
         f"[baselines.json]({link(LEARNER_RESULTS / 'baselines.json')})), random's evaluated here on the same "
         "floors and seeds.",
         "",
         "## Results",
         "",
-        "Mean ± std (ddof 1) over training seeds of each seed's mean over the 10 floors; for the planners and "
-        "random over the episodes. Steps count as the episode's limit when never reached.",
+        f"Mean ± std (ddof 1) over training seeds of each seed's mean over the {config['eval_episodes']} floors; for "
+        "the planners and random over the episodes. Steps count as the episode's limit when never reached.",
         "",
-        "| team | over | tiles cleaned (of 32) | steps to 90 % | steps to 100 % | floors clean | collisions |",
-        "|---|---|---|---|---|---|---|",
+        f"| team | over | tiles cleaned (of {dirty}) | steps to 90 % | steps to 100 % | floors clean | collisions | "
+        "steps to 90 % / grassfire's |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    grassfire_90 = float(np.mean(rows["grassfire"][0]("steps_to_90")))
     for name, (values, entries, over) in rows.items():
         lines.append(f"| {name} | {over} | {fmt(values('tiles_cleaned'))} | {fmt(values('steps_to_90'))} | "
-                     f"{fmt(values('steps_to_100'))} | {clean(entries)} | {fmt(values('collisions'))} |")
+                     f"{fmt(values('steps_to_100'))} | {clean(entries)} | {fmt(values('collisions'))} | "
+                     f"{np.mean(values('steps_to_90')) / grassfire_90:.2f} |")
     lines += ["", "## Beyond the spread?", "",
               "`swarm_clean.analysis.spread` (Welch's two-sided test, p < 0.05): the recurrent learner's per-seed "
               "values against the portable learner's per-seed values and the per-episode values of the planners "
@@ -506,6 +531,7 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
                                       spread.summary(values(metric)))
             cells += [f"{found['delta']:+.1f}", spread.format_p(found["welch_p"]), spread.VERDICT[found["beyond_spread"]]]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += other_runs(out, rows["**recurrent (LSTM)**"][0], rows["portable learner (MLP)"][0], fmt, clean, link)
     lines += ["", "## Per seed", "",
               "| seed | tiles cleaned | steps to 90 % | floors clean | robot-steps | train wall (s) | train CPU (s) | "
               "robot-steps/s | load (1 min) at start → end | last rollout's training episodes: steps |",
@@ -526,7 +552,7 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
               f"({np.mean([t['robot_steps_per_s'] for t in timings]):.0f} robot-steps/s on average, one process, "
               "torch on one thread, `nice -n 5`); the portable learner's hand-written trainer did "
               f"{np.mean([s['env_steps'] * learner.robots / s['wall_time_s'] for s in portable_summaries]):.0f} "
-              "robot-steps/s on the same machine (its summary.json).",
+              "robot-steps/s on the same machine (its summary.json; the load it ran at is not recorded).",
               f"- Evaluation in the physics: {sum(t['eval_wall_s'] for t in timings):.0f} s for the seeds, "
               f"{random['wall_s']:.0f} s for random.",
               f"- Machine load (`os.getloadavg()`, 1 min) at the starts and ends of training and evaluation: "
@@ -539,6 +565,43 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
     report.parent.mkdir(parents=True, exist_ok=True)
     report.write_text(text + ("\n" if not text.endswith("\n") else ""))
     print(f"wrote {report}")
+
+
+def other_runs(out: Path, recurrent, portable, fmt, clean, link) -> list[str]:
+    """A table of the other runs kept in ``out`` (the control without memory, another budget), each a folder
+    of seed folders, against the study's recurrent seeds and the portable learner."""
+    from swarm_clean.analysis import spread
+
+    runs = {}
+    for folder in sorted(p for p in out.iterdir() if p.is_dir() and not p.name.startswith("seed_")):
+        seeds = sorted(folder.glob("seed_*/evaluation.json"))
+        if seeds:
+            runs[folder] = seeds
+    if not runs:
+        return []
+    lines = ["", "## Other runs kept beside the study", "",
+             "The same script with one setting changed, in subfolders of the results; `--lstm-hidden 0` is "
+             "SB3's own `PPO(\"MlpPolicy\")` through the same tile view with the same settings and layers: the "
+             "control that differs from the recurrent learner by the memory alone (the portable learner also "
+             "differs by its trainer). Welch on steps to 90 % (per-seed values).", "",
+             "| run | change | seeds | tiles cleaned | steps to 90 % | floors clean | train wall (s) per seed | "
+             "against the recurrent: Δ, p | against the portable learner: Δ, p |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for folder, paths in runs.items():
+        evaluations = [json.loads(p.read_text()) for p in paths]
+        config = json.loads((paths[0].parent / "config.json").read_text())
+        walls = [json.loads((p.parent / "timing.json").read_text())["train_wall_s"] for p in paths]
+        change = [f"{config['timesteps']} robot-steps"]
+        change.append("no LSTM (PPO, MlpPolicy)" if not config["lstm_hidden"] else f"LSTM {config['lstm_hidden']}")
+        steps = _per_seed(evaluations, "steps_to_90")
+        cells = []
+        for other in (recurrent, portable):
+            found = spread.difference(spread.summary(steps), spread.summary(other("steps_to_90")))
+            cells.append(f"{found['delta']:+.1f}, {spread.format_p(found['welch_p'])}")
+        lines.append(f"| [{folder.name}]({link(paths[0])}) | {'; '.join(change)} | {len(paths)} | "
+                     f"{fmt(_per_seed(evaluations, 'tiles_cleaned'))} | {fmt(steps)} | {clean(evaluations)} | "
+                     f"{np.mean(walls):.0f} | {cells[0]} | {cells[1]} |")
+    return lines
 
 
 def _last_progress(folder: Path) -> str:
@@ -559,12 +622,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the learner's 1000)")
     parser.add_argument("--n-arenas", type=int, default=N_ARENAS, help=f"tile arenas (default {N_ARENAS})")
     parser.add_argument("--n-steps", type=int, default=N_STEPS, help=f"env steps per arena per rollout ({N_STEPS})")
-    parser.add_argument("--lstm-hidden", type=int, default=LSTM_HIDDEN, help=f"LSTM units (default {LSTM_HIDDEN})")
+    parser.add_argument("--lstm-hidden", type=int, default=LSTM_HIDDEN, help=f"LSTM units (default {LSTM_HIDDEN}; 0: SB3's PPO without memory, the control)")
     parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES, help="evaluation episodes per seed")
     args = parser.parse_args(argv)
-    if (args.seeds < 0 or args.timesteps < 1 or args.n_arenas < 1 or args.n_steps < 2 or args.lstm_hidden < 1
+    if (args.seeds < 0 or args.timesteps < 1 or args.n_arenas < 1 or args.n_steps < 2 or args.lstm_hidden < 0
             or args.eval_episodes < 1 or (args.max_steps is not None and args.max_steps < 1)):
-        parser.error("--seeds >= 0, --timesteps >= 1, --n-arenas >= 1, --n-steps >= 2, --lstm-hidden >= 1, "
+        parser.error("--seeds >= 0, --timesteps >= 1, --n-arenas >= 1, --n-steps >= 2, --lstm-hidden >= 0, "
                      "--eval-episodes >= 1, --max-steps >= 1")
     try:
         learner = learner_settings(args.floor, args.max_steps)

@@ -88,6 +88,17 @@ def test_the_same_seed_gives_the_same_model_and_evaluation_and_a_finished_seed_i
     assert (seed / "model.zip").stat().st_mtime_ns == modified
 
 
+def test_the_control_without_memory_is_sb3s_own_ppo_judged_in_the_physics(tmp_path):
+    from stable_baselines3 import PPO
+
+    done = _run(tmp_path, "--lstm-hidden", "0")
+    assert done.returncode == 0, done.stderr
+    model = PPO.load(tmp_path / "seed_1" / "model.zip", device="cpu")
+    assert not any("lstm" in name for name in model.policy.state_dict())
+    evaluation = json.loads((tmp_path / "seed_1" / "evaluation.json").read_text())
+    assert evaluation["backend"] == "physics" and [e["seed"] for e in evaluation["episodes"]] == [5000, 5001]
+
+
 def test_each_robot_keeps_its_own_lstm_state(recurrent, toy_model):
     env = _toy_env(recurrent, seed=3)
     timestep = env.reset()
@@ -133,10 +144,12 @@ def test_the_team_acts_in_the_physics_and_an_episode_replays_exactly(recurrent, 
     team = [recurrent.RecurrentRobot(toy_model) for _ in range(2)]
     first = run_episode(_toy_env(recurrent, seed=7), team, seed=7)
     assert first.steps == 12  # the untrained team does not clean the toy floor in 12 steps
-    # The same robots again: were the LSTM state not reset at the episode's start, the episode would differ.
+    ended = [[s.clone() for s in robot.state] for robot in team]
+    # The same robots again: were the LSTM states not reset at the episode's start, they would end elsewhere.
     again = run_episode(_toy_env(recurrent, seed=7), team, seed=7)
     assert np.array_equal(first.cleaned_fraction, again.cleaned_fraction)
     assert first.stats == again.stats
+    assert all(torch.equal(a, b) for robot, states in zip(team, ended) for a, b in zip(robot.state, states))
 
 
 def test_the_registry_loads_it_from_the_file_and_the_model_variable(recurrent, toy_model, monkeypatch):
@@ -144,12 +157,15 @@ def test_the_registry_loads_it_from_the_file_and_the_model_variable(recurrent, t
 
     monkeypatch.setenv(recurrent.MODEL_VARIABLE, str(toy_model))
     settings = recurrent.judge_settings(recurrent.learner_settings("5x5", 12))
-    spec = "experiments/recurrent.py:RecurrentRobot"
+    spec = f"{recurrent.HERE / 'recurrent.py'}:RecurrentRobot"
     evaluation = evaluate(spec, settings=settings, episodes=1, seed=5000)
     assert evaluation.settings.observation == "portable" and evaluation.settings.backend == "physics"
     assert evaluation.episodes[0].steps == 12
     assert evaluate(spec, settings=settings, episodes=1, seed=5000).summary()["episodes"] == \
         evaluation.summary()["episodes"]
+    monkeypatch.setenv(recurrent.MODEL_VARIABLE, str(toy_model.parent / "elsewhere.zip"))  # the variable is read
+    with pytest.raises(ValueError, match="elsewhere.zip not found"):
+        evaluate(spec, settings=settings, episodes=1, seed=5000)
 
 
 def test_a_wrong_env_or_a_missing_model_is_a_one_line_error(recurrent, toy_model, tmp_path):
