@@ -9,11 +9,15 @@ Each reference run starts where the tile suite's run at the paper's budget ended
 stages that double its episodes: 2 x, 4 x, ... up to ``--max-factor`` times the paper's count. A
 resume changes nothing but the total (``train(resume=True)`` refuses any other change), and nothing
 in training depends on the total (ε decays per episode, the learning rate is constant), so a stage
-is the run it would have been with that total from its start.
+is the run it would have been with that total from its start -- but for its rounds: a round of 16
+arenas plays 16 episodes at once, and a resumed stage starts its rounds afresh, so where the earlier
+total is not a multiple of 16 the rounds (and so the updates) fall where a run straight to the total
+would not put them.
 
-The curve and the rule. After each stage of T episodes every seed's team is evaluated on tiles on the
-10 unseen seeds 5000..5009 (the tiles agree with the physics within 0.2 tile per run in the tile
-suite) at its checkpoint nearest 0.8 T and at T. The run has **flattened** when, over the seeds, neither
+The curve and the rule. A stage of T episodes stops once at the end of the round nearest 0.8 T and keeps
+that checkpoint (``curve_checkpoints/``; the run folder keeps only its newest two). Every seed's team is
+then evaluated on tiles on the 10 unseen seeds 5000..5009 (the tiles agree with the physics within
+0.2 tile per run in the tile suite) at that checkpoint and at T. The run has **flattened** when, over the seeds, neither
 the tiles cleaned nor the steps to 90 % at T are better than at 0.8 T beyond the seed-to-seed spread
 (``swarm_clean.spread``: Welch's p < 0.05, in the improving direction); it then stops, as it does at
 ``--max-factor``. Every stage's figures go to ``curve.json`` in the run's folder. The final team is
@@ -80,30 +84,43 @@ def _start(path: Path, seed: int) -> Path:
     return folder
 
 
-def train_stage(path: str, seed: int, episodes: int, arenas: int) -> str:
-    """Resumes one seed's run to ``episodes`` in total (no-op when it has them)."""
+def _episodes_done(folder: Path) -> int:
+    summary = folder / "summary.json"
+    return json.loads(summary.read_text())["episodes"] if summary.is_file() else 0
+
+
+def middle(start: int, total: int, arenas: int) -> int:
+    """The episode nearest 0.8 ``total`` at which a round of ``arenas`` ends, counted from ``start``."""
+    return min(total - 1, start + arenas * max(1, round((0.8 * total - start) / arenas)))
+
+
+def train_stage(path: str, seed: int, episodes: int, arenas: int) -> tuple[str, str, str]:
+    """Resumes one seed's run to ``episodes`` in total, stopping near 0.8 of it to keep that checkpoint aside.
+
+    Returns (run folder, the checkpoint near 0.8 ``episodes``, the final one); a stage already trained
+    is not trained again.
+    """
     import dataclasses
 
     from run_tiles import tile_config
     from swarm_clean.learn.train import train
+    from swarm_clean.runs.folder import RunDir
 
     folder = _start(Path(path), seed)
     config = dataclasses.replace(tile_config(Path(path), seed, arenas), episodes=episodes)
-    summary = folder / "summary.json"
-    if not summary.is_file() or json.loads(summary.read_text())["episodes"] < episodes:
+    kept = folder / "curve_checkpoints"
+    done = _episodes_done(folder)
+    if done < episodes:
         (folder / "evaluation.json").unlink(missing_ok=True)  # an earlier stage's team
+        point = middle(done, episodes, config.n_envs)
+        if not (kept / f"episode_{point:06d}").is_dir():
+            train(dataclasses.replace(config, episodes=point), folder, resume=True, progress=False)
+            kept.mkdir(exist_ok=True)
+            shutil.copytree(RunDir(folder).checkpoint_path(point), kept / f"episode_{point:06d}")
         train(config, folder, resume=True, progress=False)
-    return str(folder)
-
-
-def _checkpoint_near(folder: Path, episodes: int) -> Path:
-    from swarm_clean.runs.folder import RunDir
-
-    run = RunDir(folder)
-    found = sorted(run.checkpoints_dir.glob("episode_*"), key=lambda p: abs(RunDir.checkpoint_episodes(p) - episodes))
-    if not found:
-        raise SystemExit(f"{folder} has no checkpoint")
-    return found[0]
+    before = max((p for p in kept.glob("episode_*") if RunDir.checkpoint_episodes(p) < episodes),
+                 key=RunDir.checkpoint_episodes)
+    return str(folder), str(before), str(RunDir(folder).checkpoint_path(episodes))
 
 
 def evaluate_checkpoint(folder: str, checkpoint: str) -> dict:
@@ -149,10 +166,9 @@ def converge(path: Path, seed_list: list[int], arenas: int, jobs: int, max_facto
     with concurrent.futures.ProcessPoolExecutor(jobs) as pool:
         while not done and factor <= max_factor:
             total, start = paper * factor, time.perf_counter()
-            folders = list(pool.map(train_stage, [str(path)] * len(seed_list), seed_list, [total] * len(seed_list),
+            trained = list(pool.map(train_stage, [str(path)] * len(seed_list), seed_list, [total] * len(seed_list),
                                     [arenas] * len(seed_list)))
-            points = [str(_checkpoint_near(Path(f), round(0.8 * total))) for f in folders]
-            ends = [str(_checkpoint_near(Path(f), total)) for f in folders]
+            folders, points, ends = (list(column) for column in zip(*trained))
             before = list(pool.map(evaluate_checkpoint, folders, points))
             after = list(pool.map(evaluate_checkpoint, folders, ends))
             verdict = flattened(before, after)

@@ -51,6 +51,7 @@ def test_a_run_doubled_in_stages_is_the_run_trained_to_that_total_and_ends_evalu
     assert [stage["episodes"] for stage in record["stages"]] == [8]
     stage = record["stages"][0]
     assert set(stage) >= {"before", "after", "flat", "tiles_cleaned", "steps_to_90"} and len(stage["after"]) == 1
+    assert stage["checkpoints_before"] == ["episode_000006"]  # the round's end nearest 0.8 x 8, kept aside
     folder = tmp_path / "converged" / "tiny" / "seed_3"
     assert json.loads((folder / "summary.json").read_text())["episodes"] == 8
     evaluation = json.loads((folder / "evaluation.json").read_text())
@@ -64,6 +65,13 @@ def test_a_run_doubled_in_stages_is_the_run_trained_to_that_total_and_ends_evalu
 
     again = converged.converge(path, [3], arenas=2, jobs=1, max_factor=2)  # at its maximum: nothing more to train
     assert again["stages"] == record["stages"]
+
+
+def test_the_middle_checkpoint_ends_the_round_nearest_four_fifths_of_the_stage():
+    assert converged.middle(300, 600, 16) == 476  # run 1's first stage: 11 rounds of 16 after the paper's 300
+    assert converged.middle(600, 1200, 16) == 952
+    assert converged.middle(4, 8, 2) == 6
+    assert converged.middle(4, 5, 16) == 4  # a stage shorter than a round: its start (before = the last stage's end)
 
 
 def _seeds(tiles, steps):
