@@ -132,13 +132,13 @@ def test_new_floors_draw_the_layout_they_say_and_each_episode_replays_alone():
     assert len(floors) == 2
 
 
-def test_features_run_batched_through_single_tile_envs():
-    lidar = {"beams": 8}
-    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=2, compass=True, lidar=lidar, max_steps=10)
-    assert isinstance(batch, LoopedBatchEnv)  # the LiDAR is not vectorised
+def test_features_of_your_own_run_batched_through_single_tile_envs():
+    own = ["swarm_clean.task.feature:Feature"]  # a feature the batch has no vectorised rules for
+    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=2, compass=True, features=own, max_steps=10)
+    assert isinstance(batch, LoopedBatchEnv)
     observation = batch.reset()
     assert observation["nearest_target"].shape[:2] == (2, 2)
-    single = make_env(n_robots=2, seed=episode_seed(2, 1, 0), compass=True, lidar=lidar, backend="tiles",
+    single = make_env(n_robots=2, seed=episode_seed(2, 1, 0), compass=True, features=own, backend="tiles",
                       max_steps=10)
     timestep = single.reset()
     actions = np.array([[0, 1], [1, 0]])

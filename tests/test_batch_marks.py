@@ -34,8 +34,10 @@ def test_begin_plays_each_arenas_own_seed_with_marks():
                           np.array([[0, 0], [1, 0]]), 8)
 
 def test_marks_with_a_feature_the_batch_lacks_still_step_single_envs():
-    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=0, marks={"kind": "visited"}, lidar={"beams": 8})
+    batch = sc.make_batch_env(n_robots=2, n_arenas=2, seed=0, marks={"kind": "visited"},
+                              features=["swarm_clean.task.feature:Feature"])
     assert isinstance(batch, LoopedBatchEnv)
+    assert batch.reset()["marks"].shape == (2, 2, 5, 5)
 
 
 def test_a_bad_marks_value_is_a_one_line_error():
