@@ -87,6 +87,7 @@ nav:
       - Learners that aim at the planners: experiments/reports/learners.md
       - "Runs 5 and 8: a working learner": experiments/reports/runs5_8_working_learner.md
       - Continuous control: experiments/reports/continuous_control.md
+      - "A recurrent actor (LSTM)": experiments/reports/recurrent.md
   - API:
       - Overview: api/index.md
       - core and maps: api/maps.md
