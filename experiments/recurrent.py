@@ -100,7 +100,7 @@ def setting(learner, n_arenas: int, n_steps: int, lstm_hidden: int, eval_episode
     transitions = n_arenas * learner.robots * n_steps
     return {"learner_config": str(LEARNER_CONFIG.relative_to(ROOT)), "arena": learner.arena.to_dict(),
             "robots": learner.robots, "max_steps": learner.steps, "observation": learner.observation,
-            "features": {name: value for name, value in vec_options(learner).items() if name in ("compass", "ego_map", "blocked")},
+            "features": {name: getattr(learner, name) for name in ("compass", "ego_map", "blocked")},
             "reward": learner.reward.to_dict(), "n_arenas": n_arenas, "lstm_hidden": lstm_hidden,
             "ppo": {"n_steps": n_steps, "batch_size": min(ppo.batch_size, transitions), "n_epochs": ppo.n_epochs,
                     "learning_rate": ppo.learning_rate, "gamma": ppo.gamma, "gae_lambda": ppo.gae_lambda,
@@ -395,26 +395,31 @@ def _per_episode(entry: dict, metric: str) -> list[float]:
     return [float(e["team"][metric]) for e in entry["episodes"]]
 
 
-def plot_learning(folders: list[Path], path: Path) -> None:
-    """Steps per training episode and tiles cleaned against robot-steps, one line per seed (means per rollout)."""
+def plot_learning(folders: list[Path], others: list[Path], path: Path) -> None:
+    """Steps per training episode against robot-steps and against wall time, one line per seed (the mean
+    of the episodes that ended in each rollout); ``others`` (the kept runs' seeds) dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for folder in folders:
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for folder in [*folders, *others]:
         with (folder / "progress.csv").open() as file:
             rows = [r for r in csv.DictReader(file) if r.get("rollout/episode_steps_mean")]
-        steps = [int(r["time/total_timesteps"]) for r in rows]
-        for axis, key in zip(axes, ("rollout/episode_steps_mean", "rollout/episode_tiles_cleaned_mean")):
-            axis.plot(steps, [float(r[key]) for r in rows], label=folder.name.replace("_", " "))
-    axes[0].set_ylabel("env steps per training episode (1000: the floor never got clean)")
-    axes[1].set_ylabel("tiles cleaned per training episode")
+        kept = folder.parent.name != folders[0].parent.name
+        label = f"{folder.parent.name} {folder.name}" if kept else folder.name
+        episode_steps = [float(r["rollout/episode_steps_mean"]) for r in rows]
+        for axis, key in zip(axes, ("time/total_timesteps", "time/time_elapsed")):
+            axis.plot([float(r[key]) for r in rows], episode_steps, linestyle="--" if kept else "-",
+                      linewidth=1 if kept else 1.5, label=label.replace("_", " "))
+    axes[0].set_ylabel("env steps per training episode (1000: not clean)")
+    axes[0].set_xlabel("robot-steps (transitions)")
+    axes[1].set_xlabel("wall time (s)")
     for axis in axes:
-        axis.set_xlabel("robot-steps (transitions)")
+        axis.set_yscale("log")
         axis.grid(alpha=0.3)
-    axes[0].legend()
+    axes[1].legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
@@ -438,7 +443,8 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
     planners = json.loads((LEARNER_RESULTS / "baselines.json").read_text())
     random = random_evaluation(config, learner, out)
     link = lambda p: os.path.relpath(p, report.parent)
-    plot_learning(folders, out / "learning_curve.png")
+    others = sorted(p.parent for p in out.glob("*/seed_*/evaluation.json"))  # the kept runs' seeds
+    plot_learning(folders, others, out / "learning_curve.png")
     arena = config["arena"]
     env = judge_settings(learner).replace(observation="portable").make_env(seed=0)
     dirty = int(env.task.maps.dirty_initial)
@@ -497,7 +503,8 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
         f"- Budget: {timesteps} robot-steps asked per seed, {done} done (= {done // config['robots']} env steps); the "
         f"portable learner had {portable_steps} robot-steps ({portable_episodes} episodes), "
         f"{done / portable_steps:.0%} of which this is.",
-        f"- Evaluation: in MuJoCo on the unseen seeds {config['eval_seed']}–{config['eval_seed'] + config['eval_episodes'] - 1}"
+        f"- Evaluation: in MuJoCo on the unseen seeds {config['eval_seed']}–"
+        f"{config['eval_seed'] + config['eval_episodes'] - 1}"
         ", one episode each, actions sampled (as the portable learner is judged); the portable learner's and the "
         f"planners' figures are read from their committed files ([seed_200/evaluation.json]"
         f"({link(LEARNER_RESULTS / 'seed_200' / 'evaluation.json')}) and the other seeds', "
@@ -529,7 +536,8 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
         for metric in ("tiles_cleaned", "steps_to_90"):
             found = spread.difference(spread.summary(rows["**recurrent (LSTM)**"][0](metric)),
                                       spread.summary(values(metric)))
-            cells += [f"{found['delta']:+.1f}", spread.format_p(found["welch_p"]), spread.VERDICT[found["beyond_spread"]]]
+            cells += [f"{found['delta']:+.1f}", spread.format_p(found["welch_p"]),
+                      spread.VERDICT[found["beyond_spread"]]]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += other_runs(out, rows["**recurrent (LSTM)**"][0], rows["portable learner (MLP)"][0], fmt, clean, link)
     lines += ["", "## Per seed", "",
@@ -544,9 +552,10 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
                      f"{timing['robot_steps_per_s']:.0f} | {timing['load_before'][0]:.1f} → "
                      f"{timing['load_after'][0]:.1f} | {last} |")
     lines += ["", "## Learning curves", "",
-              f"![steps and tiles cleaned per training episode]({link(out / 'learning_curve.png')})", "",
-              "From each seed's `progress.csv`: the mean over the training episodes (on tiles) that ended in each "
-              "rollout.", "",
+              f"![env steps per training episode]({link(out / 'learning_curve.png')})", "",
+              "From each seed's `progress.csv`: the mean length of the training episodes (on tiles) that ended in "
+              "each rollout (an episode ends when the floor is clean, or at 1000 steps), against robot-steps and "
+              "against wall time; the kept runs' seeds dashed.", "",
               "## Cost", "",
               f"- Training: {train_wall / 60:.1f} min of wall time for {len(folders)} seeds "
               f"({np.mean([t['robot_steps_per_s'] for t in timings]):.0f} robot-steps/s on average, one process, "
@@ -615,14 +624,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3, help="training seeds 1..N (default 3)")
     parser.add_argument("--timesteps", type=int, default=400_000, help="robot-steps (transitions) per seed")
-    parser.add_argument("--out", type=Path, default=RESULTS, help=f"results folder (default {RESULTS.relative_to(ROOT)})")
+    parser.add_argument("--out", type=Path, default=RESULTS,
+                        help=f"results folder (default {RESULTS.relative_to(ROOT)})")
     parser.add_argument("--report", action="store_true", help="evaluate random and write the report")
     parser.add_argument("--report-file", type=Path, default=REPORT, help="where --report writes")
     parser.add_argument("--floor", help="ROWSxCOLS instead of the reference 10 x 10 floor (smoke runs)")
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the learner's 1000)")
     parser.add_argument("--n-arenas", type=int, default=N_ARENAS, help=f"tile arenas (default {N_ARENAS})")
     parser.add_argument("--n-steps", type=int, default=N_STEPS, help=f"env steps per arena per rollout ({N_STEPS})")
-    parser.add_argument("--lstm-hidden", type=int, default=LSTM_HIDDEN, help=f"LSTM units (default {LSTM_HIDDEN}; 0: SB3's PPO without memory, the control)")
+    parser.add_argument("--lstm-hidden", type=int, default=LSTM_HIDDEN,
+                        help=f"LSTM units (default {LSTM_HIDDEN}; 0: SB3's PPO without memory, the control)")
     parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES, help="evaluation episodes per seed")
     args = parser.parse_args(argv)
     if (args.seeds < 0 or args.timesteps < 1 or args.n_arenas < 1 or args.n_steps < 2 or args.lstm_hidden < 0
