@@ -501,8 +501,8 @@ def write_report(config: dict, timesteps: int, seeds: int, learner, out: Path, r
         f"{config['n_arenas'] * config['robots'] * config['ppo']['n_steps']} transitions (the portable learner's "
         "16 384). RecurrentPPO's minibatches are whole sequences (padded), its LSTM state carried across rollouts.",
         f"- Budget: {timesteps} robot-steps asked per seed, {done} done (= {done // config['robots']} env steps); the "
-        f"portable learner had {portable_steps} robot-steps ({portable_episodes} episodes), "
-        f"{done / portable_steps:.0%} of which this is.",
+        f"portable learner had {portable_steps} robot-steps ({portable_episodes} episodes): this is "
+        f"{done / portable_steps:.0%} of its budget.",
         f"- Evaluation: in MuJoCo on the unseen seeds {config['eval_seed']}–"
         f"{config['eval_seed'] + config['eval_episodes'] - 1}"
         ", one episode each, actions sampled (as the portable learner is judged); the portable learner's and the "
