@@ -258,6 +258,42 @@ def report() -> str:
     return "\n".join(lines)
 
 
+def plot(path: Path) -> None:
+    """``curves.png``: per run, the tile evaluation (mean ± std over seeds) at the paper's budget and each stage's two points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    records = {folder.name: json.loads((folder / "curve.json").read_text())
+               for folder in sorted(OUT.glob("run*")) if (folder / "curve.json").is_file()}
+    if not records:
+        return
+    figure, axes = plt.subplots(2, len(records), figsize=(3.2 * len(records), 5.5), squeeze=False)
+    for column, (name, record) in enumerate(records.items()):
+        paper = [json.loads(f.read_text())["tiles"]["ppo"] for f in sorted((PAPER / name).glob("seed_*/evaluation.json"))]
+        for row, metric in enumerate(METRICS):
+            points = [(record["paper_episodes"], [e[metric]["mean"] for e in paper])] if paper else []
+            for stage in record["stages"]:
+                middle_episode = int(stage["checkpoints_before"][0].split("_")[1])
+                points += [(middle_episode, [b[metric] for b in stage["before"]]),
+                           (stage["episodes"], [a[metric] for a in stage["after"]])]
+            x = [episode for episode, _ in points]
+            mean = np.array([np.mean(v) for _, v in points])
+            std = np.array([np.std(v, ddof=1) if len(v) > 1 else 0.0 for _, v in points])
+            axis = axes[row][column]
+            axis.errorbar(x, mean, yerr=std, marker="o", capsize=3)
+            axis.set_xlabel("episodes")
+            axis.set_ylabel(metric.replace("_", " "))
+            if row == 0:
+                axis.set_title(name, fontsize=8)
+    figure.suptitle("tile evaluation on seeds 5000..5009 (mean ± std over training seeds)", fontsize=9)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="reference configs by name or prefix (default: all but runs 5 and 8)")
@@ -278,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
     table = report()
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "report.md").write_text(table + "\n")
+    plot(OUT / "curves.png")
     print(table)
     return 0
 
