@@ -84,6 +84,7 @@ nav:
       - Relational learners: experiments/reports/relational.md
       - Throughput: experiments/reports/throughput.md
       - The suite on tiles: experiments/reports/tile_suite.md
+      - The suite where its curves flatten: experiments/reports/converged.md
       - Learners that aim at the planners: experiments/reports/learners.md
       - "Runs 5 and 8: a working learner": experiments/reports/runs5_8_working_learner.md
       - Continuous control: experiments/reports/continuous_control.md
