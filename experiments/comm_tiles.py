@@ -209,7 +209,8 @@ def critic_report() -> list[str]:
                      f"{_verdict(marks['steps_to_90'], none['steps_to_90']) if both else 'n/a'} | "
                      + ("—" if size == 128 else _verdict(none['steps_to_90'], smallest['steps_to_90'])
                         if none and smallest else "n/a") + " |")
-    return lines + [""] if len(lines) > 4 else []
+    ablated = any(_metrics(OUT / name) for names in CRITICS.values() for name in names)
+    return lines + [""] if ablated else []  # the 2 x 128 row alone is the 2-robot table's
 
 
 def report() -> str:

@@ -78,3 +78,21 @@ def test_an_unknown_condition_or_team_is_one_line(capsys):
     with pytest.raises(SystemExit):
         comm_tiles.main(["--robots", "4"])
     assert "no team of [4] robots; choose from [2, 6, 10]" in capsys.readouterr().err
+
+
+def test_the_critic_table_appears_once_a_larger_critic_ran_and_compares_marks_with_none_at_each_size(tmp_path,
+                                                                                                    monkeypatch):
+    two = comm_tiles.TEAMS[2]
+    out = tmp_path / "out"
+    monkeypatch.setattr(comm_tiles, "OUT", out)
+    assert comm_tiles.critic_report() == []  # 2 x 128 alone: the 2-robot table has it
+    for source in sorted(two.none_folder.glob("seed_*/evaluation.json")):
+        for name, slower in (("critic256_ppo_2robots", 0), ("marks_ppo_2robots_visited_critic256", 300)):
+            values = json.loads(source.read_text())
+            values["ppo"]["steps_to_90"]["mean"] += slower
+            (out / name / source.parent.name).mkdir(parents=True)
+            (out / name / source.parent.name / "evaluation.json").write_text(json.dumps(values))
+    rows = [line.split(" | ") for line in comm_tiles.critic_report() if line.startswith("| 2 × ")]
+    assert [row[0] for row in rows] == ["| 2 × 128", "| 2 × 256"]  # 512 not run: no row
+    assert rows[0][3] == "not run"  # no visited marks at 2 x 128 under this OUT
+    assert rows[1][1] == "5 / 5" and rows[1][5].startswith("**+300.0") and rows[1][6].startswith("+0.0")
