@@ -79,7 +79,7 @@ nav:
       - Communication (planners): experiments/reports/communication.md
       - Radio versus marks: experiments/reports/radio_vs_marks.md
       - Learners with radio and marks: experiments/reports/comm_learners.md
-      - "Radio and marks: 5 seeds on tiles": experiments/reports/comm_tiles.md
+      - "Radio and marks: 2 to 10 robots on tiles": experiments/reports/comm_tiles.md
       - Robot vacuum: experiments/reports/vacuum.md
       - Relational learners: experiments/reports/relational.md
       - Throughput: experiments/reports/throughput.md
