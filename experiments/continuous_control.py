@@ -349,19 +349,13 @@ def time_grid(config: dict) -> list[float]:
 
 def run_seed(seed: int, timesteps: int, config: dict, out: Path) -> None:
     """Trains and evaluates one seed, or skips what is already finished."""
+    from seed_folders import open_seed
+
     folder = out / f"seed_{seed}"
-    stored = {"seed": seed, "timesteps": timesteps, **config}
-    config_path = folder / "config.json"
-    if config_path.exists() and json.loads(config_path.read_text()) != stored:
-        raise SystemExit(f"{folder} holds a run with other settings or budget ({config_path}); "
-                         f"give another --out or remove that folder")
-    if (folder / "evaluation.json").exists():
-        print(f"seed {seed}: finished, skipped ({folder})", flush=True)
+    timing = open_seed(folder, {"seed": seed, "timesteps": timesteps, **config})
+    if timing is None:
         return
-    folder.mkdir(parents=True, exist_ok=True)
-    config_path.write_text(json.dumps(stored, indent=2) + "\n")
     timing_path = folder / "timing.json"
-    timing = json.loads(timing_path.read_text()) if timing_path.exists() else {}
     if not (folder / "model.zip").exists():
         print(f"seed {seed}: training {timesteps} steps ...", flush=True)
         timing = train_seed(seed, timesteps, config, folder)
