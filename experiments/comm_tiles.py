@@ -108,27 +108,35 @@ def critic_jobs(critics: list[int], seeds: int) -> list[tuple[str, str, int, str
             for name in CRITICS[critic]]
 
 
-def _per_seed(folder: Path, metric: str) -> list[float]:
+def per_seed(folder: Path, metric: str) -> list[float]:
     return [json.loads(f.read_text())["ppo"][metric]["mean"] for f in sorted(folder.glob("seed_*/evaluation.json"))]
 
 
-def _verdict(a: dict, b: dict) -> str:
+def p_text(found: dict) -> str:
+    """Welch's p of ``spread.difference``'s result as the tables print it: "p = 0.123" or "p < 0.001"."""
+    from swarm_clean.analysis import spread
+
+    p = spread.format_p(found["welch_p"])
+    return f"p {p}" if p.startswith("<") else f"p = {p}"
+
+
+def verdict(a: dict, b: dict) -> str:
+    """a − b of two ``spread.summary`` dicts with Welch's p, in bold where beyond the spread; "n/a" for one seed."""
     from swarm_clean.analysis import spread
 
     if a["n"] < 2 or b["n"] < 2:
         return "n/a"
     found = spread.difference(a, b)
-    p = spread.format_p(found["welch_p"])
-    p = f"p {p}" if p.startswith("<") else f"p = {p}"
-    return f"**{found['delta']:+.1f} ({p})**" if found["beyond_spread"] else f"{found['delta']:+.1f} ({p})"
+    text = f"{found['delta']:+.1f} ({p_text(found)})"
+    return f"**{text}**" if found["beyond_spread"] else text
 
 
 def _metrics(folder: Path) -> dict | None:
     from swarm_clean.analysis import spread
 
-    if not _per_seed(folder, "tiles_cleaned"):
+    if not per_seed(folder, "tiles_cleaned"):
         return None
-    return {metric: spread.summary(_per_seed(folder, metric)) for metric in ("tiles_cleaned", "steps_to_90")}
+    return {metric: spread.summary(per_seed(folder, metric)) for metric in ("tiles_cleaned", "steps_to_90")}
 
 
 def team_report(team: Team) -> list[str]:
@@ -155,10 +163,10 @@ def team_report(team: Team) -> list[str]:
         lines.append(f"| {label} | {found['tiles_cleaned']['n']} | "
                      f"{found['tiles_cleaned']['mean']:.1f} ± {found['tiles_cleaned']['std']:.1f} | "
                      f"{found['steps_to_90']['mean']:.0f} ± {found['steps_to_90']['std']:.0f} | "
-                     f"{'—' if same else _verdict(found['tiles_cleaned'], none['tiles_cleaned'])} | "
-                     f"{'—' if same else _verdict(found['steps_to_90'], none['steps_to_90'])} | "
-                     f"{_verdict(found['tiles_cleaned'], random['tiles_cleaned'])} | "
-                     f"{_verdict(found['steps_to_90'], random['steps_to_90'])} |")
+                     f"{'—' if same else verdict(found['tiles_cleaned'], none['tiles_cleaned'])} | "
+                     f"{'—' if same else verdict(found['steps_to_90'], none['steps_to_90'])} | "
+                     f"{verdict(found['tiles_cleaned'], random['tiles_cleaned'])} | "
+                     f"{verdict(found['steps_to_90'], random['steps_to_90'])} |")
     for policy in ("random", "grassfire", "boustrophedon"):
         lines.append(f"| {policy} | | {baseline[policy]['tiles_cleaned']['mean']:.1f} ± "
                      f"{baseline[policy]['tiles_cleaned']['std']:.1f} | {baseline[policy]['steps_to_90']['mean']:.0f} ± "
@@ -178,7 +186,7 @@ def gains() -> list[str]:
         for team in TEAMS.values():
             none = _metrics(team.none_folder)
             found = _metrics(OUT / team.conditions[condition]) if condition in team.conditions else None
-            cells.append(_verdict(found["steps_to_90"], none["steps_to_90"]) if found and none else "not run")
+            cells.append(verdict(found["steps_to_90"], none["steps_to_90"]) if found and none else "not run")
         lines.append(f"| {LABELS[condition]} | " + " | ".join(cells) + " |")
     return lines
 
@@ -205,9 +213,9 @@ def critic_report() -> list[str]:
         both = none is not None and marks is not None
         lines.append(f"| 2 × {size} | {none['tiles_cleaned']['n'] if none else 0} / "
                      f"{marks['tiles_cleaned']['n'] if marks else 0} | {cell(none)} | {cell(marks)} | "
-                     f"{_verdict(marks['tiles_cleaned'], none['tiles_cleaned']) if both else 'n/a'} | "
-                     f"{_verdict(marks['steps_to_90'], none['steps_to_90']) if both else 'n/a'} | "
-                     + ("—" if size == 128 else _verdict(none['steps_to_90'], smallest['steps_to_90'])
+                     f"{verdict(marks['tiles_cleaned'], none['tiles_cleaned']) if both else 'n/a'} | "
+                     f"{verdict(marks['steps_to_90'], none['steps_to_90']) if both else 'n/a'} | "
+                     + ("—" if size == 128 else verdict(none['steps_to_90'], smallest['steps_to_90'])
                         if none and smallest else "n/a") + " |")
     ablated = any(_metrics(OUT / name) for names in CRITICS.values() for name in names)
     return lines + [""] if ablated else []  # the 2 x 128 row alone is the 2-robot table's

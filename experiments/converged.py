@@ -186,10 +186,6 @@ def converge(path: Path, seed_list: list[int], arenas: int, jobs: int, max_facto
     return record
 
 
-def _per_seed(folder: Path, metric: str) -> list[float]:
-    return [json.loads(f.read_text())["ppo"][metric]["mean"] for f in sorted(folder.glob("seed_*/evaluation.json"))]
-
-
 def _cell(values: list[float]) -> str:
     import numpy as np
 
@@ -199,29 +195,27 @@ def _cell(values: list[float]) -> str:
 
 
 def _verdict(a: list[float], b: list[float]) -> str:
+    from comm_tiles import verdict
     from swarm_clean.analysis import spread
 
-    if len(a) < 2 or len(b) < 2:
-        return "n/a"
-    found = spread.difference(spread.summary(a), spread.summary(b))
-    p = spread.format_p(found["welch_p"])
-    p = f"p {p}" if p.startswith("<") else f"p = {p}"
-    return f"**{found['delta']:+.1f} ({p})**" if found["beyond_spread"] else f"{found['delta']:+.1f} ({p})"
+    return verdict(spread.summary(a), spread.summary(b)) if a and b else "n/a"
 
 
 def _finding(a: list[float], b: list[float], sign: int) -> str:
+    from comm_tiles import p_text
     from swarm_clean.analysis import spread
 
     if len(a) < 2 or len(b) < 2:
         return "not run"
     found = spread.difference(spread.summary(a), spread.summary(b))
-    beyond = bool(found["beyond_spread"])
-    holds = beyond and found["delta"] * sign > 0
-    return f"{'holds' if holds else 'does not hold'} ({found['delta']:+.1f}, {_verdict(a, b).split('(')[1].rstrip(')*')})"
+    holds = bool(found["beyond_spread"]) and found["delta"] * sign > 0
+    return f"{'holds' if holds else 'does not hold'} ({found['delta']:+.1f}, {p_text(found)})"
 
 
 def report() -> str:
     """Markdown: each run done so far at the paper's budget and converged, then the paper's findings at both."""
+    from comm_tiles import per_seed
+
     lines = ["Reference runs on tiles (16 arenas a round) at the paper's episodes and where their curves flatten, judged in "
              "the physics on seeds 5000..5009. Mean ± std over training seeds of each seed's mean; Δ: converged − paper, "
              "Welch's p, bold where beyond the seed spread.", "",
@@ -233,7 +227,7 @@ def report() -> str:
         record = json.loads((folder / "curve.json").read_text()) if (folder / "curve.json").is_file() else None
         if record is None or not record["stages"]:
             continue
-        values = {budget: {metric: _per_seed(root, metric) for metric in METRICS}
+        values = {budget: {metric: per_seed(root, metric) for metric in METRICS}
                   for budget, root in (("paper", PAPER / folder.name), ("converged", folder))}
         runs[folder.name.split("_")[0]] = values
         last = record["stages"][-1]
@@ -248,7 +242,7 @@ def report() -> str:
                      + (f"{random['mean']:.1f} ± {random['std']:.1f}" if random else "—") + " |")
     lines += ["", "The paper's findings, in the physics (a − b over seeds, Welch's p):", "",
               "| finding | a / b | metric | at the paper's budget | converged |", "|---|---|---|---|---|"]
-    paper = {folder.name.split("_")[0]: {metric: _per_seed(folder, metric) for metric in METRICS}
+    paper = {folder.name.split("_")[0]: {metric: per_seed(folder, metric) for metric in METRICS}
              for folder in (PAPER.iterdir() if PAPER.is_dir() else []) if folder.is_dir()}
     for name, a, b, metric, sign in FINDINGS:
         cells = [_finding(paper[a][metric], paper[b][metric], sign) if a in paper and b in paper else "not run",
