@@ -349,22 +349,15 @@ def time_grid(config: dict) -> list[float]:
 
 def run_seed(seed: int, timesteps: int, config: dict, out: Path) -> None:
     """Trains and evaluates one seed, or skips what is already finished."""
-    from seed_folders import open_seed
+    from seed_folders import train_and_evaluate
 
     folder = out / f"seed_{seed}"
-    timing = open_seed(folder, {"seed": seed, "timesteps": timesteps, **config})
-    if timing is None:
+    evaluation = train_and_evaluate(folder, {"seed": seed, "timesteps": timesteps, **config}, f"{timesteps} steps",
+                                    lambda: train_seed(seed, timesteps, config, folder),
+                                    lambda: evaluate_seed(config, folder), _cpu_seconds)
+    if evaluation is None:
         return
-    timing_path = folder / "timing.json"
-    if not (folder / "model.zip").exists():
-        print(f"seed {seed}: training {timesteps} steps ...", flush=True)
-        timing = train_seed(seed, timesteps, config, folder)
-        timing_path.write_text(json.dumps(timing, indent=2) + "\n")
-    start, load = time.perf_counter(), os.getloadavg()
-    evaluation = evaluate_seed(config, folder)
-    timing.update(eval_wall_s=time.perf_counter() - start, eval_load_before=load, eval_load_after=os.getloadavg())
-    timing_path.write_text(json.dumps(timing, indent=2) + "\n")
-    (folder / "evaluation.json").write_text(json.dumps(evaluation, indent=2) + "\n")
+    timing = json.loads((folder / "timing.json").read_text())
     mean = evaluation["mean"]
     print(f"seed {seed}: {mean['tiles_cleaned']:.1f} tiles in {config['episode_seconds']:.0f} s, "
           f"90 % after {mean['seconds_to_90']:.0f} s (train {timing.get('train_wall_s', 0):.0f} s)", flush=True)

@@ -337,23 +337,15 @@ def evaluate_seed(config: dict, learner, folder: Path) -> dict:
 
 def run_seed(seed: int, timesteps: int, config: dict, learner, out: Path) -> None:
     """Trains and evaluates one seed, or skips what is already finished."""
-    from seed_folders import open_seed
+    from seed_folders import train_and_evaluate
 
     folder = out / f"seed_{seed}"
-    timing = open_seed(folder, {"seed": seed, "timesteps": timesteps, **config})
-    if timing is None:
+    evaluation = train_and_evaluate(folder, {"seed": seed, "timesteps": timesteps, **config}, f"{timesteps} robot-steps",
+                                    lambda: train_seed(seed, timesteps, config, learner, folder),
+                                    lambda: evaluate_seed(config, learner, folder), _cpu_seconds)
+    if evaluation is None:
         return
-    timing_path = folder / "timing.json"
-    if not (folder / "model.zip").exists():
-        print(f"seed {seed}: training {timesteps} robot-steps ...", flush=True)
-        timing = train_seed(seed, timesteps, config, learner, folder)
-        timing_path.write_text(json.dumps(timing, indent=2) + "\n")
-    start, load, cpu = time.perf_counter(), os.getloadavg(), _cpu_seconds()
-    evaluation = evaluate_seed(config, learner, folder)
-    timing.update(eval_wall_s=time.perf_counter() - start, eval_cpu_s=_cpu_seconds() - cpu, eval_load_before=load,
-                  eval_load_after=os.getloadavg())
-    timing_path.write_text(json.dumps(timing, indent=2) + "\n")
-    (folder / "evaluation.json").write_text(json.dumps(evaluation, indent=2) + "\n")
+    timing = json.loads((folder / "timing.json").read_text())
     team = evaluation["team"]
     print(f"seed {seed}: {team['tiles_cleaned']['mean']:.1f} tiles, 90 % after {team['steps_to_90']['mean']:.0f} "
           f"steps, {team['reached_100']:.0%} of the floors clean (train {timing.get('train_wall_s', 0):.0f} s)",
